@@ -1,0 +1,1 @@
+"""OpenMDAO components, one discipline per module. Each is an ExplicitComponent with `num_nodes`."""

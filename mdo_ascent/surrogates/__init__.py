@@ -1,0 +1,1 @@
+"""Response surfaces for physical data (aero, wind)."""
