@@ -1,0 +1,94 @@
+import numpy as np
+import openmdao.api as om
+import pytest
+from numpy.testing import assert_allclose
+from openmdao.utils.assert_utils import assert_check_partials
+
+from mdo_ascent.components.stability import StabilityComp, pulse_integral
+
+
+def _fine_reference(t, f, tau, n_fine=200001):
+    """Brute-force integral of the held-end piecewise-linear interpolant."""
+    out = []
+    for tk in t:
+        x = np.linspace(tk - tau / 2, tk + tau / 2, n_fine)
+        y = np.interp(x, t, f)            # np.interp holds the end values, like the component
+        out.append(np.trapezoid(y, x))
+    return np.array(out)
+
+
+def test_constant_and_linear_are_exact():
+    t = np.linspace(0.0, 10.0, 11)
+    I, _, _ = pulse_integral(t, np.full(11, 3.0), 2.0)
+    assert_allclose(I, 6.0, rtol=1e-14)
+    f = 2.0 * t + 1.0
+    I, _, _ = pulse_integral(t, f, 2.0)
+    # interior windows: exact integral of a line is tau * f(t_k)
+    assert_allclose(I[1:-1], 2.0 * f[1:-1], rtol=1e-14)
+    # first window: held value f(0)=1 on [-1, 0], the line on [0, 1]
+    assert_allclose(I[0], 1.0 + 2.0, rtol=1e-14)
+
+
+def test_matches_brute_force_on_irregular_nodes_with_duplicates():
+    rng = np.random.default_rng(3)
+    t = np.sort(rng.uniform(0.0, 20.0, 25))
+    t = np.insert(t, 10, t[9])            # a repeated node, as at a Radau segment boundary
+    f = np.sin(t) ** 2 + 0.2 * t
+    f[10] = f[9]
+    for tau in (0.3, 2.0, 7.5, 40.0):
+        I, _, _ = pulse_integral(t, f, tau)
+        assert_allclose(I, _fine_reference(t, f, tau), rtol=1e-7, atol=1e-9)
+
+
+def test_window_narrower_than_spacing_tends_to_instantaneous():
+    t = np.linspace(0.0, 100.0, 21)       # 5 s spacing
+    f = 1.0 + np.cos(t / 20.0)
+    I, _, _ = pulse_integral(t, f, 1e-3)
+    assert_allclose(I / 1e-3, f, rtol=1e-6, atol=1e-5)  # kinks of the interpolant: O(tau * slope jump)
+
+
+def _problem(nn, name, **opts):
+    p = om.Problem(name=name, reports=False)
+    p.model.add_subsystem("stab", StabilityComp(num_nodes=nn, **opts), promotes=["*"])
+    p.setup(force_alloc_complex=True)
+    return p
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_partials(seed):
+    rng = np.random.default_rng(seed)
+    nn = 16
+    t = np.sort(rng.uniform(0.0, 30.0, nn))
+    t[6] = t[5]                            # duplicate node
+    p = _problem(nn, f"stab_partials_{seed}", tau=2.0 + seed, reference_area=10.52,
+                 delta_max=np.radians(6.0), lcp_over_lg=0.3)
+    p.set_val("time", t)
+    p.set_val("q", rng.uniform(0.0, 40e3, nn))
+    cl_dot = rng.normal(0.0, 0.05, nn)
+    cl_dot[3] = 0.0                        # sign change of dC_L/dt: |.| smoothed
+    p.set_val("CL_dot", cl_dot)
+    p.set_val("thrust", rng.uniform(2.0e6, 3.3e6, nn))
+    p.run_model()
+    cpd = p.check_partials(method="cs", out_stream=None)
+    assert_check_partials(cpd, atol=1e-6, rtol=1e-6)
+
+
+def test_value_against_hand_calculation():
+    # constant q |dCL/dt| = 20e3 Pa * 0.01 1/s = 200 Pa/s over tau = 2 s -> 400 Pa
+    nn = 5
+    p = _problem(nn, "stab_value", tau=2.0, reference_area=10.0, delta_max=np.radians(30.0), lcp_over_lg=0.5)
+    p.set_val("time", np.linspace(0.0, 8.0, nn))
+    p.set_val("q", np.full(nn, 20e3))
+    p.set_val("CL_dot", np.full(nn, -0.01))
+    p.set_val("thrust", np.full(nn, 1.0e6))
+    p.run_model()
+    # W = S/(F sin delta) * lcp/lg * 400 = 10/(1e6*0.5)*0.5*400 = 4e-3
+    assert_allclose(p.get_val("W"), 4e-3, rtol=1e-8)  # eps smoothing: 5e-9
+
+
+@pytest.mark.parametrize("key,val", [("tau", 0.0), ("reference_area", -1.0), ("delta_max", 2.0)])
+def test_bad_options(key, val):
+    opts = dict(tau=2.0, reference_area=10.0, delta_max=0.1, lcp_over_lg=0.3)
+    opts[key] = val
+    with pytest.raises(ValueError, match=key):
+        _problem(4, f"stab_bad_{key}", **opts)
