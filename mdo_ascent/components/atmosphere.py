@@ -1,0 +1,428 @@
+"""Atmosphere models: density, pressure, temperature and speed of sound versus altitude.
+
+Two fidelities, both with input ``h`` (altitude above the reference sphere, m) and outputs ``rho``,
+``p``, ``T``, ``sos`` (see docs/architecture.md):
+
+* `ExponentialAtmosphereComp`: the seed paper's low-fidelity model, eqs. (15-16).
+* `MSISAtmosphereComp`: NRLMSIS (via ``pymsis``) tabulated once for a launch site, date and
+  space-weather state, then evaluated through cubic splines, as in the seed paper (Sec. C, Fig. 4:
+  splines over 0 km < h < 200 km).
+
+The physics lives in plain-NumPy functions (`exponential_atmosphere`, `msis_table`, `MSISProfile`) so it
+can be used without an OpenMDAO Problem; the components are thin wrappers.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+import threading
+import warnings
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import openmdao.api as om
+
+from .. import constants as C
+from ..cs_math import Spline1D
+
+__all__ = [
+    "exponential_atmosphere",
+    "ExponentialAtmosphereComp",
+    "MSISTable",
+    "MSISProfile",
+    "msis_table",
+    "msis_profile",
+    "default_cache_dir",
+    "clear_msis_memo",
+    "MSISAtmosphereComp",
+]
+
+
+def _check_positive(name, value):
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+        raise ValueError(f"option '{name}' must be a finite number > 0, got {value!r}")
+
+
+# =============================================================================================
+# Exponential atmosphere (seed eqs. 15-16)
+# =============================================================================================
+
+def exponential_atmosphere(h, rho0=C.RHO_SL, p0=C.P_SL, scale_height=7300.0, r_gas=C.R_AIR,
+                           gamma=C.GAMMA_AIR):
+    """Seed eqs. (15-16): rho = rho0 exp(-h/h_s), p = p0 exp(-h/h_s), isothermal.
+
+    Density and pressure share one scale height, so p/rho is constant: by the ideal-gas law the
+    model is isothermal at T = p0 / (rho0 R) and the speed of sound is sqrt(gamma R T) at all
+    altitudes. Returns (rho, p, T, sos) with the shape of `h` (complex-step safe).
+    """
+    h = np.asarray(h)
+    decay = np.exp(-h / scale_height)
+    temperature = p0 / (rho0 * r_gas)
+    sos = math.sqrt(gamma * r_gas * temperature)
+    T = np.full(h.shape, temperature, dtype=decay.dtype)
+    return rho0 * decay, p0 * decay, T, np.full(h.shape, sos, dtype=decay.dtype)
+
+
+class ExponentialAtmosphereComp(om.ExplicitComponent):
+    """Exponential atmosphere, seed eqs. (15-16), with an isothermal temperature model.
+
+    rho = rho0 exp(-h/h_s) and p = p0 exp(-h/h_s). Because density and pressure decay with the same
+    scale height h_s, p/rho = R T is constant: the atmosphere is isothermal with T = p0/(rho0 R)
+    (288.15 K with the sea-level defaults) and sos = sqrt(gamma R T) (340.3 m/s). ``T`` and ``sos``
+    do not depend on ``h``: no partials are declared for them (they are zero).
+    """
+
+    def initialize(self):
+        self.options.declare("num_nodes", types=int, desc="number of nodes")
+        self.options.declare("rho0", default=C.RHO_SL, types=(int, float),
+                             desc="density at h = 0 (kg/m**3)")
+        self.options.declare("p0", default=C.P_SL, types=(int, float), desc="pressure at h = 0 (Pa)")
+        self.options.declare("scale_height", default=7300.0, types=(int, float),
+                             desc="scale height h_s of density and pressure (m); seed: 7.3 km")
+        self.options.declare("r_gas", default=C.R_AIR, types=(int, float),
+                             desc="specific gas constant (J/(kg*K)), sets T = p0/(rho0 r_gas)")
+        self.options.declare("gamma", default=C.GAMMA_AIR, types=(int, float),
+                             desc="ratio of specific heats, for the speed of sound")
+
+    def setup(self):
+        for name in ("rho0", "p0", "scale_height", "r_gas", "gamma"):
+            _check_positive(name, self.options[name])
+        nn = self.options["num_nodes"]
+        self.add_input("h", shape=(nn,), val=0.0, units="m",
+                       desc="altitude above the reference sphere")
+        self.add_output("rho", shape=(nn,), val=self.options["rho0"], units="kg/m**3",
+                        desc="atmospheric density")
+        self.add_output("p", shape=(nn,), val=self.options["p0"], units="Pa",
+                        desc="atmospheric pressure")
+        self.add_output("T", shape=(nn,), units="K", desc="atmospheric temperature (isothermal)")
+        self.add_output("sos", shape=(nn,), units="m/s", desc="speed of sound (constant)")
+        ar = np.arange(nn)
+        self.declare_partials("rho", "h", rows=ar, cols=ar)
+        self.declare_partials("p", "h", rows=ar, cols=ar)
+
+    def _eval(self, h):
+        o = self.options
+        return exponential_atmosphere(h, o["rho0"], o["p0"], o["scale_height"], o["r_gas"],
+                                      o["gamma"])
+
+    def compute(self, inputs, outputs):
+        outputs["rho"], outputs["p"], outputs["T"], outputs["sos"] = self._eval(inputs["h"])
+
+    def compute_partials(self, inputs, partials):
+        rho, p, _, _ = self._eval(inputs["h"])
+        inv_hs = 1.0 / self.options["scale_height"]
+        partials["rho", "h"] = -rho * inv_hs
+        partials["p", "h"] = -p * inv_hs
+
+
+# =============================================================================================
+# NRLMSIS table, disk cache and in-process memo
+# =============================================================================================
+
+_CACHE_ENV = "MDO_ASCENT_CACHE"
+_CACHE_FORMAT = 1                 # bump when the table contents or file layout change
+# what pymsis.calculate accepts; it matches str(version), so 0.0 must be passed as "0"
+_MSIS_VERSIONS = {0.0: "0", 2.0: "2.0", 2.1: "2.1"}
+
+
+def default_cache_dir() -> Path:
+    """Cache directory: ``$MDO_ASCENT_CACHE`` if set, else ``~/.cache/mdo_ascent``."""
+    env = os.environ.get(_CACHE_ENV)
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "mdo_ascent"
+
+
+@dataclass(frozen=True)
+class MSISTable:
+    """NRLMSIS profile tabulated on an altitude grid (all SI).
+
+    ``p = n k T`` with n the total number density (sum of the species densities MSIS returns; the
+    species MSIS does not model at an altitude come back NaN and count as zero).
+    """
+
+    h: np.ndarray       # m, altitude grid, 0 ... h_max
+    rho: np.ndarray     # kg/m**3, total mass density
+    p: np.ndarray       # Pa
+    T: np.ndarray       # K
+    n: np.ndarray       # 1/m**3, total number density
+    config: dict = field(default_factory=dict)
+
+
+def _parse_date(date) -> str:
+    """ISO date-time -> normalised naive-UTC ISO string 'YYYY-MM-DDTHH:MM:SS[.ffffff]'."""
+    if isinstance(date, datetime):
+        dt = date
+    elif isinstance(date, str):
+        try:
+            dt = datetime.fromisoformat(date.strip())
+        except ValueError as exc:
+            raise ValueError(f"option 'date': cannot parse {date!r} as an ISO date-time "
+                             f"(e.g. '2007-04-23T12:00:00'): {exc}") from None
+    else:
+        raise ValueError(f"option 'date' must be an ISO date-time string, got {date!r}")
+    if dt.tzinfo is not None:
+        dt = dt.astimezone(timezone.utc).replace(tzinfo=None)
+    return dt.isoformat()
+
+
+def _config(latitude_deg, longitude_deg, date, f107, f107a, ap, h_max, spacing, msis_version):
+    """Validate the table options (ValueError naming the option) and return a canonical dict."""
+    def real(name, v):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(v):
+            raise ValueError(f"option '{name}' must be a finite number, got {v!r}")
+        return float(v)
+
+    lat = real("latitude_deg", latitude_deg)
+    lon = real("longitude_deg", longitude_deg)
+    if not -90.0 <= lat <= 90.0:
+        raise ValueError(f"option 'latitude_deg' must be in [-90, 90], got {lat}")
+    if not -180.0 <= lon <= 360.0:
+        raise ValueError(f"option 'longitude_deg' must be in [-180, 360], got {lon}")
+    for name, v in (("f107", f107), ("f107a", f107a), ("ap", ap)):
+        if real(name, v) < 0.0:
+            raise ValueError(f"option '{name}' must be >= 0, got {v}")
+    if real("h_max", h_max) <= 0.0:
+        raise ValueError(f"option 'h_max' must be > 0 m, got {h_max}")
+    if real("spacing", spacing) <= 0.0:
+        raise ValueError(f"option 'spacing' must be > 0 m, got {spacing}")
+    n_points = int(round(float(h_max) / float(spacing))) + 1
+    if n_points < 4:
+        raise ValueError(f"option 'spacing' ({spacing} m) leaves fewer than 4 table points "
+                         f"below h_max = {h_max} m")
+    if n_points > 1_000_001:
+        raise ValueError(f"option 'spacing' ({spacing} m) gives {n_points} table points: too many")
+    version = real("msis_version", msis_version)
+    if version not in _MSIS_VERSIONS:
+        raise ValueError(f"option 'msis_version' must be one of (0, 2.0, 2.1), got {msis_version}")
+    return {
+        "latitude_deg": lat, "longitude_deg": lon, "date": _parse_date(date),
+        "f107": float(f107), "f107a": float(f107a), "ap": float(ap),
+        "h_max": float(h_max), "spacing": float(spacing), "msis_version": version,
+    }
+
+
+def _compute_table(cfg) -> MSISTable:
+    """Call pymsis once for the whole altitude grid (space weather passed explicitly: no download)."""
+    import pymsis
+
+    h = np.linspace(0.0, cfg["h_max"], int(round(cfg["h_max"] / cfg["spacing"])) + 1)
+    out = pymsis.calculate(
+        np.datetime64(cfg["date"]), cfg["longitude_deg"], cfg["latitude_deg"], h / 1e3,
+        f107s=[cfg["f107"]], f107as=[cfg["f107a"]], aps=[[cfg["ap"]] * 7],
+        version=_MSIS_VERSIONS[cfg["msis_version"]],
+    )
+    out = np.asarray(out, dtype=float).reshape(-1, 11)
+    rho = out[:, pymsis.Variable.MASS_DENSITY]
+    T = out[:, pymsis.Variable.TEMPERATURE]
+    # Species densities N2 ... NO (columns 1-9); NaN marks a species not modelled at that altitude.
+    n = np.nansum(out[:, pymsis.Variable.N2:pymsis.Variable.NO + 1], axis=1)
+    p = n * C.BOLTZMANN * T
+    if not (np.all(np.isfinite(rho)) and np.all(rho > 0) and np.all(T > 0) and np.all(n > 0)):
+        raise RuntimeError(f"pymsis returned a non-physical profile for {cfg}")
+    return MSISTable(h=h, rho=rho, p=p, T=T, n=n, config=dict(cfg))
+
+
+def _cache_key(cfg) -> str:
+    import pymsis
+
+    blob = json.dumps({**cfg, "format": _CACHE_FORMAT, "pymsis": pymsis.__version__},
+                      sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def _read_cache(path: Path, cfg) -> MSISTable | None:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            stored = json.loads(str(z["config"]))
+            if stored != cfg:
+                return None
+            return MSISTable(h=z["h"], rho=z["rho"], p=z["p"], T=z["T"], n=z["n"], config=stored)
+    except FileNotFoundError:
+        return None
+    except Exception as exc:  # corrupt or foreign file: rebuild it
+        warnings.warn(f"ignoring unreadable MSIS cache file {path}: {exc}")
+        return None
+
+
+def _write_cache(path: Path, table: MSISTable):
+    """Atomic write (temp file + rename), so concurrent processes never read a partial file."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, h=table.h, rho=table.rho, p=table.p, T=table.T, n=table.n,
+                         config=np.array(json.dumps(table.config, sort_keys=True)))
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    except OSError as exc:
+        warnings.warn(f"could not write MSIS cache file {path}: {exc}")
+
+
+_MEMO: dict = {}          # cache key -> MSISTable / MSISProfile, for this process
+_MEMO_LOCK = threading.Lock()
+
+
+def clear_msis_memo():
+    """Forget the in-process tables and splines (the disk cache is untouched)."""
+    with _MEMO_LOCK:
+        _MEMO.clear()
+
+
+def msis_table(latitude_deg, longitude_deg, date, f107=150.0, f107a=150.0, ap=4.0, h_max=200e3,
+               spacing=500.0, msis_version=2.1, cache_dir=None, use_cache=True) -> MSISTable:
+    """NRLMSIS density, pressure, temperature on ``h = 0, spacing, ..., h_max`` (m).
+
+    Parameters: geodetic latitude/longitude of the launch site (deg), `date` (ISO date-time, UTC if
+    no offset is given), space-weather indices F10.7 of the previous day, its 81-day mean, daily Ap
+    (all passed to pymsis explicitly, so pymsis never looks up or downloads space-weather files),
+    `msis_version` (0 = NRLMSISE-00, 2.0, 2.1).
+
+    With explicit indices pymsis uses only the day of year and the UT seconds of `date` (the year
+    has no effect), so any date Python's ``datetime`` can represent (years 1-9999) is accepted.
+
+    Approximation: MSIS takes geodetic altitude above the WGS 84 ellipsoid; we pass the altitude
+    above the reference sphere (the contract's ``h``). At the launch site the two differ by the
+    sphere/ellipsoid radius difference (up to ~21 km for R_e = WGS84_A at the poles, 0 at the
+    equator); the profile is still MSIS's profile for that site, shifted in altitude by that
+    offset. Fine for trajectory optimization, not for precise atmospheric work.
+
+    The table is memoised in-process and cached on disk (``cache_dir``, default
+    `default_cache_dir()`) in a ``.npz`` whose name hashes the configuration and pymsis version.
+    ``use_cache=False`` bypasses both.
+    """
+    cfg = _config(latitude_deg, longitude_deg, date, f107, f107a, ap, h_max, spacing, msis_version)
+    if not use_cache:
+        return _compute_table(cfg)
+    key = _cache_key(cfg)
+    with _MEMO_LOCK:
+        table = _MEMO.get(("table", key))
+    if table is not None:
+        return table
+    path = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
+    path = path / f"msis_table_{key}.npz"
+    table = _read_cache(path, cfg)
+    if table is None:
+        table = _compute_table(cfg)
+        _write_cache(path, table)
+    with _MEMO_LOCK:
+        _MEMO[("table", key)] = table
+    return table
+
+
+class MSISProfile:
+    """Cubic splines of ln(rho), ln(p) and T versus h built from an `MSISTable`.
+
+    Linear extrapolation (of ln rho, ln p, T) outside the table, so values and slopes are continuous
+    when the optimizer strays below 0 m or above h_max. The speed of sound is
+    sos = sqrt(gamma R T) with R = p/(rho T) the specific gas constant of the local mixture (it
+    grows above ~90 km as the mean molecular mass drops), i.e. sos = sqrt(gamma p / rho).
+    """
+
+    def __init__(self, table: MSISTable, gamma=C.GAMMA_AIR):
+        self.table = table
+        self.gamma = gamma
+        self._ln_rho = Spline1D(table.h, np.log(table.rho))
+        self._ln_p = Spline1D(table.h, np.log(table.p))
+        self._T = Spline1D(table.h, table.T)
+
+    def evaluate(self, h, derivs=False):
+        """(rho, p, T, sos) at `h` (m), complex-step safe; with ``derivs`` also their d/dh."""
+        ln_rho, ln_p = self._ln_rho(h), self._ln_p(h)
+        rho, p, T = np.exp(ln_rho), np.exp(ln_p), self._T(h)
+        sos = np.sqrt(self.gamma) * np.exp(0.5 * (ln_p - ln_rho))
+        if not derivs:
+            return rho, p, T, sos
+        d_ln_rho, d_ln_p = self._ln_rho.deriv(h), self._ln_p.deriv(h)
+        return (rho, p, T, sos), (rho * d_ln_rho, p * d_ln_p, self._T.deriv(h),
+                                  0.5 * sos * (d_ln_p - d_ln_rho))
+
+    __call__ = evaluate
+
+
+def msis_profile(*args, gamma=C.GAMMA_AIR, **kwargs) -> MSISProfile:
+    """`MSISProfile` of ``msis_table(*args, **kwargs)``, memoised with the table."""
+    table = msis_table(*args, **kwargs)
+    if not kwargs.get("use_cache", True):
+        return MSISProfile(table, gamma)
+    key = ("profile", _cache_key(table.config), float(gamma))
+    with _MEMO_LOCK:
+        prof = _MEMO.get(key)
+    if prof is None:
+        prof = MSISProfile(table, gamma)
+        with _MEMO_LOCK:
+            _MEMO[key] = prof
+    return prof
+
+
+class MSISAtmosphereComp(om.ExplicitComponent):
+    """NRLMSIS atmosphere through cubic splines of a once-computed table (seed paper Sec. C, Fig. 4).
+
+    The table (`msis_table`) covers 0 <= h <= h_max and is computed once per configuration, cached
+    on disk and memoised in-process; ln(rho), ln(p) and T are splined in h with linear
+    extrapolation outside the table. p = n k T with n the total number density from MSIS;
+    sos = sqrt(gamma R T) with R = p/(rho T) the local mixture's specific gas constant and gamma
+    constant (seed: 1.4). Partials are the analytic spline derivatives.
+
+    MSIS takes geodetic altitude; ``h`` (altitude above the reference sphere) is fed in its place
+    (see `msis_table` for the size of that approximation).
+    """
+
+    def initialize(self):
+        self.options.declare("num_nodes", types=int, desc="number of nodes")
+        self.options.declare("latitude_deg", types=(int, float),
+                             desc="geodetic latitude of the site the profile is taken at (deg)")
+        self.options.declare("longitude_deg", types=(int, float),
+                             desc="longitude of the site, east positive (deg), in [-180, 360]")
+        self.options.declare("date", default="2007-04-23T12:00:00", types=str,
+                             desc="ISO date-time of the profile (UTC unless an offset is given)")
+        self.options.declare("f107", default=150.0, types=(int, float),
+                             desc="F10.7 solar flux of the previous day (sfu)")
+        self.options.declare("f107a", default=150.0, types=(int, float),
+                             desc="81-day mean F10.7 (sfu)")
+        self.options.declare("ap", default=4.0, types=(int, float), desc="daily Ap index")
+        self.options.declare("h_max", default=200e3, types=(int, float),
+                             desc="top of the table (m); linear extrapolation above")
+        self.options.declare("spacing", default=500.0, types=(int, float),
+                             desc="altitude spacing of the table (m)")
+        self.options.declare("msis_version", default=2.1, types=(int, float),
+                             desc="NRLMSIS version: 0 (MSISE-00), 2.0 or 2.1")
+        self.options.declare("gamma", default=C.GAMMA_AIR, types=(int, float),
+                             desc="ratio of specific heats, for the speed of sound")
+        self.options.declare("cache_dir", default=None, types=(str, os.PathLike), allow_none=True,
+                             desc="table cache directory; None: $MDO_ASCENT_CACHE or "
+                                  "~/.cache/mdo_ascent")
+
+    def setup(self):
+        o = self.options
+        _check_positive("gamma", o["gamma"])
+        self._profile = msis_profile(o["latitude_deg"], o["longitude_deg"], o["date"], o["f107"],
+                                     o["f107a"], o["ap"], o["h_max"], o["spacing"],
+                                     o["msis_version"], cache_dir=o["cache_dir"], gamma=o["gamma"])
+        nn = o["num_nodes"]
+        self.add_input("h", shape=(nn,), val=0.0, units="m",
+                       desc="altitude above the reference sphere")
+        t = self._profile.table
+        self.add_output("rho", shape=(nn,), val=t.rho[0], units="kg/m**3",
+                        desc="atmospheric density")
+        self.add_output("p", shape=(nn,), val=t.p[0], units="Pa", desc="atmospheric pressure")
+        self.add_output("T", shape=(nn,), val=t.T[0], units="K", desc="atmospheric temperature")
+        self.add_output("sos", shape=(nn,), units="m/s", desc="speed of sound")
+        ar = np.arange(nn)
+        for name in ("rho", "p", "T", "sos"):
+            self.declare_partials(name, "h", rows=ar, cols=ar)
+
+    def compute(self, inputs, outputs):
+        outputs["rho"], outputs["p"], outputs["T"], outputs["sos"] = self._profile(inputs["h"])
+
+    def compute_partials(self, inputs, partials):
+        _, d = self._profile(inputs["h"], derivs=True)
+        for name, dval in zip(("rho", "p", "T", "sos"), d):
+            partials[name, "h"] = dval
