@@ -170,3 +170,143 @@ class StabilityComp(om.ExplicitComponent):
         partials["W", "q"] = scale[:, None] * dI_df * absc[None, :]
         partials["W", "CL_dot"] = scale[:, None] * dI_df * (inputs["q"] * inputs["CL_dot"] / absc)[None, :]
         partials["W", "thrust"] = -scale * I / inputs["thrust"]
+
+
+def _outer_rows(a, B):
+    """Row vector a^T (n,3) times matrix B (n,3,3) -> (n,3)."""
+    return np.einsum("ni,nij->nj", a, B)
+
+
+def _proj(x):
+    """I - x x^T for each row of x: (n,3,3)."""
+    return np.eye(3)[None, :, :] - x[:, :, None] * x[:, None, :]
+
+
+def lift_rate(v_rel, v_rel_dot, u, w, sos, sos_dot, CL_mach, CL_alpha, eps_v, eps_a, partials=False):
+    """Time derivatives of Mach, alpha and C_L along the trajectory, by the chain rule.
+
+    d = V/|V|_eps (|V|_eps = sqrt(V.V + eps_v^2)), u_hat = u/|u|, cos(alpha) = -u_hat.d, and
+      alpha_dot = (u_hat_dot . d + u_hat . d_dot) / sin(alpha), sin(alpha) ~ sqrt(|u_perp|^2 + eps_a^2),
+      M_dot = A_dot / a - A a_dot / a^2,   C_L_dot = dC_L/dM M_dot + dC_L/dalpha alpha_dot.
+    With `partials`, also returns a dict of the Jacobians of (mach_dot, alpha_dot, CL_dot).
+    """
+    V, Vd = v_rel, v_rel_dot
+    A = np.sqrt(np.sum(V * V, axis=1) + eps_v**2)
+    d = V / A[:, None]
+    Ad = np.sum(d * Vd, axis=1)
+    dd = (Vd - d * Ad[:, None]) / A[:, None]
+    nu = np.sqrt(np.sum(u * u, axis=1))
+    uh = u / nu[:, None]
+    uhw = np.sum(uh * w, axis=1)
+    ud = (w - uh * uhw[:, None]) / nu[:, None]
+    X = np.sum(ud * d, axis=1) + np.sum(uh * dd, axis=1)
+    k = np.sum(uh * d, axis=1)
+    up = uh - d * k[:, None]
+    s = np.sqrt(np.sum(up * up, axis=1) + eps_a**2)
+    alpha_dot = X / s
+    mach_dot = Ad / sos - A * sos_dot / sos**2
+    CL_dot = CL_mach * mach_dot + CL_alpha * alpha_dot
+    if not partials:
+        return mach_dot, alpha_dot, CL_dot
+
+    Pd = _proj(d)
+    D_dV = Pd / A[:, None, None]                              # dd/dV
+    dAd_dV = _outer_rows(Vd, D_dV)                            # (n,3)
+    dAd_dVd = d
+    ddd_dVd = Pd / A[:, None, None]
+    ddd_dV = (-(Ad[:, None, None] * D_dV) - d[:, :, None] * dAd_dV[:, None, :]
+              - dd[:, :, None] * d[:, None, :]) / A[:, None, None]
+    U = _proj(uh) / nu[:, None, None]                         # duh/du
+    dud_dw = U
+    dud_du = ((-uhw[:, None, None] * U - uh[:, :, None] * _outer_rows(w, U)[:, None, :]) / nu[:, None, None]
+              - ud[:, :, None] * uh[:, None, :] / nu[:, None, None])
+    dX_du = _outer_rows(d, dud_du) + _outer_rows(dd, U)
+    dX_dw = _outer_rows(d, dud_dw)
+    dX_dV = _outer_rows(ud, D_dV) + _outer_rows(uh, ddd_dV)
+    dX_dVd = _outer_rows(uh, ddd_dVd)
+    dup_du = np.einsum("nij,njk->nik", Pd, U)
+    dup_dV = -(d[:, :, None] * _outer_rows(uh, D_dV)[:, None, :] + k[:, None, None] * D_dV)
+    ds_du = _outer_rows(up, dup_du) / s[:, None]
+    ds_dV = _outer_rows(up, dup_dV) / s[:, None]
+    inv_s = (1.0 / s)[:, None]
+    xs2 = (X / s**2)[:, None]
+    J = {}
+    J["alpha_dot", "u"] = dX_du * inv_s - xs2 * ds_du
+    J["alpha_dot", "w"] = dX_dw * inv_s
+    J["alpha_dot", "v_rel"] = dX_dV * inv_s - xs2 * ds_dV
+    J["alpha_dot", "v_rel_dot"] = dX_dVd * inv_s
+    J["mach_dot", "v_rel"] = dAd_dV / sos[:, None] - (sos_dot / sos**2)[:, None] * d
+    J["mach_dot", "v_rel_dot"] = dAd_dVd / sos[:, None]
+    J["mach_dot", "sos"] = -Ad / sos**2 + 2.0 * A * sos_dot / sos**3
+    J["mach_dot", "sos_dot"] = -A / sos**2
+    for wrt in ("u", "w", "v_rel", "v_rel_dot"):
+        J["CL_dot", wrt] = CL_alpha[:, None] * J["alpha_dot", wrt]
+    for wrt in ("v_rel", "v_rel_dot"):
+        J["CL_dot", wrt] = J["CL_dot", wrt] + CL_mach[:, None] * J["mach_dot", wrt]
+    for wrt in ("sos", "sos_dot"):
+        J["CL_dot", wrt] = CL_mach * J["mach_dot", wrt]
+    J["CL_dot", "CL_mach"] = mach_dot
+    J["CL_dot", "CL_alpha"] = alpha_dot
+    return mach_dot, alpha_dot, CL_dot, J
+
+
+class LiftRateComp(om.ExplicitComponent):
+    """dC_L/dt along the trajectory for seed eq. (4): the chain rule through Mach and alpha.
+
+    C_L_dot = dC_L/dM * M_dot + dC_L/dalpha * alpha_dot, with M_dot and alpha_dot the exact time
+    derivatives of the Mach number and of alpha (seed eqs. 5, 7, 9) given the rates of the relative air
+    velocity (V_tot_dot = v_air_dot - v_dot: wind shear, planet rotation and the vehicle's acceleration),
+    of the thrust direction (u_dot = w) and of the speed of sound. The regularisations match
+    `RelativeAirflowComp` (eps_v on |V_tot|, eps_a on sin(alpha)).
+    """
+
+    def initialize(self):
+        self.options.declare("num_nodes", types=int, desc="number of nodes")
+        self.options.declare("eps_v", types=float, default=1e-3,
+                             desc="airspeed regularisation, m/s (as in RelativeAirflowComp)")
+        self.options.declare("eps_a", types=float, default=1e-6,
+                             desc="sin(alpha) regularisation, - (as in RelativeAirflowComp)")
+
+    def setup(self):
+        nn = self.options["num_nodes"]
+        vec = (nn, 3)
+        self.add_input("v_rel", shape=vec, units="m/s", desc="relative air velocity V_tot = v_air - v")
+        self.add_input("v_air_dot", shape=vec, units="m/s**2", desc="time derivative of the ECI air velocity")
+        self.add_input("v_dot", shape=vec, units="m/s**2", desc="vehicle ECI acceleration")
+        self.add_input("u", shape=vec, units=None, desc="thrust direction")
+        self.add_input("w", shape=vec, units="1/s", desc="rate of the thrust direction, du/dt")
+        self.add_input("sos", shape=(nn,), units="m/s", desc="speed of sound")
+        self.add_input("sos_dot", shape=(nn,), units="m/s**2", desc="time derivative of the speed of sound")
+        self.add_input("CL_mach", shape=(nn,), units=None, desc="dC_L/dM")
+        self.add_input("CL_alpha", shape=(nn,), units="1/rad", desc="dC_L/dalpha")
+        self.add_output("mach_dot", shape=(nn,), units="1/s", desc="time derivative of the Mach number")
+        self.add_output("alpha_dot", shape=(nn,), units="rad/s", desc="time derivative of alpha")
+        self.add_output("CL_dot", shape=(nn,), units="1/s", desc="time derivative of C_L")
+        ar = np.arange(nn)
+        r3, c3 = np.repeat(ar, 3), np.arange(3 * nn)
+        for of, wrts in (("alpha_dot", ("u", "w", "v_rel", "v_air_dot", "v_dot")),
+                         ("mach_dot", ("v_rel", "v_air_dot", "v_dot")),
+                         ("CL_dot", ("u", "w", "v_rel", "v_air_dot", "v_dot"))):
+            for wrt in wrts:
+                self.declare_partials(of, wrt, rows=r3, cols=c3)
+        for of, wrts in (("mach_dot", ("sos", "sos_dot")), ("CL_dot", ("sos", "sos_dot", "CL_mach", "CL_alpha"))):
+            for wrt in wrts:
+                self.declare_partials(of, wrt, rows=ar, cols=ar)
+
+    def _eval(self, inputs, partials):
+        o = self.options
+        return lift_rate(inputs["v_rel"], inputs["v_air_dot"] - inputs["v_dot"], inputs["u"], inputs["w"],
+                         inputs["sos"], inputs["sos_dot"], inputs["CL_mach"], inputs["CL_alpha"],
+                         o["eps_v"], o["eps_a"], partials=partials)
+
+    def compute(self, inputs, outputs):
+        outputs["mach_dot"], outputs["alpha_dot"], outputs["CL_dot"] = self._eval(inputs, False)
+
+    def compute_partials(self, inputs, partials):
+        J = self._eval(inputs, True)[3]
+        for (of, wrt), val in J.items():
+            if wrt == "v_rel_dot":
+                partials[of, "v_air_dot"] = val.ravel()
+                partials[of, "v_dot"] = -val.ravel()
+            else:
+                partials[of, wrt] = val.ravel()

@@ -92,3 +92,79 @@ def test_bad_options(key, val):
     opts[key] = val
     with pytest.raises(ValueError, match=key):
         _problem(4, f"stab_bad_{key}", **opts)
+
+
+# --- LiftRateComp: dC_L/dt by the chain rule --------------------------------------------------------
+
+from mdo_ascent.components.stability import LiftRateComp, lift_rate  # noqa: E402
+
+
+def _trajectory(t):
+    """A smooth made-up flight: relative air velocity, thrust direction and speed of sound vs time."""
+    t = np.atleast_1d(t)
+    V = np.stack([-300.0 - 40.0 * t + 5.0 * np.sin(t), 20.0 * np.cos(0.7 * t), -100.0 - 30.0 * t], axis=1)
+    Vd = np.stack([-40.0 + 5.0 * np.cos(t), -14.0 * np.sin(0.7 * t), -30.0 + 0.0 * t], axis=1)
+    ang = 0.3 + 0.1 * t
+    u = np.stack([np.cos(ang), 0.2 * np.sin(0.5 * t), np.sin(ang)], axis=1) * (1.0 + 0.01 * t)[:, None]
+    w = np.stack([-0.1 * np.sin(ang), 0.1 * np.cos(0.5 * t), 0.1 * np.cos(ang)], axis=1) * (1.0 + 0.01 * t)[:, None] \
+        + 0.01 * u / (1.0 + 0.01 * t)[:, None]
+    a = 340.0 - 2.0 * t
+    ad = -2.0 + 0.0 * t
+    return V, Vd, u, w, a, ad
+
+
+def _cl(M, alpha):
+    return 0.3 * np.sin(alpha) * (1.0 + 0.1 * M**2), 0.06 * np.sin(alpha) * M, 0.3 * np.cos(alpha) * (1.0 + 0.1 * M**2)
+
+
+def _mach_alpha(V, u, eps_v=1e-3):
+    A = np.sqrt(np.sum(V * V, axis=1) + eps_v**2)
+    d = V / A[:, None]
+    uh = u / np.sqrt(np.sum(u * u, axis=1))[:, None]
+    c = -np.sum(uh * d, axis=1)
+    up = uh + c[:, None] * d
+    return A, np.arctan2(np.sqrt(np.sum(up * up, axis=1)), c)
+
+
+def test_lift_rate_matches_finite_difference_along_a_fixed_trajectory():
+    t = np.linspace(0.5, 9.0, 7)
+    V, Vd, u, w, a, ad = _trajectory(t)
+    A, alpha = _mach_alpha(V, u)
+    M = A / a
+    _, CLM, CLa = _cl(M, alpha)
+    mach_dot, alpha_dot, cl_dot = lift_rate(V, Vd, u, w, a, ad, CLM, CLa, 1e-3, 1e-6)
+    h = 1e-5
+
+    def along(tt):
+        Vx, _, ux, _, ax, _ = _trajectory(tt)
+        Ax, alx = _mach_alpha(Vx, ux)
+        return Ax / ax, alx, _cl(Ax / ax, alx)[0]
+
+    Mp, ap_, CLp = along(t + h)
+    Mm, am, CLm = along(t - h)
+    assert_allclose(mach_dot, (Mp - Mm) / (2 * h), rtol=1e-6)
+    assert_allclose(alpha_dot, (ap_ - am) / (2 * h), rtol=1e-6)
+    assert_allclose(cl_dot, (CLp - CLm) / (2 * h), rtol=1e-6)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_lift_rate_partials(seed):
+    rng = np.random.default_rng(seed)
+    nn = 6
+    t = rng.uniform(0.0, 10.0, nn)
+    V, Vd, u, w, a, ad = _trajectory(t)
+    p = om.Problem(name=f"liftrate_partials_{seed}", reports=False)
+    p.model.add_subsystem("lr", LiftRateComp(num_nodes=nn), promotes=["*"])
+    p.setup(force_alloc_complex=True)
+    p.set_val("v_rel", V)
+    p.set_val("v_air_dot", Vd + rng.normal(0.0, 3.0, (nn, 3)))
+    p.set_val("v_dot", rng.normal(0.0, 3.0, (nn, 3)))
+    p.set_val("u", u)
+    p.set_val("w", w)
+    p.set_val("sos", a)
+    p.set_val("sos_dot", ad)
+    p.set_val("CL_mach", rng.normal(0.0, 0.1, nn))
+    p.set_val("CL_alpha", rng.uniform(0.5, 3.0, nn))
+    p.run_model()
+    cpd = p.check_partials(method="cs", out_stream=None)
+    assert_check_partials(cpd, atol=1e-6, rtol=1e-6)
