@@ -8,8 +8,8 @@ Two fidelities, both with input ``h`` (altitude above the reference sphere, m) a
   space-weather state, then evaluated through cubic splines, as in the seed paper (Sec. C, Fig. 4:
   splines over 0 km < h < 200 km).
 
-The physics lives in plain-NumPy functions (`exponential_atmosphere`, `msis_table`, `MSISProfile`) so it
-can be used without an OpenMDAO Problem; the components are thin wrappers.
+The physics lives in plain-NumPy functions (`exponential_atmosphere`, `msis_table`, `MSISProfile`)
+so it can be used without an OpenMDAO Problem; the components are thin wrappers.
 """
 from __future__ import annotations
 
@@ -44,7 +44,8 @@ __all__ = [
 
 
 def _check_positive(name, value):
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+    if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
+                                       and value > 0.0):
         raise ValueError(f"option '{name}' must be a finite number > 0, got {value!r}")
 
 
@@ -81,7 +82,8 @@ class ExponentialAtmosphereComp(om.ExplicitComponent):
         self.options.declare("num_nodes", types=int, desc="number of nodes")
         self.options.declare("rho0", default=C.RHO_SL, types=(int, float),
                              desc="density at h = 0 (kg/m**3)")
-        self.options.declare("p0", default=C.P_SL, types=(int, float), desc="pressure at h = 0 (Pa)")
+        self.options.declare("p0", default=C.P_SL, types=(int, float),
+                             desc="pressure at h = 0 (Pa)")
         self.options.declare("scale_height", default=7300.0, types=(int, float),
                              desc="scale height h_s of density and pressure (m); seed: 7.3 km")
         self.options.declare("r_gas", default=C.R_AIR, types=(int, float),
@@ -207,7 +209,7 @@ def _config(latitude_deg, longitude_deg, date, f107, f107a, ap, h_max, spacing, 
 
 
 def _compute_table(cfg) -> MSISTable:
-    """Call pymsis once for the whole altitude grid (space weather passed explicitly: no download)."""
+    """One pymsis call for the whole altitude grid (space weather given explicitly: no download)."""
     import pymsis
 
     h = np.linspace(0.0, cfg["h_max"], int(round(cfg["h_max"] / cfg["spacing"])) + 1)
@@ -224,7 +226,17 @@ def _compute_table(cfg) -> MSISTable:
     p = n * C.BOLTZMANN * T
     if not (np.all(np.isfinite(rho)) and np.all(rho > 0) and np.all(T > 0) and np.all(n > 0)):
         raise RuntimeError(f"pymsis returned a non-physical profile for {cfg}")
-    return MSISTable(h=h, rho=rho, p=p, T=T, n=n, config=dict(cfg))
+    return _frozen_table(h, rho, p, T, n, cfg)
+
+
+def _frozen_table(h, rho, p, T, n, cfg) -> MSISTable:
+    """MSISTable with read-only float arrays (tables are shared through the memo)."""
+    arrays = []
+    for a in (h, rho, p, T, n):
+        a = np.array(a, dtype=float)
+        a.flags.writeable = False
+        arrays.append(a)
+    return MSISTable(*arrays, config=dict(cfg))
 
 
 def _cache_key(cfg) -> str:
@@ -241,12 +253,18 @@ def _read_cache(path: Path, cfg) -> MSISTable | None:
             stored = json.loads(str(z["config"]))
             if stored != cfg:
                 return None
-            return MSISTable(h=z["h"], rho=z["rho"], p=z["p"], T=z["T"], n=z["n"], config=stored)
-    except FileNotFoundError:
+            table = _frozen_table(z["h"], z["rho"], z["p"], z["T"], z["n"], stored)
+    except (FileNotFoundError, NotADirectoryError):
         return None
     except Exception as exc:  # corrupt or foreign file: rebuild it
         warnings.warn(f"ignoring unreadable MSIS cache file {path}: {exc}")
         return None
+    expected = int(round(cfg["h_max"] / cfg["spacing"])) + 1
+    arrays = (table.h, table.rho, table.p, table.T, table.n)
+    if any(a.shape != (expected,) or not np.all(np.isfinite(a)) for a in arrays):
+        warnings.warn(f"ignoring unreadable MSIS cache file {path}: bad table arrays")
+        return None
+    return table
 
 
 def _write_cache(path: Path, table: MSISTable):
@@ -288,11 +306,16 @@ def msis_table(latitude_deg, longitude_deg, date, f107=150.0, f107a=150.0, ap=4.
     With explicit indices pymsis uses only the day of year and the UT seconds of `date` (the year
     has no effect), so any date Python's ``datetime`` can represent (years 1-9999) is accepted.
 
-    Approximation: MSIS takes geodetic altitude above the WGS 84 ellipsoid; we pass the altitude
-    above the reference sphere (the contract's ``h``). At the launch site the two differ by the
-    sphere/ellipsoid radius difference (up to ~21 km for R_e = WGS84_A at the poles, 0 at the
-    equator); the profile is still MSIS's profile for that site, shifted in altitude by that
-    offset. Fine for trajectory optimization, not for precise atmospheric work.
+    Approximations. (1) MSIS takes geodetic altitude above the WGS 84 ellipsoid; we pass ``h``, the
+    altitude above the reference sphere, i.e. the sphere stands in for sea level (the pad at h = 0
+    sees MSIS sea-level air). Converting |r| to a true geodetic altitude instead would put a pad on
+    a sphere of radius WGS84_A about a f sin^2(lat) above the ellipsoid (4.9 km at 28.5 deg, 21 km
+    at the poles), which is worse. What is neglected is the change of the ellipsoid radius between the
+    launch latitude and the vehicle's current latitude (a few km at most over an ascent). (2) The
+    profile is taken at one site and time: its variation with latitude, longitude and local time
+    along the ground track is neglected (the seed paper's atmosphere depends on altitude only).
+
+    The grid spacing is adjusted slightly, if needed, so that h_max is a node.
 
     The table is memoised in-process and cached on disk (``cache_dir``, default
     `default_cache_dir()`) in a ``.npz`` whose name hashes the configuration and pymsis version.
@@ -363,7 +386,7 @@ def msis_profile(*args, gamma=C.GAMMA_AIR, **kwargs) -> MSISProfile:
 
 
 class MSISAtmosphereComp(om.ExplicitComponent):
-    """NRLMSIS atmosphere through cubic splines of a once-computed table (seed paper Sec. C, Fig. 4).
+    """NRLMSIS atmosphere via cubic splines of a once-computed table (seed paper Sec. C, Fig. 4).
 
     The table (`msis_table`) covers 0 <= h <= h_max and is computed once per configuration, cached
     on disk and memoised in-process; ln(rho), ln(p) and T are splined in h with linear
@@ -372,7 +395,10 @@ class MSISAtmosphereComp(om.ExplicitComponent):
     constant (seed: 1.4). Partials are the analytic spline derivatives.
 
     MSIS takes geodetic altitude; ``h`` (altitude above the reference sphere) is fed in its place
-    (see `msis_table` for the size of that approximation).
+    (see `msis_table` for what that approximation neglects). Table accuracy (0.5 km spacing, MSIS
+    2.x): rho and p within 1e-5 (pymsis' own float32 noise), T within 4e-6 of pymsis between nodes.
+    ``latitude_deg``/``longitude_deg`` are geodetic degrees and have no default (a silent default
+    site would be a trap).
     """
 
     def initialize(self):

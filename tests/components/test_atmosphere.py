@@ -2,7 +2,6 @@
 import itertools
 import math
 import urllib.request
-import warnings
 
 import numpy as np
 import openmdao.api as om
@@ -294,3 +293,28 @@ def test_msis_any_year_accepted():
     c = msis_table(**SITE, date="2150-10-23T12:00:00", use_cache=False)
     assert_near_equal(a.rho, b.rho, 0.0)
     assert np.max(np.abs(c.rho / b.rho - 1.0)) > 1e-3
+
+
+def test_msis_cache_robustness(tmp_path):
+    # an unusable cache directory (a file) only warns: the table is still built
+    blocker = tmp_path / "not_a_dir"
+    blocker.write_text("x")
+    with pytest.warns(UserWarning, match="could not write"):
+        t = msis_table(**SITE, date=DATE, cache_dir=blocker)
+    assert np.all(np.isfinite(t.p))
+    # shared tables are read-only
+    with pytest.raises(ValueError):
+        t.rho[0] = 0.0
+    # a cache file with the right config but truncated arrays is rejected and rebuilt
+    cache = tmp_path / "c"
+    atm.clear_msis_memo()   # the memo is keyed by configuration, not by directory
+    good = msis_table(**SITE, date=DATE, cache_dir=cache)
+    (path,) = cache.glob("msis_table_*.npz")
+    with np.load(path) as z:
+        items = {k: z[k] for k in z.files}
+    items["rho"] = items["rho"][:10]
+    np.savez(path, **items)
+    atm.clear_msis_memo()
+    with pytest.warns(UserWarning, match="bad table arrays"):
+        again = msis_table(**SITE, date=DATE, cache_dir=cache)
+    assert_near_equal(again.rho, good.rho, 0.0)
