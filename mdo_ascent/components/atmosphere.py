@@ -311,7 +311,7 @@ def msis_table(latitude_deg, longitude_deg, date, f107=150.0, f107a=150.0, ap=4.
     sees MSIS sea-level air). Converting |r| to a true geodetic altitude instead would put a pad on
     a sphere of radius WGS84_A about a f sin^2(lat) above the ellipsoid (4.9 km at 28.5 deg, 21 km
     at the poles), which is worse. What is neglected is the change of the ellipsoid radius between
-    the launch latitude and the vehicle's current latitude (a few km at most over an ascent). (2) The
+    the launch latitude and the vehicle's current latitude (a few km at most). (2) The
     profile is taken at one site and time: its variation with latitude, longitude and local time
     along the ground track is neglected (the seed paper's atmosphere depends on altitude only).
 
