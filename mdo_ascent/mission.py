@@ -3,11 +3,26 @@
 The dataclasses below are the contract between the mission file and everything downstream. They hold
 SI units only (m, s, kg, N, Pa, rad); the TOML file uses unit-suffixed keys (``_km``, ``_deg``, ...) and
 `load_mission` converts. Downstream code never sees the TOML.
+
+Public functions: `load_mission` (TOML file), `mission_from_dict` (the same layout as a dict),
+`mission_to_dict` (the inverse: file layout, unit-suffixed keys, derived values made explicit) and
+`propellant_schedule` (propellant and mass bounds at the start and end of every phase). The file
+layout and every key are documented in docs/mission-file.md.
 """
 from __future__ import annotations
 
+import difflib
+import math
+import os
+import re
 from dataclasses import dataclass, field
+from datetime import date as _date, datetime as _datetime
 from typing import Optional
+
+try:                                    # Python >= 3.11
+    import tomllib as _toml
+except ModuleNotFoundError:             # pragma: no cover - Python 3.10
+    import tomli as _toml
 
 from . import constants as C
 
@@ -83,6 +98,8 @@ class Engine:
     isp_vac: float                      # s, vacuum specific impulse (mass flow = F_vac / (g0 I_sp))
     p_design: float = 0.0               # Pa, ambient pressure of the design thrust (0: vacuum thrust)
     exit_area: float = 0.0              # m^2, total nozzle exit area (0: thrust independent of pressure)
+    count: int = 1                      # -, identical units in the group (informative: the values above
+                                        #    are totals for the group; the file gives them per unit)
 
     @property
     def thrust_vac(self) -> float:
@@ -91,6 +108,11 @@ class Engine:
     @property
     def mdot(self) -> float:
         return self.thrust_vac / (C.G0 * self.isp_vac)
+
+    @property
+    def burn_time(self) -> float:
+        """s, time to burn all the propellant at the constant mass flow `mdot`."""
+        return self.propellant_mass / self.mdot
 
 
 @dataclass
@@ -176,3 +198,780 @@ class Mission:
     grid: Grid = field(default_factory=Grid)
     optimizer: Optimizer = field(default_factory=Optimizer)
     source: Optional[str] = None        # path of the file it was loaded from
+
+    @property
+    def phase_names(self) -> list:
+        return [p.name for p in self.phases]
+
+    def phase(self, name: str) -> Phase:
+        """The Phase called `name` (KeyError naming the known phases otherwise)."""
+        return self.phases[self.phase_index(name)]
+
+    def phase_index(self, name: str) -> int:
+        for k, p in enumerate(self.phases):
+            if p.name == name:
+                return k
+        raise KeyError(f"no phase {name!r}; phases are {self.phase_names}")
+
+    def engine(self, name: str) -> Engine:
+        """The Engine called `name` (KeyError naming the known engines otherwise)."""
+        try:
+            return self.vehicle.engines[name]
+        except KeyError:
+            raise KeyError(f"no engine {name!r}; engines are {list(self.vehicle.engines)}") from None
+
+    @property
+    def burn_phases(self) -> list:
+        return [p for p in self.phases if p.kind == "burn"]
+
+
+# ================================================================================================
+# Propellant schedule
+# ================================================================================================
+
+@dataclass
+class PhasePropellant:
+    """Propellant left in each attached engine, and vehicle mass, at the start and end of one phase.
+
+    Free-duration phases make these uncertain, so each quantity is a bound: ``*_max`` assumes every free
+    phase so far is as short as allowed (``duration_min``, 0 if unset), ``*_min`` as long as allowed
+    (``duration_max``). With fixed durations up to and including this phase, min == max.
+    Dicts cover the engines attached during the phase (not yet dropped, drops at this phase's start
+    already applied), in file order; propellant never goes below 0 (bounds are clipped).
+    """
+    phase: str
+    duration_min: float                 # s, resolved (fixed: the duration; free: duration_min or 0)
+    duration_max: float                 # s, resolved (fixed: the duration)
+    start_max: dict                     # engine -> kg at phase start (after the drops)
+    start_min: dict
+    end_max: dict                       # engine -> kg at phase end
+    end_min: dict
+    mass_start_max: float               # kg, vehicle mass at phase start, after the drops
+    mass_start_min: float
+    mass_end_max: float                 # kg, vehicle mass at phase end
+    mass_end_min: float
+
+    @property
+    def start(self) -> dict:
+        """Propellant at phase start, kg (exact when all earlier durations are fixed)."""
+        return self.start_max
+
+    @property
+    def mass_start(self) -> float:
+        return self.mass_start_max
+
+    @property
+    def exact(self) -> bool:
+        return self.duration_min == self.duration_max and self.start_min == self.start_max
+
+
+def propellant_schedule(mission: Mission) -> list:
+    """[PhasePropellant] in flight order for a loaded (validated, resolved) mission.
+
+    Each engine burns at its constant `Engine.mdot` in the phases that list it. For the Delta III,
+    stage 1 starts phase 2 with 95550 - 75.2 mdot kg and phase 3 with 95550 - 150.4 mdot kg.
+    """
+    return _schedule(mission, None)
+
+
+_REL_TOL = 1e-6     # relative propellant tolerance for "burns more than it carries" (rounding of I_sp)
+
+
+def _schedule(mission, ctx, resolve=False):
+    """Walk the phases, carrying propellant bounds. With `ctx` check the durations against the
+    propellant carried (MissionError), and with `resolve` fill in burn phases' missing duration_max."""
+    engines = mission.vehicle.engines
+    hi = {n: e.propellant_mass for n, e in engines.items()}    # remaining, shortest free phases
+    lo = dict(hi)                                               # remaining, longest free phases
+    attached = list(engines)
+    out = []
+    for k, ph in enumerate(mission.phases):
+        for n in ph.drop:
+            attached.remove(n)
+        if ph.duration is not None:
+            dmin = dmax = ph.duration
+        else:
+            dmin = ph.duration_min or 0.0
+            dmax = ph.duration_max
+            if ph.kind == "burn":
+                burnout = min(hi[n] / engines[n].mdot for n in ph.engines)
+                first = min(ph.engines, key=lambda n: hi[n] / engines[n].mdot)
+                if ctx is not None and burnout <= _REL_TOL * engines[first].burn_time:
+                    ctx.fail(f"phases[{k}].engines", ph.engines,
+                             f"engines with propellant left: {first!r} is empty at the start of "
+                             f"phase {ph.name!r}")
+                if dmax is None:
+                    dmax = burnout
+                    if resolve:
+                        ph.duration_max = burnout
+                elif ctx is not None and dmax > burnout * (1 + _REL_TOL):
+                    ctx.fail(f"phases[{k}].duration_max_s", ph.duration_max,
+                             f"a maximum duration in s no longer than the burnout of engine "
+                             f"{first!r} ({burnout:.6g} s of propellant left at the start of phase "
+                             f"{ph.name!r}); omit it to use the burnout time")
+                if ctx is not None and dmin > burnout * (1 + _REL_TOL):
+                    ctx.fail(f"phases[{k}].duration_min_s", ph.duration_min,
+                             f"a minimum duration in s no longer than the burnout of engine "
+                             f"{first!r} ({burnout:.6g} s of propellant left at the start of phase "
+                             f"{ph.name!r})")
+        start_hi = {n: hi[n] for n in attached}
+        start_lo = {n: lo[n] for n in attached}
+        for n in ph.engines:
+            md = engines[n].mdot
+            if ctx is not None and ph.duration is not None:
+                left = hi[n] - md * dmin
+                if left < -_REL_TOL * engines[n].propellant_mass:
+                    ctx.fail(f"phases[{k}].duration_s", ph.duration,
+                             f"a duration in s within the propellant of engine {n!r}: it has "
+                             f"{max(hi[n], 0.0):.6g} kg left at the start of phase {ph.name!r}, "
+                             f"enough for {max(hi[n], 0.0) / md:.6g} s at {md:.6g} kg/s, but this "
+                             f"phase burns {md * dmin:.6g} kg")
+            hi[n] = max(hi[n] - md * dmin, 0.0)
+            lo[n] = max(lo[n] - md * dmax, 0.0)
+
+        def mass(prop):
+            return mission.vehicle.payload_mass + sum(engines[n].dry_mass + prop[n] for n in attached)
+
+        end_hi = {n: hi[n] for n in attached}
+        end_lo = {n: lo[n] for n in attached}
+        out.append(PhasePropellant(ph.name, dmin, dmax, start_hi, start_lo, end_hi, end_lo,
+                                   mass(start_hi), mass(start_lo), mass(end_hi), mass(end_lo)))
+    return out
+
+
+# ================================================================================================
+# Loading and validation
+# ================================================================================================
+
+_NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_MISSING = object()
+
+
+def _fmt(x):
+    return f"{x:g}" if isinstance(x, (int, float)) and not isinstance(x, bool) else repr(x)
+
+
+def _short(value):
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+class _Ctx:
+    """Carries the source path into every error message."""
+
+    def __init__(self, source):
+        self.source = source
+
+    def _prefix(self):
+        return f"{self.source}: " if self.source else "mission: "
+
+    def fail(self, path, value, expected):
+        raise MissionError(f"{self._prefix()}{path} = {_short(value)}: expected {expected}")
+
+    def missing(self, path, expected):
+        raise MissionError(f"{self._prefix()}{path}: missing; expected {expected}")
+
+    def message(self, path, text):
+        raise MissionError(f"{self._prefix()}{path}: {text}")
+
+    def unknown(self, path, key, allowed, hint=""):
+        close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
+        where = f"{path}.{key}" if path else key
+        mean = f" (did you mean {close[0]!r}?)" if close else ""
+        self.message(where, f"unknown key{mean}{hint}; allowed: {', '.join(allowed)}")
+
+
+@dataclass(frozen=True)
+class _Key:
+    """One TOML key: its dataclass attribute, type, SI scale factor and allowed range (file units)."""
+    key: str
+    attr: str
+    kind: str                   # "float" | "int" | "str" | "bool" | "names" | "choice"
+    what: str = ""              # "a mass in kg"
+    scale: float = 1.0          # SI value = file value * scale
+    lo: Optional[float] = None
+    hi: Optional[float] = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple = ()
+    required: bool = False
+
+    def expected(self):
+        if self.kind == "choice":
+            return f"{self.what}: one of " + ", ".join(repr(c) for c in self.choices)
+        parts = [self.what] if self.what else []
+        if self.lo is not None and self.hi is not None:
+            parts.append(f"in {'(' if self.lo_open else '['}{_fmt(self.lo)}, "
+                         f"{_fmt(self.hi)}{')' if self.hi_open else ']'}")
+        elif self.lo is not None:
+            parts.append(f"{'>' if self.lo_open else '>='} {_fmt(self.lo)}")
+        elif self.hi is not None:
+            parts.append(f"{'<' if self.hi_open else '<='} {_fmt(self.hi)}")
+        return ", ".join(parts)
+
+
+def _f(key, attr, what, scale=1.0, lo=None, hi=None, lo_open=False, hi_open=False, required=False):
+    return _Key(key, attr, "float", what, scale, lo, hi, lo_open, hi_open, (), required)
+
+
+def _i(key, attr, what, lo=None, hi=None, required=False):
+    return _Key(key, attr, "int", what, 1.0, lo, hi, required=required)
+
+
+def _s(key, attr, what, required=False):
+    return _Key(key, attr, "str", what, required=required)
+
+
+def _b(key, attr, what):
+    return _Key(key, attr, "bool", what)
+
+
+def _c(key, attr, what, choices, required=False):
+    return _Key(key, attr, "choice", what, choices=tuple(choices), required=required)
+
+
+def _n(key, attr, what):
+    return _Key(key, attr, "names", what)
+
+
+_KM, _DEG, _KPA = 1e3, C.DEG, 1e3
+
+_MISSION_KEYS = (
+    _s("name", "name", "a mission name (text)", required=True),
+    _c("type", "type", "the mission type", ("ascent", "reentry")),
+    _s("description", "description", "a description (text)"),
+)
+_PLANET_KEYS = (
+    _f("mu_m3_s2", "mu", "a gravitational parameter in m^3/s^2", lo=0, lo_open=True),
+    _f("radius_m", "radius", "a reference radius in m", lo=1e3, hi=1e9),
+    _f("omega_rad_s", "omega", "a rotation rate in rad/s", lo=-1e-2, hi=1e-2),
+    _f("j2", "j2", "a dimensionless J2", lo=-1.0, hi=1.0),
+)
+_PHYSICS_KEYS = (
+    _c("gravity", "gravity", "the gravity model", ("spherical", "j2")),
+    _c("atmosphere", "atmosphere", "the atmosphere model", ("exponential", "msis")),
+    _b("wind", "wind", "true or false (wind profile on/off)"),
+    _b("thrust_at_altitude", "thrust_at_altitude", "true or false (seed eq. 10 on/off)"),
+    _c("aero", "aero", "the aerodynamics model", ("constant", "analytic", "kriging")),
+)
+_ATMOSPHERE_KEYS = (
+    _f("rho0_kg_m3", "rho0", "a sea-level density in kg/m^3", lo=0, lo_open=True),
+    _f("p0_Pa", "p0", "a sea-level pressure in Pa", lo=0, lo_open=True),
+    _f("scale_height_m", "scale_height", "a scale height in m", lo=0, lo_open=True),
+    _f("temperature_K", "temperature", "an isothermal temperature in K", lo=0, lo_open=True),
+)
+_MSIS_KEYS = (
+    _s("date", "date", "an ISO 8601 UTC date-time such as \"2007-04-23T12:00:00\""),
+    _f("f107_sfu", "f107", "the previous day's F10.7 in sfu", lo=0, hi=1000, lo_open=True),
+    _f("f107a_sfu", "f107a", "the 81-day mean F10.7 in sfu", lo=0, hi=1000, lo_open=True),
+    _f("ap", "ap", "the daily Ap index", lo=0, hi=400),
+)
+_WIND_KEYS = (
+    _s("file", "file", "a CSV path (altitude_km, speed_m_s, direction_deg)"),
+    _c("direction_convention", "direction_convention", "the wind-direction convention",
+       ("from", "towards")),
+)
+_LAUNCH_KEYS = (
+    _f("latitude_deg", "latitude", "a latitude in deg", _DEG, -90, 90, required=True),
+    _f("longitude_deg", "longitude", "a longitude in deg (east positive)", _DEG, -180, 360,
+       required=True),
+    _f("altitude_m", "altitude", "an altitude in m above the reference sphere", lo=-1e3, hi=1e5),
+)
+_TARGET_KIND = _c("kind", "kind", "the target kind", ("elements", "circular"), required=True)
+_TARGET_ELEMENT_KEYS = (
+    _f("a_km", "a", "a semi-major axis in km", _KM, lo=0, lo_open=True, required=True),
+    _f("e", "e", "an eccentricity", lo=0, hi=1, hi_open=True),
+    _f("i_deg", "i", "an inclination in deg", _DEG, 0, 180),
+    _f("raan_deg", "raan", "a right ascension of the ascending node in deg", _DEG, -360, 360),
+    _f("argp_deg", "argp", "an argument of perigee in deg", _DEG, -360, 360),
+)
+_TARGET_CIRCULAR_KEYS = (
+    _f("altitude_km", "altitude", "a circular-orbit altitude in km", _KM, lo=0, lo_open=True,
+       required=True),
+    _f("i_deg", "i", "an inclination in deg", _DEG, 0, 180, required=True),
+    _f("raan_deg", "raan", "a right ascension of the ascending node in deg", _DEG, -360, 360),
+)
+_VEHICLE_KEYS = (
+    _f("reference_area_m2", "reference_area", "an aerodynamic reference area in m^2", lo=0,
+       lo_open=True, required=True),
+    _f("payload_kg", "payload_mass", "a payload mass in kg (payload + fairing)", lo=0,
+       required=True),
+    _f("cd", "cd", "a constant drag coefficient", lo=0, hi=10, lo_open=True),
+    _f("nose_radius_m", "nose_radius", "a nose radius in m", lo=0, hi=100, lo_open=True),
+)
+_ENGINE_KEYS = (
+    _s("name", "name", "an engine name", required=True),
+    _i("count", "count", "a number of identical units", lo=1, hi=100),
+    _f("propellant_kg", "propellant_mass", "a propellant mass in kg (per unit)", lo=0,
+       lo_open=True, required=True),
+    _f("dry_kg", "dry_mass", "a dry mass in kg (per unit)", lo=0, required=True),
+    _f("thrust_N", "thrust", "a design thrust in N (per unit)", lo=0, lo_open=True, required=True),
+    _f("isp_s", "isp_vac", "a vacuum specific impulse in s", lo=0, hi=1e4, lo_open=True,
+       required=True),
+    _f("p_design_Pa", "p_design", "the design ambient pressure in Pa", lo=0, hi=2e5),
+    _f("exit_area_m2", "exit_area", "a nozzle exit area in m^2 (per unit)", lo=0, hi=1e3),
+)
+_PHASE_KEYS = (
+    _s("name", "name", "a phase name", required=True),
+    _c("kind", "kind", "the phase kind", ("burn", "coast")),
+    _n("engines", "engines", "a list of engine names, e.g. [\"stage1\"]"),
+    _n("drop", "drop", "a list of engine names, e.g. [\"stage1\"]"),
+    _f("duration_s", "duration", "a fixed duration in s", lo=0, lo_open=True),
+    _f("duration_min_s", "duration_min", "a minimum duration in s", lo=0),
+    _f("duration_max_s", "duration_max", "a maximum duration in s", lo=0, lo_open=True),
+)
+_CONSTRAINT_KEYS = (
+    _f("max_axial_g", "max_axial_accel", "a sensed axial acceleration limit in g0", C.G0,
+       lo=0, lo_open=True),
+    _f("max_lateral_g", "max_lateral_accel", "a sensed lateral acceleration limit in g0", C.G0,
+       lo=0, lo_open=True),
+    _f("max_q_kPa", "max_q", "a dynamic-pressure limit in kPa", _KPA, lo=0, lo_open=True),
+    _f("max_q_alpha_kPa_deg", "max_q_alpha", "a q*alpha limit in kPa*deg", _KPA * _DEG,
+       lo=0, lo_open=True),
+    _f("max_heat_flux_kW_m2", "max_heat_flux", "a stagnation heat-flux limit in kW/m^2", 1e3,
+       lo=0, lo_open=True),
+    _b("w_zero_at_burnout", "w_zero_at_burnout", "true or false (control rate zero at burnouts)"),
+)
+_MIN_ALT = _f("min_altitude_m", "min_altitude", "a minimum altitude in m, or \"off\"", lo=-1e4,
+              hi=1e6)
+_BURNOUT_ALPHA = _f("", "", "an angle of attack in deg", _DEG, 0, 90)
+_STABILITY_KEYS = (
+    _s("phase", "phase", "a phase name", required=True),
+    _f("tau_s", "tau", "a pulse duration in s", lo=0, lo_open=True, required=True),
+    _f("delta_max_deg", "delta_max", "a maximum control deflection in deg", _DEG, 0, 90,
+       lo_open=True, required=True),
+    _f("lcp_over_lg", "lcp_over_lg", "a length ratio l_CP / l_G", lo=0, lo_open=True,
+       required=True),
+    _f("w_max", "w_max", "a stability-criterion limit", lo=0, lo_open=True),
+)
+_GRID_KEYS = (
+    _c("transcription", "transcription", "the transcription", ("radau", "gauss-lobatto", "birkhoff")),
+    _i("num_segments", "num_segments", "a number of segments per phase", lo=1, hi=1000),
+    _i("order", "order", "a transcription order", lo=1, hi=50),
+)
+_SEGMENTS = _i("", "", "a number of segments", lo=1, hi=1000)
+_OPTIMIZER_KEYS = (
+    _c("name", "name", "the optimizer",
+       ("ipopt", "slsqp", "pyoptsparse:SNOPT", "pyoptsparse:IPOPT")),
+    _i("max_iter", "max_iter", "a maximum number of iterations", lo=1, hi=10 ** 7),
+    _f("tol", "tol", "a convergence tolerance", lo=0, hi=1, lo_open=True),
+    _i("print_level", "print_level", "a print level", lo=0, hi=12),
+)
+_TOP_KEYS = ("mission", "planet", "physics", "atmosphere", "msis", "wind", "launch", "target",
+             "vehicle", "phases", "constraints", "grid", "optimizer")
+
+
+def _join(path, key):
+    return f"{path}.{key}" if path else key
+
+
+def _value(ctx, path, value, k):
+    """Check one value against its _Key; return it converted to SI."""
+    if k.kind in ("float", "int"):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            ctx.fail(path, value, f"a number: {k.expected()}")
+        if k.kind == "int" and not isinstance(value, int):
+            ctx.fail(path, value, f"an integer: {k.expected()}")
+        if not math.isfinite(value):
+            ctx.fail(path, value, f"a finite number: {k.expected()}")
+        low_bad = k.lo is not None and (value <= k.lo if k.lo_open else value < k.lo)
+        high_bad = k.hi is not None and (value >= k.hi if k.hi_open else value > k.hi)
+        if low_bad or high_bad:
+            ctx.fail(path, value, k.expected())
+        return int(value) if k.kind == "int" else float(value) * k.scale
+    if k.kind == "bool":
+        if not isinstance(value, bool):
+            ctx.fail(path, value, k.what)
+        return value
+    if k.kind in ("str", "choice"):
+        if not isinstance(value, str):
+            ctx.fail(path, value, f"a string: {k.expected()}")
+        if k.kind == "choice" and value not in k.choices:
+            close = difflib.get_close_matches(value, k.choices, n=1, cutoff=0.6)
+            mean = f" (did you mean {close[0]!r}?)" if close else ""
+            ctx.fail(path, value, k.expected() + mean)
+        return value
+    if k.kind == "names":
+        if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
+            ctx.fail(path, value, k.what)
+        return list(value)
+    raise AssertionError(k.kind)    # pragma: no cover
+
+
+def _table(ctx, d, path, keys, extra=(), hint=None):
+    """Read table `d` at `path` with `keys`: unknown keys rejected, returns {attr: SI value}."""
+    if not isinstance(d, dict):
+        ctx.fail(path, d, "a table")
+    allowed = [k.key for k in keys] + list(extra)
+    for key in d:
+        if key not in allowed:
+            ctx.unknown(path, key, allowed, hint(key) if hint else "")
+    out = {}
+    for k in keys:
+        p = _join(path, k.key)
+        if k.key in d:
+            out[k.attr] = _value(ctx, p, d[k.key], k)
+        elif k.required:
+            ctx.missing(p, k.expected())
+    return out
+
+
+def _name(ctx, path, value, what):
+    if not _NAME_RE.match(value):
+        ctx.fail(path, value, f"{what}: a letter followed by letters, digits or underscores")
+    return value
+
+
+def _subtable(ctx, d, key, required=False, expected="a table"):
+    if key not in d:
+        if required:
+            ctx.missing(key, expected)
+        return {}
+    if not isinstance(d[key], dict):
+        ctx.fail(key, d[key], "a table [" + key + "]")
+    return d[key]
+
+
+def _array_of_tables(ctx, d, path, required=False, expected="an array of tables"):
+    if path.split(".")[-1] not in d:
+        if required:
+            ctx.missing(path, expected)
+        return []
+    value = d[path.split(".")[-1]]
+    if not isinstance(value, list) or not all(isinstance(x, dict) for x in value):
+        ctx.fail(path, value, expected)
+    return value
+
+
+def load_mission(path) -> Mission:
+    """Read, validate and resolve a TOML mission file (MissionError naming the key on a bad value)."""
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as fh:
+            data = _toml.load(fh)
+    except FileNotFoundError:
+        raise MissionError(f"{path}: mission file not found") from None
+    except OSError as exc:
+        raise MissionError(f"{path}: cannot read the mission file ({exc})") from None
+    except _toml.TOMLDecodeError as exc:
+        raise MissionError(f"{path}: not valid TOML: {exc}") from None
+    return mission_from_dict(data, source=path)
+
+
+def mission_from_dict(d: dict, source: Optional[str] = None) -> Mission:
+    """Build a validated Mission from a dict in the mission-file layout (unit-suffixed keys).
+
+    `source` names the file in error messages and resolves relative paths (wind.file) against its
+    directory. Derived values are filled in: burn phases without a duration get duration_max = the
+    burnout time of the propellant their engines have left; circular targets get a and e = 0.
+    """
+    ctx = _Ctx(source)
+    if not isinstance(d, dict):
+        ctx.fail("(top level)", d, "a table")
+    for key in d:
+        if key not in _TOP_KEYS:
+            ctx.unknown("", key, list(_TOP_KEYS))
+
+    head = _table(ctx, _subtable(ctx, d, "mission", True, "a table [mission] with name = ..."),
+                  "mission", _MISSION_KEYS)
+    planet = Planet(**_table(ctx, _subtable(ctx, d, "planet"), "planet", _PLANET_KEYS))
+    physics = Physics(**_table(ctx, _subtable(ctx, d, "physics"), "physics", _PHYSICS_KEYS))
+    atmosphere = ExponentialAtmosphere(**_table(ctx, _subtable(ctx, d, "atmosphere"), "atmosphere",
+                                                _ATMOSPHERE_KEYS))
+    msis = _read_msis(ctx, _subtable(ctx, d, "msis"))
+    wind = _read_wind(ctx, _subtable(ctx, d, "wind"), source)
+    launch = LaunchSite(**_table(ctx, _subtable(ctx, d, "launch", True,
+                                                "a table [launch] with latitude_deg, longitude_deg"),
+                                 "launch", _LAUNCH_KEYS))
+    vehicle = _read_vehicle(ctx, _subtable(ctx, d, "vehicle", True, "a table [vehicle]"))
+    phases = _read_phases(ctx, d, vehicle)
+    names = [p.name for p in phases]
+    target = _read_target(ctx, _subtable(ctx, d, "target", True,
+                                         "a table [target] with kind = \"elements\" or \"circular\""),
+                          planet)
+    constraints = _read_constraints(ctx, _subtable(ctx, d, "constraints"), phases)
+    grid = _read_grid(ctx, _subtable(ctx, d, "grid"), names)
+    optimizer = _read_optimizer(ctx, _subtable(ctx, d, "optimizer"))
+
+    mission = Mission(launch=launch, target=target, vehicle=vehicle, phases=phases, planet=planet,
+                      physics=physics, atmosphere=atmosphere, msis=msis, wind=wind,
+                      constraints=constraints, grid=grid, optimizer=optimizer, source=source, **head)
+    _check_sequence(ctx, mission)
+    _schedule(mission, ctx, resolve=True)
+    return mission
+
+
+def _read_msis(ctx, d):
+    d = dict(d)
+    if isinstance(d.get("date"), (_datetime, _date)):    # a TOML date-time literal
+        d["date"] = d["date"].isoformat()
+    out = _table(ctx, d, "msis", _MSIS_KEYS)
+    if "date" in out:
+        try:
+            _datetime.fromisoformat(out["date"].replace("Z", "+00:00"))
+        except ValueError:
+            ctx.fail("msis.date", out["date"], _MSIS_KEYS[0].what)
+    return MsisOptions(**out)
+
+
+def _read_wind(ctx, d, source):
+    out = _table(ctx, d, "wind", _WIND_KEYS)
+    if out.get("file"):
+        f = out["file"]
+        if not os.path.isabs(f) and source:
+            f = os.path.join(os.path.dirname(os.path.abspath(source)), f)
+        if not os.path.isfile(f):
+            ctx.fail("wind.file", out["file"], f"an existing CSV file (looked for {f})")
+        out["file"] = f
+    return WindOptions(**out)
+
+
+def _read_vehicle(ctx, d):
+    out = _table(ctx, d, "vehicle", _VEHICLE_KEYS, extra=("engines",))
+    raw = _array_of_tables(ctx, d, "vehicle.engines", True,
+                           "an array of tables [[vehicle.engines]] (at least one engine)")
+    engines = {}
+    for j, e in enumerate(raw):
+        path = f"vehicle.engines[{j}]"
+        vals = _table(ctx, e, path, _ENGINE_KEYS)
+        name = _name(ctx, path + ".name", vals["name"], "an engine name")
+        if name in engines:
+            ctx.fail(path + ".name", name, "a unique engine name (already used by an earlier engine)")
+        n = vals.get("count", 1)
+        for attr in ("propellant_mass", "dry_mass", "thrust", "exit_area"):
+            if attr in vals:
+                vals[attr] *= n
+        engines[name] = Engine(**vals)
+    return Vehicle(engines=engines, **out)
+
+
+def _read_phases(ctx, d, vehicle):
+    raw = _array_of_tables(ctx, d, "phases", True, "an array of tables [[phases]] (at least one)")
+    if not raw:
+        ctx.fail("phases", raw, "at least one [[phases]] table")
+    phases, seen = [], set()
+    known = list(vehicle.engines)
+    for k, p in enumerate(raw):
+        path = f"phases[{k}]"
+        vals = _table(ctx, p, path, _PHASE_KEYS)
+        name = _name(ctx, path + ".name", vals["name"], "a phase name")
+        if name in seen:
+            ctx.fail(path + ".name", name, "a unique phase name (already used by an earlier phase)")
+        seen.add(name)
+        ph = Phase(**vals)
+        for key, names in (("engines", ph.engines), ("drop", ph.drop)):
+            for n in names:
+                if n not in vehicle.engines:
+                    close = difflib.get_close_matches(n, known, n=1, cutoff=0.6)
+                    mean = f" (did you mean {close[0]!r}?)" if close else ""
+                    ctx.fail(f"{path}.{key}", names,
+                             f"names of engines in [[vehicle.engines]]: {n!r} is not one{mean}; "
+                             f"engines are {', '.join(known)}")
+            if len(set(names)) != len(names):
+                ctx.fail(f"{path}.{key}", names, "each engine listed once")
+        if ph.kind == "burn" and not ph.engines:
+            ctx.missing(path + ".engines", f"the engines burning in burn phase {name!r}, "
+                        "e.g. engines = [\"stage1\"] (or kind = \"coast\")")
+        if ph.kind == "coast" and ph.engines:
+            ctx.fail(path + ".engines", ph.engines, f"no engines in coast phase {name!r} "
+                     "(or kind = \"burn\")")
+        if ph.duration is not None:
+            for key in ("duration_min_s", "duration_max_s"):
+                if key in p:
+                    ctx.message(f"{path}.{key}", f"not allowed with duration_s (phase {name!r} "
+                                "has a fixed duration); give duration_s or the bounds, not both")
+        else:
+            if ph.kind == "coast" and ph.duration_max is None:
+                ctx.missing(path + ".duration_s", f"a duration in s for coast phase {name!r} "
+                            "(or duration_max_s when free)")
+            if (ph.duration_min is not None and ph.duration_max is not None
+                    and ph.duration_min > ph.duration_max):
+                ctx.fail(path + ".duration_min_s", p["duration_min_s"],
+                         f"a minimum duration in s <= duration_max_s = {_fmt(p['duration_max_s'])}")
+        phases.append(ph)
+    return phases
+
+
+def _check_sequence(ctx, mission):
+    """Engines burn before they are dropped, are dropped once, and every engine burns somewhere."""
+    dropped, burnt = {}, set()
+    for k, ph in enumerate(mission.phases):
+        for n in ph.drop:
+            if n in dropped:
+                ctx.fail(f"phases[{k}].drop", ph.drop,
+                         f"engines not dropped before: {n!r} was dropped at the start of phase "
+                         f"{dropped[n]!r}")
+            if n not in burnt:
+                ctx.fail(f"phases[{k}].drop", ph.drop,
+                         f"engines that have burnt in an earlier phase: {n!r} has not")
+            dropped[n] = ph.name
+        for n in ph.engines:
+            if n in dropped:
+                ctx.fail(f"phases[{k}].engines", ph.engines,
+                         f"engines still attached: {n!r} was dropped at the start of phase "
+                         f"{dropped[n]!r}")
+            burnt.add(n)
+    for j, n in enumerate(mission.vehicle.engines):
+        if n not in burnt:
+            ctx.message(f"vehicle.engines[{j}]", f"engine {n!r} is not burnt in any phase "
+                        "(list it in some phase's engines, or remove it)")
+    if mission.type == "ascent" and not mission.burn_phases:
+        ctx.message("phases", "an ascent needs at least one burn phase")
+
+
+def _read_target(ctx, d, planet):
+    if "kind" not in d:
+        ctx.missing("target.kind", _TARGET_KIND.expected())
+    kind = _value(ctx, "target.kind", d["kind"], _TARGET_KIND)
+    keys = _TARGET_ELEMENT_KEYS if kind == "elements" else _TARGET_CIRCULAR_KEYS
+    other = _TARGET_CIRCULAR_KEYS if kind == "elements" else _TARGET_ELEMENT_KEYS
+    own = {k.key for k in keys}
+    other_keys = {k.key for k in other} - own
+
+    def hint(key):
+        return f" for kind = {kind!r}" if key in other_keys else ""
+
+    out = _table(ctx, d, "target", (_TARGET_KIND,) + keys, hint=hint)
+    target = Target(**out)
+    if kind == "circular":
+        target.a = planet.radius + target.altitude
+        target.e = 0.0
+    else:
+        rp = target.a * (1.0 - (target.e or 0.0))
+        if rp <= planet.radius:
+            ctx.fail("target.a_km", d["a_km"],
+                     f"an orbit above the planet: the perigee radius a (1 - e) = {rp / _KM:.6g} km "
+                     f"is inside the planet radius {planet.radius / _KM:.6g} km")
+    return target
+
+
+def _read_constraints(ctx, d, phases):
+    names = [p.name for p in phases]
+    out = _table(ctx, d, "constraints", _CONSTRAINT_KEYS,
+                 extra=("min_altitude_m", "burnout_alpha_max_deg", "stability"))
+    if "min_altitude_m" in d:
+        v = d["min_altitude_m"]
+        out["min_altitude"] = None if v == "off" else _value(ctx, "constraints.min_altitude_m", v,
+                                                            _MIN_ALT)
+    alpha = {}
+    if "burnout_alpha_max_deg" in d:
+        table = d["burnout_alpha_max_deg"]
+        if not isinstance(table, dict):
+            ctx.fail("constraints.burnout_alpha_max_deg", table,
+                     "a table of phase name = angle of attack in deg, e.g. { stage1 = 5.0 }")
+        for ph_name, v in table.items():
+            path = f"constraints.burnout_alpha_max_deg.{ph_name}"
+            _phase_ref(ctx, path, ph_name, names)
+            if phases[names.index(ph_name)].kind != "burn":
+                ctx.message(path, f"phase {ph_name!r} is a coast; burnout constraints need a burn")
+            alpha[ph_name] = _value(ctx, path, v, _BURNOUT_ALPHA)
+    out["burnout_alpha_max"] = alpha
+    stab = []
+    for j, s in enumerate(_array_of_tables(ctx, d, "constraints.stability",
+                                           expected="an array of tables [[constraints.stability]]")):
+        path = f"constraints.stability[{j}]"
+        vals = _table(ctx, s, path, _STABILITY_KEYS)
+        _phase_ref(ctx, path + ".phase", vals["phase"], names)
+        stab.append(Stability(**vals))
+    out["stability"] = stab
+    return Constraints(**out)
+
+
+def _phase_ref(ctx, path, name, names):
+    if name not in names:
+        close = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+        mean = f" (did you mean {close[0]!r}?)" if close else ""
+        ctx.fail(path, name, f"a phase name{mean}; phases are {', '.join(names)}")
+
+
+def _read_grid(ctx, d, names):
+    out = _table(ctx, d, "grid", _GRID_KEYS, extra=("segments", "refine"))
+    grid = Grid(**out)
+    if grid.transcription == "gauss-lobatto" and (grid.order < 3 or grid.order % 2 == 0):
+        ctx.fail("grid.order", grid.order, "an odd order >= 3 for transcription = \"gauss-lobatto\"")
+    if "segments" in d:
+        if not isinstance(d["segments"], dict):
+            ctx.fail("grid.segments", d["segments"],
+                     "a table of phase name = number of segments, e.g. { coast = 3 }")
+        for ph_name, v in d["segments"].items():
+            path = f"grid.segments.{ph_name}"
+            _phase_ref(ctx, path, ph_name, names)
+            grid.segments[ph_name] = _value(ctx, path, v, _SEGMENTS)
+    if "refine" in d:
+        r = d["refine"]
+        if (not isinstance(r, list) or not all(isinstance(x, int) and not isinstance(x, bool)
+                                               and x >= 1 for x in r)):
+            ctx.fail("grid.refine", r, "a list of segment counts >= 1, e.g. [20, 40]")
+        grid.refine = list(r)
+    return grid
+
+
+def _read_optimizer(ctx, d):
+    out = _table(ctx, d, "optimizer", _OPTIMIZER_KEYS, extra=("options",))
+    if "options" in d:
+        opts = d["options"]
+        if not isinstance(opts, dict):
+            ctx.fail("optimizer.options", opts, "a table of optimizer settings")
+        for key, v in opts.items():
+            if not isinstance(v, (str, int, float, bool)):
+                ctx.fail(f"optimizer.options.{key}", v, "a string, number or boolean")
+        out["options"] = dict(opts)
+    return Optimizer(**out)
+
+
+# ================================================================================================
+# Back to the file layout
+# ================================================================================================
+
+def _dump(obj, keys):
+    out = {}
+    for k in keys:
+        v = getattr(obj, k.attr)
+        if v is None:
+            continue
+        out[k.key] = v / k.scale if k.kind == "float" else (list(v) if k.kind == "names" else v)
+    return out
+
+
+def mission_to_dict(mission: Mission) -> dict:
+    """The mission in the file layout (unit-suffixed keys), derived values explicit.
+
+    JSON-serialisable; `mission_from_dict(mission_to_dict(m))` rebuilds `m` (up to rounding in the
+    unit conversions). `source` is not included.
+    """
+    engines = []
+    for e in mission.vehicle.engines.values():
+        row = _dump(e, _ENGINE_KEYS)
+        for key in ("propellant_kg", "dry_kg", "thrust_N", "exit_area_m2"):
+            row[key] /= e.count
+        engines.append(row)
+    vehicle = _dump(mission.vehicle, _VEHICLE_KEYS)
+    vehicle["engines"] = engines
+    t = mission.target
+    target = {"kind": t.kind}
+    target.update(_dump(t, _TARGET_ELEMENT_KEYS if t.kind == "elements" else _TARGET_CIRCULAR_KEYS))
+    c = mission.constraints
+    constraints = _dump(c, _CONSTRAINT_KEYS)
+    constraints["min_altitude_m"] = "off" if c.min_altitude is None else c.min_altitude
+    constraints["burnout_alpha_max_deg"] = {k: v / _DEG for k, v in c.burnout_alpha_max.items()}
+    constraints["stability"] = [_dump(s, _STABILITY_KEYS) for s in c.stability]
+    grid = _dump(mission.grid, _GRID_KEYS)
+    grid["segments"] = dict(mission.grid.segments)
+    grid["refine"] = list(mission.grid.refine)
+    optimizer = _dump(mission.optimizer, _OPTIMIZER_KEYS)
+    optimizer["options"] = dict(mission.optimizer.options)
+    return {
+        "mission": _dump(mission, _MISSION_KEYS),
+        "planet": _dump(mission.planet, _PLANET_KEYS),
+        "physics": _dump(mission.physics, _PHYSICS_KEYS),
+        "atmosphere": _dump(mission.atmosphere, _ATMOSPHERE_KEYS),
+        "msis": _dump(mission.msis, _MSIS_KEYS),
+        "wind": _dump(mission.wind, _WIND_KEYS),
+        "launch": _dump(mission.launch, _LAUNCH_KEYS),
+        "target": target,
+        "vehicle": vehicle,
+        "phases": [_dump(p, _PHASE_KEYS) for p in mission.phases],
+        "constraints": constraints,
+        "grid": grid,
+        "optimizer": optimizer,
+    }
