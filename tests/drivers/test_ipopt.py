@@ -1,0 +1,449 @@
+"""Tests of mdo_ascent.drivers.IpoptDriver and make_driver."""
+import importlib.util
+import os
+
+import numpy as np
+import openmdao.api as om
+import pytest
+from openmdao.core.analysis_error import AnalysisError
+from openmdao.utils.assert_utils import assert_near_equal
+
+from mdo_ascent.drivers import IpoptDriver, make_driver
+from mdo_ascent.drivers.ipopt import DEFAULT_OPT_SETTINGS
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _bench():
+    """The bench/drivers.py module (problem builders shared with the benchmark)."""
+    path = os.path.join(HERE, '..', '..', 'bench', 'drivers.py')
+    spec = importlib.util.spec_from_file_location('bench_drivers', path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    """OpenMDAO writes <name>_out dirs and coloring files in the working directory."""
+    monkeypatch.chdir(tmp_path)
+
+
+# ----------------------------------------------------------------------------------------------
+# Hock-Schittkowski 71
+# ----------------------------------------------------------------------------------------------
+HS71_F = 17.0140173
+HS71_X = np.array([1.0, 4.74299963, 3.82114998, 1.37940829])
+
+
+class HS71(om.ExplicitComponent):
+    """min x0 x3 (x0+x1+x2) + x2 s.t. prod(x) >= 25, sum(x^2) = 40, 1 <= x <= 5."""
+
+    def setup(self):
+        self.add_input('x', np.ones(4))
+        self.add_output('f')
+        self.add_output('g1')
+        self.add_output('g2')
+        self.declare_partials('*', '*')
+
+    def compute(self, inputs, outputs):
+        x = inputs['x']
+        outputs['f'] = x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2]
+        outputs['g1'] = np.prod(x)
+        outputs['g2'] = np.sum(x ** 2)
+
+    def compute_partials(self, inputs, J):
+        x = inputs['x']
+        s = x[0] + x[1] + x[2]
+        J['f', 'x'] = [x[3] * s + x[0] * x[3], x[0] * x[3], x[0] * x[3] + 1.0, x[0] * s]
+        J['g1', 'x'] = [np.prod(np.delete(x, k)) for k in range(4)]
+        J['g2', 'x'] = 2.0 * x
+
+
+def hs71_problem(name, driver=None, scaled=False):
+    p = om.Problem(name=name, reports=False)
+    p.model.add_subsystem('c', HS71(), promotes=['*'])
+    if scaled:
+        # driver scaling on every kind of variable: the optimum must not move
+        p.model.add_design_var('x', lower=1.0, upper=5.0, ref0=0.5, ref=6.0)
+        p.model.add_objective('f', ref=20.0, ref0=1.0)
+        p.model.add_constraint('g1', lower=25.0, ref=100.0)
+        p.model.add_constraint('g2', equals=40.0, scaler=0.1, adder=3.0)
+    else:
+        p.model.add_design_var('x', lower=1.0, upper=5.0)
+        p.model.add_objective('f')
+        p.model.add_constraint('g1', lower=25.0)
+        p.model.add_constraint('g2', equals=40.0)
+    p.driver = driver if driver is not None else IpoptDriver(print_results=False)
+    p.setup()
+    p.set_val('x', [1.0, 5.0, 5.0, 1.0])
+    return p
+
+
+@pytest.mark.parametrize('scaled', [False, True])
+def test_hs71_optimum(scaled):
+    p = hs71_problem(f'hs71_{scaled}', scaled=scaled)
+    p.driver.opt_settings['tol'] = 1e-9
+    result = p.run_driver()
+    assert result.success
+    assert p.driver.ipopt_status == 0
+    assert 'success' in p.driver.ipopt_message.lower()
+    assert 0 < p.driver.ipopt_iterations < 50
+    assert_near_equal(p.get_val('f')[0], HS71_F, 1e-7)
+    assert_near_equal(p.get_val('x'), HS71_X, 1e-6)
+    assert p.get_val('g1')[0] >= 25.0 - 1e-6
+    assert_near_equal(p.get_val('g2')[0], 40.0, 1e-8)
+
+
+def test_hs71_caching_one_model_run_per_point():
+    """IPOPT's separate f/g/grad/jac callbacks must not rerun the model at the same point."""
+    p = hs71_problem('hs71_cache')
+    counts = {'compute': 0}
+    comp = p.model.c
+    orig = comp.compute
+
+    def counted(inputs, outputs):
+        counts['compute'] += 1
+        orig(inputs, outputs)
+
+    comp.compute = counted
+    p.run_driver()
+    drv = p.driver
+    # each model run is a distinct design point (plus the initial and, at most, the final run)
+    assert counts['compute'] <= drv._n_obj_evals + 2
+    # one total-derivative computation per Jacobian point, never more than model runs
+    assert drv._n_jac_evals <= drv._n_obj_evals + 1
+    assert drv.result.model_evals == counts['compute']
+
+
+class Chain(om.ExplicitComponent):
+    """f = sum((x - 1)^2) + 0.1 sum(x), c_i = x_i^2 - x_{i+1} (sparse constraint Jacobian)."""
+
+    def initialize(self):
+        self.options.declare('n', types=int, desc='number of variables')
+
+    def setup(self):
+        n = self.options['n']
+        self.add_input('x', np.full(n, 2.0))
+        self.add_output('f')
+        self.add_output('c', np.zeros(n - 1))
+        self.declare_partials('f', 'x')
+        ar = np.arange(n - 1)
+        self.declare_partials('c', 'x', rows=np.r_[ar, ar], cols=np.r_[ar, ar + 1])
+
+    def compute(self, inputs, outputs):
+        x = inputs['x']
+        outputs['f'] = np.sum((x - 1.0) ** 2)
+        outputs['c'] = x[:-1] ** 2 - x[1:]
+
+    def compute_partials(self, inputs, J):
+        x = inputs['x']
+        J['f', 'x'] = 2.0 * (x - 1.0)
+        J['c', 'x'] = np.r_[2.0 * x[:-1], -np.ones(x.size - 1)]
+
+
+def test_jacobian_structure_is_sparse_and_unique():
+    """Structure from coloring: only true nonzeros, no duplicate (row, col) pairs."""
+    n = 30
+    p = om.Problem(name='chain_struct', reports=False)
+    p.model.add_subsystem('c', Chain(n=n), promotes=['*'])
+    p.model.add_design_var('x', lower=0.0, upper=5.0)
+    p.model.add_objective('f')
+    p.model.add_constraint('c', equals=0.0)
+    p.driver = IpoptDriver(print_results=False)
+    p.setup()
+    p.run_driver()
+    drv = p.driver
+    rows, cols = drv.jacobianstructure()
+    assert rows.dtype == np.int32 and cols.dtype == np.int32
+    pairs = rows.astype(np.int64) * drv._n + cols
+    assert np.unique(pairs).size == pairs.size
+    # chain constraints c_i = x_i^2 - x_{i+1}: two nonzeros per row
+    assert rows.size == 2 * (n - 1)
+    assert p.driver.result.success
+    assert_near_equal(p.get_val('x'), np.ones(n), 1e-5)
+
+
+# ----------------------------------------------------------------------------------------------
+# linear constraints
+# ----------------------------------------------------------------------------------------------
+class Quad(om.ExplicitComponent):
+    def setup(self):
+        self.add_input('x', np.zeros(3))
+        self.add_output('f')
+        self.add_output('lin', np.zeros(2))
+        self.add_output('nl')
+        self.declare_partials('f', 'x')
+        self.declare_partials('lin', 'x', val=np.array([[1.0, 1.0, 1.0], [1.0, -1.0, 0.0]]))
+        self.declare_partials('nl', 'x')
+        self.lin_partials_calls = 0
+
+    def compute(self, inputs, outputs):
+        x = inputs['x']
+        outputs['f'] = np.sum((x - np.array([1.0, 2.0, 4.0])) ** 2)
+        outputs['lin'] = [x[0] + x[1] + x[2], x[0] - x[1]]
+        outputs['nl'] = x[2] ** 2
+
+    def compute_partials(self, inputs, J):
+        x = inputs['x']
+        J['f', 'x'] = 2.0 * (x - np.array([1.0, 2.0, 4.0]))
+        J['nl', 'x'] = [0.0, 0.0, 2.0 * x[2]]
+
+
+def test_linear_constraints():
+    """min |x - (1,2,4)|^2 s.t. sum(x) = 3, x0 - x1 in [-0.5, 0.5] (linear), x2^2 <= 4."""
+    p = om.Problem(name='lincons', reports=False)
+    p.model.add_subsystem('c', Quad(), promotes=['*'])
+    p.model.add_design_var('x', lower=-10.0, upper=10.0, ref=2.0)
+    p.model.add_objective('f')
+    p.model.add_constraint('lin', indices=[0], alias='sum', equals=3.0, linear=True)
+    p.model.add_constraint('lin', indices=[1], alias='diff', lower=-0.5, upper=0.5,
+                           linear=True, ref=0.5)
+    p.model.add_constraint('nl', upper=4.0)
+    p.driver = IpoptDriver(print_results=False)
+    p.driver.opt_settings['tol'] = 1e-10
+    p.setup()
+    p.run_driver()
+    assert p.driver.result.success
+    # KKT by hand: x2 = 2 (nl active, multiplier 0.5), x0 + x1 = 1, x0 - x1 = -0.5 (active,
+    # multiplier -0.5), sum multiplier 2 -> x = (0.25, 0.75, 2)
+    assert_near_equal(p.get_val('x'), [0.25, 0.75, 2.0], 1e-6)
+    # linear Jacobian computed once: the linear _TotalJacInfo exists and the IPOPT rows for
+    # the linear constraints hold the constant coefficients (scaled: dv ref 2, diff ref 0.5)
+    drv = p.driver
+    assert drv._total_jac_linear is not None
+    assert drv._m == 3 and drv._m_nl == 1
+    A = np.zeros((drv._m, drv._n))
+    A[drv._struct_rows, drv._struct_cols] = drv._jac_buffer
+    assert_near_equal(A[1], [2.0, 2.0, 2.0], 1e-12)
+    assert_near_equal(A[2], [4.0, -4.0, 0.0], 1e-12)
+
+
+# ----------------------------------------------------------------------------------------------
+# failures
+# ----------------------------------------------------------------------------------------------
+class Fragile(om.ExplicitComponent):
+    """f = (x - 3)^2, raising AnalysisError for x > x_fail (IPOPT must back off, not crash)."""
+
+    def initialize(self):
+        self.options.declare('x_fail', default=3.5, desc='model fails above this x')
+
+    def setup(self):
+        self.add_input('x', 0.0)
+        self.add_output('f')
+        self.add_output('g')
+        self.declare_partials('*', 'x')
+        self.failures = 0
+
+    def compute(self, inputs, outputs):
+        x = inputs['x'][0]
+        if x > self.options['x_fail']:
+            self.failures += 1
+            raise AnalysisError(f'x = {x} is outside the model range')
+        outputs['f'] = (x - 3.0) ** 2
+        outputs['g'] = x
+
+    def compute_partials(self, inputs, J):
+        J['f', 'x'] = 2.0 * (inputs['x'] - 3.0)
+        J['g', 'x'] = 1.0
+
+
+def fragile_problem(name, x_fail, x0):
+    p = om.Problem(name=name, reports=False)
+    p.model.add_subsystem('c', Fragile(x_fail=x_fail), promotes=['*'])
+    p.model.add_design_var('x', lower=-100.0, upper=100.0)
+    p.model.add_objective('f', ref=0.01)   # large first step: IPOPT overshoots into x > x_fail
+    p.model.add_constraint('g', lower=-50.0)
+    p.driver = IpoptDriver(print_results=False)
+    p.setup()
+    p.set_val('x', x0)
+    return p
+
+
+def test_analysis_error_is_a_failed_evaluation():
+    p = fragile_problem('fragile', x_fail=3.2, x0=-20.0)
+    result = p.run_driver()
+    assert p.model.c.failures > 0, 'test did not exercise the failure path'
+    assert result.success
+    assert_near_equal(p.get_val('x')[0], 3.0, 1e-6)
+
+
+def test_analysis_error_everywhere_fails_cleanly():
+    p = fragile_problem('fragile_all', x_fail=-1e9, x0=0.0)
+    result = p.run_driver()
+    assert not result.success
+    assert p.driver.fail
+    assert p.driver.ipopt_status not in (0, 1)
+
+
+def test_run_driver_reports_failure_on_iteration_limit():
+    p = hs71_problem('hs71_maxiter')
+    p.driver.opt_settings['max_iter'] = 2
+    result = p.run_driver()
+    assert result.success is False
+    assert p.driver.ipopt_status == -1
+    assert p.driver.result.exit_status == 'FAIL: Maximum_Iterations_Exceeded'
+    assert 'iteration' in p.driver.ipopt_message.lower()
+
+
+def test_infeasible_problem_reports_failure():
+    p = om.Problem(name='infeasible', reports=False)
+    p.model.add_subsystem('c', HS71(), promotes=['*'])
+    p.model.add_design_var('x', lower=1.0, upper=2.0)
+    p.model.add_objective('f')
+    p.model.add_constraint('g2', equals=40.0)   # sum x^2 <= 16 < 40 in the box
+    p.driver = IpoptDriver(print_results=False)
+    p.setup()
+    result = p.run_driver()
+    assert not result.success
+    assert p.driver.ipopt_status == 2
+
+
+def test_python_exception_in_model_propagates():
+    class Broken(om.ExplicitComponent):
+        def setup(self):
+            self.add_input('x', 1.0)
+            self.add_output('f')
+            self.declare_partials('f', 'x')
+
+        def compute(self, inputs, outputs):
+            if inputs['x'][0] != 1.0:
+                raise ZeroDivisionError('boom')
+            outputs['f'] = inputs['x'] ** 2
+
+        def compute_partials(self, inputs, J):
+            J['f', 'x'] = 2 * inputs['x']
+
+    p = om.Problem(name='broken', reports=False)
+    p.model.add_subsystem('c', Broken(), promotes=['*'])
+    p.model.add_design_var('x', lower=-3.0, upper=3.0)
+    p.model.add_objective('f')
+    p.driver = IpoptDriver(print_results=False)
+    p.setup()
+    with pytest.raises(ZeroDivisionError):
+        p.run_driver()
+
+
+def test_bad_option_type_is_explained():
+    p = hs71_problem('hs71_badopt')
+    p.driver.opt_settings['tol'] = 0   # int for a float option
+    with pytest.raises(TypeError, match='0.0, not 0'):
+        p.run_driver()
+
+
+# ----------------------------------------------------------------------------------------------
+# recording
+# ----------------------------------------------------------------------------------------------
+def test_recording_driver_cases():
+    p = hs71_problem('hs71_rec')
+    rec_file = 'hs71_cases.sql'
+    p.driver.add_recorder(om.SqliteRecorder(rec_file))
+    p.driver.recording_options['includes'] = ['*']
+    p.setup()
+    p.set_val('x', [1.0, 5.0, 5.0, 1.0])
+    p.run_driver()
+    p.cleanup()
+    cr = om.CaseReader(p.get_outputs_dir() / rec_file)
+    cases = cr.list_cases('driver', out_stream=None)
+    assert len(cases) == p.driver.iter_count
+    assert len(cases) >= p.driver.ipopt_iterations
+    first = cr.get_case(cases[0])
+    last = cr.get_case(cases[-1])
+    assert_near_equal(first.get_design_vars()['x'], [1.0, 5.0, 5.0, 1.0], 1e-12)
+    assert_near_equal(last.get_objectives()['f'][0], HS71_F, 1e-6)
+    assert_near_equal(last.get_val('x'), p.get_val('x'), 1e-12)
+
+
+# ----------------------------------------------------------------------------------------------
+# make_driver
+# ----------------------------------------------------------------------------------------------
+def test_make_driver():
+    drv = make_driver()
+    assert isinstance(drv, IpoptDriver)
+    drv = make_driver('ipopt', opt_settings={'max_iter': 7}, hessian='limited-memory')
+    assert drv.opt_settings == {'max_iter': 7}
+    slsqp = make_driver('slsqp', maxiter=50)
+    assert isinstance(slsqp, om.ScipyOptimizeDriver)
+    assert slsqp.options['optimizer'] == 'SLSQP' and slsqp.options['maxiter'] == 50
+    with pytest.raises(ValueError, match='unknown driver'):
+        make_driver('cobyla-ish')
+
+
+def test_make_driver_pyoptsparse_missing():
+    try:
+        import pyoptsparse  # noqa: F401
+        pytest.skip('pyoptsparse is installed')
+    except ImportError:
+        pass
+    for name in ('pyoptsparse:SNOPT', 'pyoptsparse:IPOPT'):
+        with pytest.raises(ImportError, match='pyoptsparse'):
+            make_driver(name)
+
+
+def test_make_driver_slsqp_solves_hs71():
+    p = hs71_problem('hs71_slsqp', driver=make_driver('slsqp', disp=False, tol=1e-10))
+    p.run_driver()
+    assert_near_equal(p.get_val('f')[0], HS71_F, 1e-6)
+
+
+def test_default_settings_are_typed():
+    """Every default IPOPT option has the Python type IPOPT expects (checked by cyipopt)."""
+    import cyipopt
+
+    class Tiny:
+        def objective(self, x):
+            return float(x[0] ** 2)
+
+        def gradient(self, x):
+            return 2 * x
+
+    nlp = cyipopt.Problem(n=1, m=0, problem_obj=Tiny(), lb=[-1.0], ub=[1.0])
+    for key, val in DEFAULT_OPT_SETTINGS.items():
+        nlp.add_option(key, val)
+    nlp.close()
+
+
+# ----------------------------------------------------------------------------------------------
+# Dymos
+# ----------------------------------------------------------------------------------------------
+def test_dymos_brachistochrone():
+    import dymos as dm
+    from dymos.examples.brachistochrone import BrachistochroneODE
+
+    p = om.Problem(model=om.Group(), name='brach_ipopt', reports=False)
+    p.driver = IpoptDriver(print_results=False)
+    traj = p.model.add_subsystem('traj', dm.Trajectory())
+    phase = traj.add_phase('phase0', dm.Phase(ode_class=BrachistochroneODE,
+                                              transcription=dm.Radau(num_segments=10)))
+    phase.set_time_options(fix_initial=True, duration_bounds=(0.5, 10))
+    phase.add_state('x', fix_initial=True, fix_final=True)
+    phase.add_state('y', fix_initial=True, fix_final=True)
+    phase.add_state('v', fix_initial=True, fix_final=False)
+    phase.add_control('theta', continuity=True, rate_continuity=True, units='deg',
+                      lower=0.01, upper=179.9)
+    phase.add_parameter('g', units='m/s**2', val=9.80665, opt=False)
+    phase.add_objective('time', loc='final', scaler=10)
+    p.model.linear_solver = om.DirectSolver()
+    p.setup()
+    phase.set_time_val(initial=0.0, duration=2.0)
+    phase.set_state_val('x', [0, 10])
+    phase.set_state_val('y', [10, 5])
+    phase.set_state_val('v', [0, 9.9])
+    phase.set_control_val('theta', [5, 100.5])
+    result = p.run_driver()
+    assert result.success
+    assert_near_equal(p.get_val('traj.phase0.timeseries.time')[-1, 0], 1.8016, 1e-3)
+    # the Jacobian handed to IPOPT is sparse
+    rows, _ = p.driver.jacobianstructure()
+    assert rows.size < 0.2 * p.driver._m * p.driver._n
+
+
+def test_dymos_ssto():
+    """Dymos SSTO example (has a linear boundary constraint), t_f about 143 s."""
+    p = _bench().build_ssto(IpoptDriver(print_results=False), num_segments=8, name='ssto_ipopt')
+    result = p.run_driver()
+    assert result.success
+    assert p.driver._lin_cons, 'example should exercise the linear-constraint path'
+    assert_near_equal(p.get_val('traj.phase0.timeseries.time')[-1, 0], 143.0, 0.05)
+    assert_near_equal(p.get_val('traj.phase0.timeseries.y')[-1, 0], 1.85e5, 1e-5)
+    assert_near_equal(p.get_val('traj.phase0.timeseries.vx')[-1, 0], 7796.6961, 1e-5)
