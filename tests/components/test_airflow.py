@@ -91,7 +91,7 @@ def test_q_and_mach_hand_values():
     assert_allclose(out["alpha"], [90 * DEG], rtol=1e-12)
 
 
-@pytest.mark.filterwarnings("ignore:.*zero derivatives")   # q, mach, alpha are stationary at V_tot = 0
+@pytest.mark.filterwarnings("ignore::openmdao.utils.om_warnings.DerivativesWarning")   # q, mach, alpha are stationary at V_tot = 0
 def test_zero_relative_airspeed_eps_v_finite_d_zero_alpha_90deg_l_along_u_and_partials():
     # lift-off without wind: v = v_air = omega x r exactly
     r = np.array([[6378137.0, 0.0, 0.0], [4e6, 4e6, 2e6]])
