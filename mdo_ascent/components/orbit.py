@@ -1,4 +1,4 @@
-"""Orbital elements of an ECI state (r, v): the terminal conditions of an ascent (seed sec. II.C).
+"""Orbital elements of an ECI state (r, v): the terminal conditions of an ascent (seed sec. II.C, Boundary Conditions).
 
 Which outputs to constrain, by target
 -------------------------------------

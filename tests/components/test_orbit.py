@@ -225,3 +225,27 @@ def test_bad_mu(mu):
 def test_rv_from_elements_bad_p():
     with pytest.raises(ValueError, match="p = a"):
         rv_from_elements(-7e6, 0.5, 0.1, 0.0, 0.0, 0.0, MU)
+
+
+def _rank(rows):
+    """Numerical rank of stacked Jacobian rows (each (6,) wrt [r, v]), columns scaled to O(1)."""
+    J = np.array(rows) * np.array([C.WGS84_A] * 3 + [1e4] * 3)
+    J = J / np.max(np.abs(J), axis=1, keepdims=True)
+    s = np.linalg.svd(J, compute_uv=False)
+    return int(np.sum(s > 1e-9 * s[0]))
+
+
+def test_constraint_sets_of_the_docstring():
+    """h_vec + 2 components of e_vec: 5 independent conditions; the 3rd component adds nothing.
+    Circular: r_mag, v_mag, fpa, i are 4 independent conditions; h_vec + r_mag + fpa are 5."""
+    r, v = rv_from_elements(2.4e7, 0.7, np.radians(28.5), 1.0, 2.5, 0.3, MU)
+    _, der = _orbit(r[None, :], v[None, :], MU, jac=True)
+    h, ev = der["h_vec"][0], der["e_vec"][0]
+    assert _rank([*h, ev[0], ev[1]]) == 5
+    assert _rank([*h, ev[0], ev[1], ev[2]]) == 5          # 6 conditions, rank 5: degenerate
+    assert _rank([der[k][0] for k in ("a", "e", "i", "raan", "argp")]) == 5
+
+    r, v = rv_from_elements(6.6e6, 0.0, np.radians(51.6), 1.0, 0.0, 2.0, MU)
+    _, der = _orbit(r[None, :], v[None, :], MU, jac=True)
+    assert _rank([der[k][0] for k in ("r_mag", "v_mag", "fpa", "i")]) == 4
+    assert _rank([*der["h_vec"][0], der["r_mag"][0], der["fpa"][0]]) == 5
