@@ -109,7 +109,8 @@ class TableWindProfile(WindProfile):
     speed and direction are held at the bottom sample values. So that the optimizer sees no kink, the
     profile goes from the spline end (value and slope) to each constant (zero slope) along a C1 cubic
     Hermite over a band of width ``blend_m`` beyond the end sample: the constants are exact from
-    ``blend_m`` past the end samples onwards, the splines exact within the table.
+    ``blend_m`` past the end samples onwards, the splines exact within the table. (Within a band the
+    Hermite may overshoot the two end values by up to 4/27 * blend_m * |end slope|.)
     """
 
     def __init__(self, alt_m, speed_m_s, direction_deg, convention="from", blend_m=1000.0):
@@ -118,7 +119,8 @@ class TableWindProfile(WindProfile):
         spd = np.asarray(speed_m_s, dtype=float)
         dirn = np.asarray(direction_deg, dtype=float)
         if not (alt.ndim == spd.ndim == dirn.ndim == 1 and alt.size == spd.size == dirn.size):
-            raise ValueError("TableWindProfile: alt_m, speed_m_s and direction_deg must be 1-D of equal length")
+            raise ValueError("TableWindProfile: alt_m, speed_m_s and direction_deg must be 1-D, of equal "
+                             "length")
         if alt.size < 4:
             raise ValueError("TableWindProfile: at least 4 samples are needed")
         if not (np.all(np.isfinite(alt)) and np.all(np.isfinite(spd)) and np.all(np.isfinite(dirn))):

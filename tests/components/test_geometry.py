@@ -30,6 +30,7 @@ def test_altitude_values_hand_calc():
                              [3.0e6, 4.0e6, 12.0e6]]))
     p.run_model()
     assert_allclose(p.get_val("h"), [1000.0, 250e3, 13.0e6 - C.WGS84_A], rtol=0, atol=1e-8)
+    assert_allclose(altitude(np.array([3.0, 4.0, 12.0]), radius=10.0), 3.0)  # the plain function
 
 
 def test_altitude_radius_option_and_validation():
@@ -83,7 +84,8 @@ def test_local_frame_orthonormal_and_oriented():
     # finite on the polar axis
     e, n, u = local_frame(np.array([[0.0, 0.0, C.WGS84_A]]))
     de, dn = local_frame_jacobian(np.array([[0.0, 0.0, C.WGS84_A]]))
-    assert np.all(np.isfinite(e)) and np.all(np.isfinite(n)) and np.all(np.isfinite(de)) and np.all(np.isfinite(dn))
+    for a in (e, n, de, dn):
+        assert np.all(np.isfinite(a))
 
 
 def test_local_frame_jacobian_complex_step():
