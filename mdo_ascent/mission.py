@@ -277,6 +277,10 @@ def propellant_schedule(mission: Mission) -> list:
 _REL_TOL = 1e-6     # relative propellant tolerance for "burns more than it carries" (rounding of I_sp)
 
 
+def _clip(x, tiny):
+    return 0.0 if x <= tiny else x
+
+
 def _schedule(mission, ctx, resolve=False):
     """Walk the phases, carrying propellant bounds. With `ctx` check the durations against the
     propellant carried (MissionError), and with `resolve` fill in burn phases' missing duration_max."""
@@ -326,8 +330,9 @@ def _schedule(mission, ctx, resolve=False):
                              f"{max(hi[n], 0.0):.6g} kg left at the start of phase {ph.name!r}, "
                              f"enough for {max(hi[n], 0.0) / md:.6g} s at {md:.6g} kg/s, but this "
                              f"phase burns {md * dmin:.6g} kg")
-            hi[n] = max(hi[n] - md * dmin, 0.0)
-            lo[n] = max(lo[n] - md * dmax, 0.0)
+            tiny = _REL_TOL * engines[n].propellant_mass      # rounding residue: depleted
+            hi[n] = _clip(hi[n] - md * dmin, tiny)
+            lo[n] = _clip(lo[n] - md * dmax, tiny)
 
         def mass(prop):
             return mission.vehicle.payload_mass + sum(engines[n].dry_mass + prop[n] for n in attached)
@@ -502,14 +507,15 @@ _VEHICLE_KEYS = (
 _ENGINE_KEYS = (
     _s("name", "name", "an engine name", required=True),
     _i("count", "count", "a number of identical units", lo=1, hi=100),
-    _f("propellant_kg", "propellant_mass", "a propellant mass in kg (per unit)", lo=0,
+    _f("propellant_kg", "propellant_mass", "a propellant mass in kg (per unit, see count)", lo=0,
        lo_open=True, required=True),
-    _f("dry_kg", "dry_mass", "a dry mass in kg (per unit)", lo=0, required=True),
-    _f("thrust_N", "thrust", "a design thrust in N (per unit)", lo=0, lo_open=True, required=True),
+    _f("dry_kg", "dry_mass", "a dry mass in kg (per unit, see count)", lo=0, required=True),
+    _f("thrust_N", "thrust", "a design thrust in N (per unit, see count)", lo=0, lo_open=True,
+       required=True),
     _f("isp_s", "isp_vac", "a vacuum specific impulse in s", lo=0, hi=1e4, lo_open=True,
        required=True),
     _f("p_design_Pa", "p_design", "the design ambient pressure in Pa", lo=0, hi=2e5),
-    _f("exit_area_m2", "exit_area", "a nozzle exit area in m^2 (per unit)", lo=0, hi=1e3),
+    _f("exit_area_m2", "exit_area", "a nozzle exit area in m^2 (per unit, see count)", lo=0, hi=1e3),
 )
 _PHASE_KEYS = (
     _s("name", "name", "a phase name", required=True),
@@ -587,7 +593,7 @@ def _value(ctx, path, value, k):
         if not isinstance(value, str):
             ctx.fail(path, value, f"a string: {k.expected()}")
         if k.kind == "choice" and value not in k.choices:
-            close = difflib.get_close_matches(value, k.choices, n=1, cutoff=0.6)
+            close = difflib.get_close_matches(value, k.choices, n=1, cutoff=0.5)
             mean = f" (did you mean {close[0]!r}?)" if close else ""
             ctx.fail(path, value, k.expected() + mean)
         return value
@@ -683,7 +689,8 @@ def mission_from_dict(d: dict, source: Optional[str] = None) -> Mission:
     launch = LaunchSite(**_table(ctx, _subtable(ctx, d, "launch", True,
                                                 "a table [launch] with latitude_deg, longitude_deg"),
                                  "launch", _LAUNCH_KEYS))
-    vehicle = _read_vehicle(ctx, _subtable(ctx, d, "vehicle", True, "a table [vehicle]"))
+    vehicle = _read_vehicle(ctx, _subtable(ctx, d, "vehicle", True, "a table [vehicle]"),
+                            head.get("type", "ascent"))
     phases = _read_phases(ctx, d, vehicle)
     names = [p.name for p in phases]
     target = _read_target(ctx, _subtable(ctx, d, "target", True,
@@ -726,10 +733,13 @@ def _read_wind(ctx, d, source):
     return WindOptions(**out)
 
 
-def _read_vehicle(ctx, d):
+def _read_vehicle(ctx, d, mission_type):
     out = _table(ctx, d, "vehicle", _VEHICLE_KEYS, extra=("engines",))
-    raw = _array_of_tables(ctx, d, "vehicle.engines", True,
-                           "an array of tables [[vehicle.engines]] (at least one engine)")
+    need = mission_type == "ascent"
+    expected = "an array of tables [[vehicle.engines]] (at least one engine for an ascent)"
+    raw = _array_of_tables(ctx, d, "vehicle.engines", need, expected)
+    if need and not raw:
+        ctx.fail("vehicle.engines", raw, expected)
     engines = {}
     for j, e in enumerate(raw):
         path = f"vehicle.engines[{j}]"
