@@ -1,0 +1,220 @@
+"""The ``mdo-ascent`` command (also ``python -m mdo_ascent``): a thin layer over mission, trajectory, results.
+
+Exit codes of ``mdo-ascent run``:
+
+* 0: the optimisation converged;
+* 2: the mission file is bad (one line on stderr naming the key), or the vehicle cannot fly the
+  mission ("insufficient performance": verdict, best constraint violation, worst constraint);
+* 1: the run failed otherwise (optimizer failure without an infeasibility verdict); results are
+  still written.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import re
+import sys
+import traceback
+from pathlib import Path
+
+OPTIMIZERS = ("ipopt", "slsqp", "pyoptsparse:SNOPT", "pyoptsparse:IPOPT")
+INSUFFICIENT = "insufficient performance"
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _err(msg):
+    print(f"mdo-ascent: {msg}", file=sys.stderr)
+
+
+def _one_line(text):
+    return " ".join(str(text).split())
+
+
+def _positive_int(text):
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return n
+
+
+def default_out_dir(mission_name):
+    """results/<mission name>/ with characters unsafe in a file name replaced by '_'."""
+    safe = re.sub(r"[^A-Za-z0-9._-]+", "_", mission_name).strip("._") or "mission"
+    return Path("results") / safe
+
+
+# --- progress ---------------------------------------------------------------------------------
+
+def _fmt(x):
+    try:
+        return f"{float(x):.6e}"
+    except (TypeError, ValueError):
+        return "-" if x is None else str(x)
+
+
+def print_progress(*args, **kwargs):
+    """Progress callback for trajectory.solve: one line per iteration.
+
+    Accepts either one mapping (keys ``iteration``, ``objective``, ``infeasibility``, optional
+    ``stage``/``message``), keyword arguments with those names, or positional
+    ``(iteration, objective, infeasibility)``.
+    """
+    if len(args) == 1 and isinstance(args[0], dict):
+        info = dict(args[0])
+    else:
+        info = dict(zip(("iteration", "objective", "infeasibility"), args))
+    info.update(kwargs)
+    if "message" in info and "iteration" not in info:
+        print(f"  {info['message']}", flush=True)
+        return
+    stage = f"[{info['stage']}] " if info.get("stage") is not None else ""
+    print(f"  {stage}iter {info.get('iteration', '-'):>5}  objective {_fmt(info.get('objective'))}"
+          f"  infeasibility {_fmt(info.get('infeasibility'))}", flush=True)
+
+
+# --- reports ----------------------------------------------------------------------------------
+
+def _num(x, fmt):
+    return "n/a" if x is None else format(x, fmt)
+
+
+def format_summary(summary, out_dir):
+    """Short human summary of summary.json content."""
+    t = summary.get("terminal") or {}
+    s = summary.get("simulate_terminal_error") or {}
+    lines = [
+        f"mission      {summary['mission']}: {'converged' if summary['converged'] else 'NOT converged'}"
+        + (f" ({summary['message']})" if summary.get("message") else ""),
+        f"final mass   {_num(summary.get('final_mass_kg'), '.1f')} kg",
+        f"final time   {_num(summary.get('final_time_s'), '.2f')} s"
+        f"   ({summary.get('nlp_iterations')} NLP iterations, {_num(summary.get('wall_time_s'), '.1f')} s wall)",
+        f"orbit        h {_num(t.get('altitude_km'), '.2f')} km, a {_num(t.get('a_km'), '.2f')} km,"
+        f" e {_num(t.get('e'), '.5f')}, i {_num(t.get('i_deg'), '.3f')} deg,"
+        f" RAAN {_num(t.get('raan_deg'), '.3f')} deg, argp {_num(t.get('argp_deg'), '.3f')} deg",
+    ]
+    if s:
+        lines.append("simulate err " + ", ".join(f"{k} {_fmt(v)}" for k, v in s.items()))
+    lines.append(f"results in   {out_dir}")
+    return "\n".join(lines)
+
+
+def format_infeasibility(report):
+    """The 'cannot fly this mission' report."""
+    lines = [f"verdict: {report.get('verdict')}",
+             f"best constraint violation reached: {_fmt(report.get('max_violation'))}",
+             f"worst constraint: {report.get('worst_constraint')}"]
+    for d in report.get("details") or []:
+        lines.append(f"  {d}")
+    return "\n".join(lines)
+
+
+# --- run --------------------------------------------------------------------------------------
+
+def _apply_overrides(mission, args):
+    if args.optimizer is not None:
+        mission = dataclasses.replace(
+            mission, optimizer=dataclasses.replace(mission.optimizer, name=args.optimizer))
+    if args.segments is not None:
+        mission = dataclasses.replace(
+            mission, grid=dataclasses.replace(mission.grid, num_segments=args.segments, segments={}, refine=[]))
+    return mission
+
+
+def _n2_problem(solution, mission, args):
+    """The problem for n2.html: one parked in solution.extra['problem'], else a freshly set-up one."""
+    if args.no_n2:
+        return None
+    problem = solution.extra.get("problem")
+    if problem is not None:
+        return problem
+    try:
+        from .trajectory import build_problem
+        return build_problem(mission, name=f"{default_out_dir(mission.name).name}_n2")
+    except Exception as err:  # noqa: BLE001 - the diagram must not cost the run's results
+        _err(f"warning: no n2 diagram ({type(err).__name__}: {_one_line(err)})")
+        return None
+
+
+def cmd_run(args):
+    from .mission import MissionError, load_mission
+    from .results import read_summary, write_results
+
+    try:
+        mission = load_mission(args.mission)
+    except (MissionError, OSError) as err:
+        msg = _one_line(err)
+        _err(f"error: {msg}" if str(args.mission) in msg else f"error: {args.mission}: {msg}")
+        return EXIT_BAD_INPUT
+    mission = _apply_overrides(mission, args)
+    from . import trajectory            # after the mission check: a bad file fails fast
+    out_dir = Path(args.out) if args.out else default_out_dir(mission.name)
+
+    print(f"mdo-ascent: {mission.name}: optimizer {mission.optimizer.name}, "
+          f"{mission.grid.num_segments} segments per phase", flush=True)
+    try:
+        solution = trajectory.solve(mission, progress=None if args.quiet else print_progress)
+    except Exception:  # noqa: BLE001 - report and exit 1, as a command should
+        traceback.print_exc()
+        _err("the optimisation raised an error; no results written")
+        return EXIT_FAILED
+
+    try:
+        out = write_results(solution, out_dir, mission=mission, problem=_n2_problem(solution, mission, args))
+    except Exception as err:  # noqa: BLE001
+        _err(f"error: cannot write the results to {out_dir}: {type(err).__name__}: {_one_line(err)}")
+        return EXIT_FAILED
+    print(format_summary(read_summary(out), out))
+    if solution.converged:
+        return EXIT_OK
+    report = solution.infeasibility or {}
+    if report.get("verdict") == INSUFFICIENT:
+        print(format_infeasibility(report), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if report:
+        print(format_infeasibility(report), file=sys.stderr)
+    _err(f"the optimisation did not converge: {solution.message or 'no message'}")
+    return EXIT_FAILED
+
+
+# --- parser -----------------------------------------------------------------------------------
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="mdo-ascent", description="Multi-fidelity launch-vehicle trajectory optimization.")
+    from . import __version__
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    run = sub.add_parser("run", help="optimise the trajectory of one mission file",
+                         description="Optimise one mission and write summary.json, timeseries.csv, "
+                                     "plots/ and n2.html into the results directory.")
+    run.add_argument("mission", metavar="MISSION.toml", help="mission file")
+    run.add_argument("--out", metavar="DIR", help="results directory (default: results/<mission name>/)")
+    run.add_argument("--optimizer", choices=OPTIMIZERS, help="override the mission's optimizer")
+    run.add_argument("--segments", type=_positive_int, metavar="N",
+                     help="segments in every phase (replaces the mission's per-phase segments and "
+                          "mesh-refinement sequence)")
+    run.add_argument("--no-n2", action="store_true", help="do not write the n2.html diagram")
+    run.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress lines")
+    run.set_defaults(func=cmd_run)
+    # later: sub.add_parser("launch-window", ...).set_defaults(func=cmd_launch_window)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:           # --help, --version, usage errors
+        return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    if getattr(args, "func", None) is None:
+        parser.print_help(sys.stderr)
+        return EXIT_BAD_INPUT
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

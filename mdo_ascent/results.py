@@ -1,0 +1,248 @@
+"""Results of one run on disk: summary.json, timeseries.csv, plots/ and n2.html, written atomically.
+
+``write_results`` builds the whole directory under a temporary sibling name and swaps it in with
+renames, so a run that fails (or is interrupted) while writing leaves the previous results untouched
+and no half-written directory behind.
+
+Layout of ``DIR``::
+
+    summary.json      converged, final mass/time, terminal orbit, simulate error, phases, ...
+    timeseries.csv    one row per node, phases concatenated; the header carries the units
+    plots/*.png       see plots.py
+    n2.html           OpenMDAO N2 diagram of the problem (when a problem is given)
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import shutil
+import uuid
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .plots import airspeed, plot_all
+
+SUMMARY = "summary.json"
+TIMESERIES = "timeseries.csv"
+PLOTS = "plots"
+N2 = "n2.html"
+
+TERMINAL_KEYS = ("altitude_km", "a_km", "e", "i_deg", "raan_deg", "argp_deg")
+_EXTRA_PASSTHROUGH = ("levels", "eif_history")
+_EXTRA_SKIP = ("problem",)          # live objects a caller may park in Solution.extra
+
+
+# --- JSON ------------------------------------------------------------------------------------
+
+def to_jsonable(x):
+    """Recursively convert to JSON-ready Python: NumPy scalars/arrays, dataclasses, paths; NaN/inf -> None."""
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return to_jsonable(dataclasses.asdict(x))
+    if isinstance(x, dict):
+        return {str(k): to_jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, set, frozenset)):
+        return [to_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return to_jsonable(x.tolist())
+    if x is None or isinstance(x, str):
+        return x
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (complex, np.complexfloating)):
+        return to_jsonable(x.real) if x.imag == 0 else str(x)
+    if isinstance(x, (float, np.floating)):
+        f = float(x)
+        return f if math.isfinite(f) else None
+    if isinstance(x, os.PathLike):
+        return os.fspath(x)
+    return repr(x)
+
+
+def _phase_dict(p):
+    get = p.get if isinstance(p, dict) else lambda k: getattr(p, k)
+    return {"name": get("name"), "t_start_s": get("t_start"), "t_end_s": get("t_end"),
+            "m_start_kg": get("m_start"), "m_end_kg": get("m_end")}
+
+
+def _mission_dict(mission):
+    return {"file": mission.source, "type": mission.type, "description": mission.description,
+            "optimizer": mission.optimizer.name, "physics": mission.physics, "grid": mission.grid}
+
+
+def summary_dict(solution, mission=None):
+    """The content of summary.json (already JSON-ready)."""
+    terminal = {k: solution.terminal.get(k) for k in TERMINAL_KEYS}
+    terminal.update({k: v for k, v in solution.terminal.items() if k not in terminal})
+    out = {
+        "mission": solution.mission,
+        "converged": bool(solution.converged),
+        "message": solution.message,
+        "final_mass_kg": solution.final_mass,
+        "final_time_s": solution.final_time,
+        "nlp_iterations": solution.nlp_iterations,
+        "wall_time_s": solution.wall_time,
+        "terminal": terminal,
+        "simulate_terminal_error": solution.simulate_terminal_error,
+        "phases": [_phase_dict(p) for p in solution.phases],
+    }
+    if solution.infeasibility is not None:
+        out["infeasibility"] = solution.infeasibility
+    extra = dict(solution.extra)
+    for key in _EXTRA_PASSTHROUGH:
+        if key in extra:
+            out[key] = extra.pop(key)
+    extra = {k: v for k, v in extra.items() if k not in _EXTRA_SKIP}
+    if extra:
+        out["extra"] = extra
+    if mission is not None:
+        out["mission_details"] = _mission_dict(mission)
+    out["mdo_ascent_version"] = __version__
+    return to_jsonable(out)
+
+
+def read_summary(results_dir):
+    """summary.json of a results directory, as a dict (nulls where the run had NaN)."""
+    with open(Path(results_dir) / SUMMARY, encoding="utf-8") as f:
+        return json.load(f)
+
+
+# --- timeseries.csv --------------------------------------------------------------------------
+
+def _vector(key, unit, names):
+    return [(f"{n} [{unit}]", key, j) for j, n in enumerate(names)]
+
+
+# (header, timeseries key, column of an (n,3) array or None); derived columns below
+CSV_COLUMNS = (
+    [("time [s]", "time", None), ("phase", "phase", None)]
+    + _vector("r", "m", ("x", "y", "z"))
+    + _vector("v", "m/s", ("vx", "vy", "vz"))
+    + [("altitude [m]", "h", None), ("mass [kg]", "m", None), ("mach [-]", "mach", None),
+       ("alpha [deg]", "alpha_deg", None), ("q [Pa]", "q", None), ("thrust [N]", "thrust", None)]
+    + _vector("w", "1/s", ("wx", "wy", "wz"))
+    + _vector("u", "-", ("ux", "uy", "uz"))
+    + [("airspeed [m/s]", "airspeed", None)]
+)
+
+
+def _derived(ts):
+    """Columns computed from the timeseries: alpha in degrees, airspeed from v_rel when not given."""
+    out = {}
+    if "alpha" in ts:
+        out["alpha_deg"] = np.degrees(np.asarray(ts["alpha"], dtype=float))
+    if "airspeed" in ts or "v_rel" in ts:
+        out["airspeed"] = airspeed(ts)
+    return out
+
+
+def _column(ts, key, j, n):
+    """One CSV column of length n (NaN when the timeseries lacks the key)."""
+    if key not in ts:
+        return np.full(n, np.nan)
+    a = np.asarray(ts[key])
+    if a.shape[0] != n:
+        raise ValueError(f"timeseries[{key!r}] has {a.shape[0]} rows, timeseries['time'] has {n}")
+    return a[:, j] if j is not None else a.reshape(n)
+
+
+def write_timeseries_csv(solution, path):
+    """One row per node; column headers name the units. Missing quantities are written as nan."""
+    ts = dict(solution.timeseries)
+    n = len(ts.get("time", ()))
+    ts.update(_derived(ts))
+    cols = [_column(ts, key, j, n) for _, key, j in CSV_COLUMNS]
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow([h for h, _, _ in CSV_COLUMNS])
+        for i in range(n):
+            w.writerow([str(c[i]) if key == "phase" else repr(float(c[i]))
+                        for c, (_, key, _) in zip(cols, CSV_COLUMNS)])
+    return Path(path)
+
+
+def read_timeseries_csv(path):
+    """timeseries.csv as {header: array} (phase as str, everything else float)."""
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    cols = list(zip(*body)) if body else [()] * len(header)
+    return {h: np.array(c, dtype=str if h == "phase" else float) for h, c in zip(header, cols)}
+
+
+# --- the directory ---------------------------------------------------------------------------
+
+def _write_n2(problem, path):
+    """N2 diagram; a failure is a warning (returned as text), never a lost run."""
+    import openmdao.api as om
+    try:
+        # OpenMDAO 3.45 spells it show_browser (not display_in_browser)
+        om.n2(problem, outfile=str(path), show_browser=False, display_in_notebook=False)
+        return None
+    except Exception as err:  # noqa: BLE001 - the diagram is a nicety, the results are not
+        msg = f"n2 diagram not written: {type(err).__name__}: {err}"
+        warnings.warn(msg, RuntimeWarning, stacklevel=3)
+        return msg
+
+
+def _write_contents(solution, d, mission, problem):
+    files = {"timeseries": TIMESERIES}
+    write_timeseries_csv(solution, d / TIMESERIES)
+    files["plots"] = [p.relative_to(d).as_posix() for p in plot_all(solution, d / PLOTS)]
+    if problem is not None:
+        err = _write_n2(problem, d / N2)
+        files["n2"] = N2 if err is None else None
+        if err is not None:
+            files["n2_error"] = err
+    summary = summary_dict(solution, mission)
+    summary["files"] = files
+    with open(d / SUMMARY, "w", encoding="utf-8") as f:
+        json.dump(summary, f, indent=2, allow_nan=False)
+        f.write("\n")
+
+
+def _swap_in(tmp, out):
+    """Replace `out` by `tmp` with two renames; on failure put the old directory back."""
+    old = None
+    if out.exists():
+        old = out.with_name(f".{out.name}.old-{uuid.uuid4().hex[:8]}")
+        os.rename(out, old)
+    try:
+        os.rename(tmp, out)
+    except BaseException:
+        if old is not None:
+            os.rename(old, out)
+        raise
+    if old is not None and old.is_symlink():
+        old.unlink()                     # DIR was a link: drop the link, never the linked results
+    elif old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def write_results(solution, out_dir, *, mission=None, problem=None):
+    """Write summary.json, timeseries.csv, plots/ (and n2.html if `problem` is given) into `out_dir`.
+
+    Atomic: everything goes into a hidden temporary sibling directory first, then replaces `out_dir`.
+    If anything fails before the swap, the temporary directory is removed and an existing `out_dir`
+    is left as it was. Returns the results directory as a Path.
+    """
+    out = Path(out_dir).absolute()
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"results path {out} exists and is not a directory")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp-{uuid.uuid4().hex[:8]}")
+    tmp.mkdir()
+    try:
+        _write_contents(solution, tmp, mission, problem)
+        _swap_in(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
