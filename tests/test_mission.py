@@ -341,3 +341,33 @@ def test_wind_file_relative_to_mission_file(tmp_path):
     d["wind"] = {"file": "wind.csv"}
     m = mission_from_dict(d, source=str(tmp_path / "m.toml"))
     assert m.wind.file == str(tmp_path / "wind.csv")
+
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "mission-file.md"
+
+
+def test_doc_example_loads_and_every_key_is_documented():
+    import re
+    from mdo_ascent.mission import _toml as tomllib      # tomllib, or tomli on Python 3.10
+    text = DOC.read_text()
+    (example,) = re.findall(r"```toml\n(.*?)```", text, re.S)
+    m = mission_from_dict(tomllib.loads(example))
+    assert m.phase("burn1").duration_max == pytest.approx(m.engine("stage1").burn_time)
+    d = base()
+    d["constraints"] = {"max_lateral_g": 1.0, "max_q_kPa": 50.0, "max_heat_flux_kW_m2": 100.0,
+                        "w_zero_at_burnout": True}
+    keys = set()
+    for mission in (load_mission(DELTA3), load_mission(SEED), mission_from_dict(d)):
+        def walk(x):
+            if isinstance(x, dict):
+                for k, v in x.items():
+                    if not k.startswith("burn") and k not in ("stage1", "staging"):   # phase names
+                        keys.add(k)
+                    walk(v)
+            elif isinstance(x, list):
+                for v in x:
+                    walk(v)
+        walk(mission_to_dict(mission))
+    missing = sorted(k for k in keys
+                     if not any(form in text for form in (f"`{k}`", f"[{k}]", f".{k}]]", f"[{k}]]")))
+    assert not missing, f"keys not in docs/mission-file.md: {missing}"
