@@ -34,8 +34,10 @@ def datan2(y, x):
 class Spline1D:
     """Cubic spline of tabulated data y(x) with linear extrapolation beyond the table.
 
-    ``value(x)`` and ``deriv(x)`` accept complex-step inputs. Linear extrapolation keeps the value and the
-    slope continuous at the table ends, so an optimizer that strays outside the table sees no kink.
+    ``value(x)``, ``deriv(x)`` and ``deriv2(x)`` accept complex-step inputs. Linear extrapolation keeps the
+    value and the slope continuous at the table ends, so an optimizer that strays outside the table sees no
+    kink. The second derivative is that of the cubic inside the table and 0 outside it (it jumps at the table
+    ends unless the spline is 'natural'); at the knots it is continuous, its own derivative is not.
     """
 
     def __init__(self, x, y, bc_type="not-a-knot"):
@@ -52,6 +54,7 @@ class Spline1D:
         self._cs = CubicSpline(x, y, bc_type=bc_type, extrapolate=True)
         self._d1 = self._cs.derivative(1)
         self._d2 = self._cs.derivative(2)
+        self._d3 = self._cs.derivative(3)
         self._lo, self._hi = x[0], x[-1]
         self._ylo, self._yhi = self._cs(self._lo), self._cs(self._hi)
         self._slo, self._shi = self._d1(self._lo), self._d1(self._hi)
@@ -70,6 +73,10 @@ class Spline1D:
         inside = (xr >= self._lo) & (xr <= self._hi)
         return np.where(inside, self._d2(np.clip(xr, self._lo, self._hi)), 0.0)
 
+    def _real_deriv3(self, xr):
+        inside = (xr >= self._lo) & (xr <= self._hi)
+        return np.where(inside, self._d3(np.clip(xr, self._lo, self._hi)), 0.0)
+
     def value(self, x):
         if np.iscomplexobj(x):
             xr = np.real(x)
@@ -81,5 +88,12 @@ class Spline1D:
             xr = np.real(x)
             return self._real_deriv(xr) + 1j * np.imag(x) * self._real_deriv2(xr)
         return self._real_deriv(np.asarray(x, dtype=float))
+
+    def deriv2(self, x):
+        """Second derivative d2y/dx2 (0 in the linear extrapolation beyond the table)."""
+        if np.iscomplexobj(x):
+            xr = np.real(x)
+            return self._real_deriv2(xr) + 1j * np.imag(x) * self._real_deriv3(xr)
+        return self._real_deriv2(np.asarray(x, dtype=float))
 
     __call__ = value

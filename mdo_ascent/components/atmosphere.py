@@ -8,6 +8,10 @@ Two fidelities, both with input ``h`` (altitude above the reference sphere, m) a
   space-weather state, then evaluated through cubic splines, as in the seed paper (Sec. C, Fig. 4:
   splines over 0 km < h < 200 km).
 
+Both take option ``output_rate`` (default False): then also input ``h_dot`` (m/s) and output
+``sos_dot = dsos/dh * h_dot`` (m/s**2), the rate of the speed of sound along the trajectory needed
+for dC_L/dt in the stability criterion (seed eq. 4).
+
 The physics lives in plain-NumPy functions (`exponential_atmosphere`, `msis_table`, `MSISProfile`)
 so it can be used without an OpenMDAO Problem; the components are thin wrappers.
 """
@@ -49,6 +53,23 @@ def _check_positive(name, value):
         raise ValueError(f"option '{name}' must be a finite number > 0, got {value!r}")
 
 
+def _declare_rate_option(comp):
+    comp.options.declare("output_rate", types=bool, default=False,
+                         desc="also take input h_dot and output sos_dot = dsos/dh * h_dot "
+                              "(for dC_L/dt, seed eq. 4)")
+
+
+def _add_rate_io(comp):
+    """Input h_dot and output sos_dot when the option ``output_rate`` is on; returns whether it is."""
+    if not comp.options["output_rate"]:
+        return False
+    nn = comp.options["num_nodes"]
+    comp.add_input("h_dot", shape=(nn,), val=0.0, units="m/s", desc="altitude rate dh/dt")
+    comp.add_output("sos_dot", shape=(nn,), val=0.0, units="m/s**2",
+                    desc="rate of the speed of sound along the trajectory, dsos/dh * h_dot")
+    return True
+
+
 # =============================================================================================
 # Exponential atmosphere (seed eqs. 15-16)
 # =============================================================================================
@@ -76,6 +97,9 @@ class ExponentialAtmosphereComp(om.ExplicitComponent):
     scale height h_s, p/rho = R T is constant: the atmosphere is isothermal with T = p0/(rho0 R)
     (288.15 K with the sea-level defaults) and sos = sqrt(gamma R T) (340.3 m/s). ``T`` and ``sos``
     do not depend on ``h``: no partials are declared for them (they are zero).
+
+    With ``output_rate`` the component also takes ``h_dot`` and outputs ``sos_dot``, identically 0
+    for this isothermal model (no partials declared).
     """
 
     def initialize(self):
@@ -90,6 +114,7 @@ class ExponentialAtmosphereComp(om.ExplicitComponent):
                              desc="specific gas constant (J/(kg*K)), sets T = p0/(rho0 r_gas)")
         self.options.declare("gamma", default=C.GAMMA_AIR, types=(int, float),
                              desc="ratio of specific heats, for the speed of sound")
+        _declare_rate_option(self)
 
     def setup(self):
         for name in ("rho0", "p0", "scale_height", "r_gas", "gamma"):
@@ -106,6 +131,7 @@ class ExponentialAtmosphereComp(om.ExplicitComponent):
         ar = np.arange(nn)
         self.declare_partials("rho", "h", rows=ar, cols=ar)
         self.declare_partials("p", "h", rows=ar, cols=ar)
+        _add_rate_io(self)       # sos_dot = 0: no partials
 
     def _eval(self, h):
         o = self.options
@@ -114,6 +140,8 @@ class ExponentialAtmosphereComp(om.ExplicitComponent):
 
     def compute(self, inputs, outputs):
         outputs["rho"], outputs["p"], outputs["T"], outputs["sos"] = self._eval(inputs["h"])
+        if self.options["output_rate"]:
+            outputs["sos_dot"] = 0.0
 
     def compute_partials(self, inputs, partials):
         rho, p, _, _ = self._eval(inputs["h"])
@@ -356,6 +384,16 @@ class MSISProfile:
         self._ln_p = Spline1D(table.h, np.log(table.p))
         self._T = Spline1D(table.h, table.T)
 
+    def sos_derivs(self, h):
+        """(dsos/dh, d2sos/dh2) at `h` (m), 1/s and 1/(m*s); complex-step safe.
+
+        sos = sqrt(gamma) exp(g/2) with g = ln p - ln rho: sos' = sos g'/2, sos'' = sos (g''/2 + g'^2/4).
+        """
+        g1 = self._ln_p.deriv(h) - self._ln_rho.deriv(h)
+        g2 = self._ln_p.deriv2(h) - self._ln_rho.deriv2(h)
+        sos = np.sqrt(self.gamma) * np.exp(0.5 * (self._ln_p(h) - self._ln_rho(h)))
+        return 0.5 * sos * g1, sos * (0.5 * g2 + 0.25 * g1 * g1)
+
     def evaluate(self, h, derivs=False):
         """(rho, p, T, sos) at `h` (m), complex-step safe; with ``derivs`` also their d/dh."""
         ln_rho, ln_p = self._ln_rho(h), self._ln_p(h)
@@ -399,6 +437,10 @@ class MSISAtmosphereComp(om.ExplicitComponent):
     2.x): rho and p within 1e-5 (pymsis' own float32 noise), T within 4e-6 of pymsis between nodes.
     ``latitude_deg``/``longitude_deg`` are geodetic degrees and have no default (a silent default
     site would be a trap).
+
+    With ``output_rate``: input ``h_dot`` and output ``sos_dot = dsos/dh * h_dot``, whose partial
+    in h uses the splines' second derivatives (these jump at the table knots and ends, so sos_dot is
+    continuous in h but its h-partial is only piecewise continuous).
     """
 
     def initialize(self):
@@ -425,6 +467,7 @@ class MSISAtmosphereComp(om.ExplicitComponent):
         self.options.declare("cache_dir", default=None, types=(str, os.PathLike), allow_none=True,
                              desc="table cache directory; None: $MDO_ASCENT_CACHE or "
                                   "~/.cache/mdo_ascent")
+        _declare_rate_option(self)
 
     def setup(self):
         o = self.options
@@ -444,11 +487,19 @@ class MSISAtmosphereComp(om.ExplicitComponent):
         ar = np.arange(nn)
         for name in ("rho", "p", "T", "sos"):
             self.declare_partials(name, "h", rows=ar, cols=ar)
+        if _add_rate_io(self):
+            self.declare_partials("sos_dot", ["h", "h_dot"], rows=ar, cols=ar)
 
     def compute(self, inputs, outputs):
         outputs["rho"], outputs["p"], outputs["T"], outputs["sos"] = self._profile(inputs["h"])
+        if self.options["output_rate"]:
+            outputs["sos_dot"] = self._profile.sos_derivs(inputs["h"])[0] * inputs["h_dot"]
 
     def compute_partials(self, inputs, partials):
         _, d = self._profile(inputs["h"], derivs=True)
         for name, dval in zip(("rho", "p", "T", "sos"), d):
             partials[name, "h"] = dval
+        if self.options["output_rate"]:
+            d1, d2 = self._profile.sos_derivs(inputs["h"])
+            partials["sos_dot", "h"] = d2 * inputs["h_dot"]
+            partials["sos_dot", "h_dot"] = d1

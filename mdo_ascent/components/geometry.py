@@ -80,14 +80,72 @@ def local_frame_jacobian(r, pole_eps=1.0):
     return d_east, d_north
 
 
+def _quotient_hessian(f, df, d2f, g, dg, d2g):
+    """Hessian of f_i / g for vector f (..., 3) and scalar g, given their first ((..., 3, 3) and (..., 3))
+    and second ((..., 3, 3, 3) and (..., 3, 3)) derivatives; returns [..., i, j, k] = d2(f_i/g)/dr_j dr_k."""
+    g_ = g[..., None, None, None]
+    t = d2f / g_
+    t = t - (df[..., :, :, None] * dg[..., None, None, :] + df[..., :, None, :] * dg[..., None, :, None]) / g_**2
+    t = t - f[..., :, None, None] * d2g[..., None, :, :] / g_**2
+    return t + 2.0 * f[..., :, None, None] * dg[..., None, :, None] * dg[..., None, None, :] / g_**3
+
+
+def local_frame_hessian(r, pole_eps=1.0):
+    """Second derivatives of the east and north vectors of ``local_frame``, each (..., 3, 3, 3) with
+    [..., i, j, k] = d2 e_i / dr_j dr_k (symmetric in j, k). Contracted with a velocity v over k they give
+    d/dr of the rate d e_i/dt = (de_i/dr) v along a trajectory."""
+    r = np.asarray(r)
+    x, y, z = r[..., 0], r[..., 1], r[..., 2]
+    zero = np.zeros_like(x)
+    rmag = norm(r)
+    rho = np.sqrt(x * x + y * y + pole_eps * pole_eps)
+    shape = x.shape
+    P = np.broadcast_to(np.diag([1.0, 1.0, 0.0]), shape + (3, 3))       # d2(rho^2/2)/dr^2
+    drho = np.stack([x, y, zero], axis=-1) / rho[..., None]
+    d2rho = (P - drho[..., :, None] * drho[..., None, :]) / rho[..., None, None]
+    # east = e / rho, e = (-y, x, 0) linear in r
+    e = np.stack([-y, x, zero], axis=-1)
+    de = np.broadcast_to(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]), shape + (3, 3))
+    d2e = np.zeros(shape + (3, 3, 3))
+    h_east = _quotient_hessian(e, de, d2e, rho, drho, d2rho)
+    # north = n / (|r| rho), n = (-x z, -y z, x^2 + y^2) quadratic in r
+    n = np.stack([-x * z, -y * z, x * x + y * y], axis=-1)
+    dn = np.stack([np.stack([-z, zero, -x], -1),
+                   np.stack([zero, -z, -y], -1),
+                   np.stack([2.0 * x, 2.0 * y, zero], -1)], axis=-2)
+    d2n = np.zeros(shape + (3, 3, 3))
+    d2n[..., 0, 0, 2] = d2n[..., 0, 2, 0] = -1.0
+    d2n[..., 1, 1, 2] = d2n[..., 1, 2, 1] = -1.0
+    d2n[..., 2, 0, 0] = d2n[..., 2, 1, 1] = 2.0
+    rhat = r / rmag[..., None]
+    d2rmag = (np.eye(3) - rhat[..., :, None] * rhat[..., None, :]) / rmag[..., None, None]
+    den = rmag * rho
+    dden = rho[..., None] * rhat + rmag[..., None] * drho
+    d2den = (rho[..., None, None] * d2rmag + rhat[..., :, None] * drho[..., None, :]
+             + drho[..., :, None] * rhat[..., None, :] + rmag[..., None, None] * d2rho)
+    h_north = _quotient_hessian(n, dn, d2n, den, dden, d2den)
+    return h_east, h_north
+
+
+def altitude_rate(r, v):
+    """dh/dt = r_hat . v for h = |r| - R_e, r and v of shape (..., 3). Complex-step safe."""
+    return np.sum(r * v, axis=-1) / norm(r)
+
+
 class AltitudeComp(om.ExplicitComponent):
     """Altitude above the reference sphere, h = |r| - R_e (the spherical-planet altitude of the seed paper,
-    argument of the atmosphere and wind models, Sec. III.B-C)."""
+    argument of the atmosphere and wind models, Sec. III.B-C).
+
+    With ``output_rate`` also its time derivative along the trajectory, h_dot = r_hat . v (input ``v``), which
+    the atmosphere and wind rates need for the dC_L/dt of the stability criterion (seed eq. 4).
+    """
 
     def initialize(self):
         self.options.declare("num_nodes", types=int, desc="number of nodes")
         self.options.declare("radius", types=(int, float), default=C.WGS84_A,
                              check_valid=_check_positive, desc="radius of the reference sphere R_e, m")
+        self.options.declare("output_rate", types=bool, default=False,
+                             desc="also take input v and output h_dot = r_hat . v (for dC_L/dt, seed eq. 4)")
 
     def setup(self):
         nn = self.options["num_nodes"]
@@ -95,13 +153,26 @@ class AltitudeComp(om.ExplicitComponent):
         self.add_output("h", shape=(nn,), units="m", desc="altitude above the reference sphere, |r| - R_e")
         rows, cols = block_diag_pattern(nn, 1, 3)
         self.declare_partials("h", "r", rows=rows, cols=cols)
+        if self.options["output_rate"]:
+            self.add_input("v", shape=(nn, 3), units="m/s", desc="ECI velocity")
+            self.add_output("h_dot", shape=(nn,), units="m/s", desc="altitude rate dh/dt = r_hat . v")
+            self.declare_partials("h_dot", ["r", "v"], rows=rows, cols=cols)
 
     def compute(self, inputs, outputs):
         outputs["h"] = altitude(inputs["r"], self.options["radius"])
+        if self.options["output_rate"]:
+            outputs["h_dot"] = altitude_rate(inputs["r"], inputs["v"])
 
     def compute_partials(self, inputs, partials):
         r = inputs["r"]
-        partials["h", "r"] = (r / norm(r)[:, None]).ravel()
+        rmag = norm(r)
+        rhat = r / rmag[:, None]
+        partials["h", "r"] = rhat.ravel()
+        if self.options["output_rate"]:
+            v = inputs["v"]
+            hdot = np.sum(rhat * v, axis=1)
+            partials["h_dot", "v"] = rhat.ravel()
+            partials["h_dot", "r"] = ((v - rhat * hdot[:, None]) / rmag[:, None]).ravel()
 
 
 def _check_positive(name, value):

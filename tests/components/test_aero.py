@@ -8,7 +8,8 @@ from numpy.testing import assert_allclose
 from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent.components.aero import (AnalyticAeroComp, ConstantAeroComp, seed_cd, seed_cd_partials,
-                                        seed_cl, seed_cl_partials)
+                                        seed_cd_second_partials, seed_cl, seed_cl_partials,
+                                        seed_cl_second_partials)
 
 DEG = math.pi / 180.0
 
@@ -113,3 +114,68 @@ def test_constant_aero_comp_values_independent_of_inputs():
 def test_constant_aero_non_finite_option_raises_value_error(opt):
     with pytest.raises(ValueError, match=opt):
         ConstantAeroComp(num_nodes=2, **{opt: float("nan")})
+
+
+# --- option output_cl_derivatives: CL_mach, CL_alpha and second derivatives ---------------------------
+
+def test_second_partial_functions_match_complex_step_of_first():
+    rng = np.random.default_rng(8)
+    m = np.concatenate([rng.uniform(0.0, 25.0, 200), [0.0, 0.957, 1.0]])
+    a = np.concatenate([rng.uniform(0.0, np.pi, 200), [0.0, np.pi / 2, np.pi]])
+    h = 1e-30
+    for pfun, p2fun in ((seed_cd_partials, seed_cd_second_partials), (seed_cl_partials, seed_cl_second_partials)):
+        d_mm, d_ma, d_aa = p2fun(m, a)
+        _, dm_m, da_m = (np.imag(x) / h for x in pfun(m + 1j * h, a))
+        _, dm_a, da_a = (np.imag(x) / h for x in pfun(m, a + 1j * h))
+        assert_allclose(d_mm, dm_m, rtol=1e-12, atol=1e-15)
+        assert_allclose(d_ma, dm_a, rtol=1e-12, atol=1e-15)
+        assert_allclose(d_ma, da_m, rtol=1e-12, atol=1e-15)     # symmetry of the mixed partial
+        assert_allclose(d_aa, da_a, rtol=1e-12, atol=1e-15)
+
+
+def test_second_partials_hand_values():
+    # CL = 80 sin(a) N/D: at M = 0, (N/D)'' = (N'' - 2 r' D' - r D'')/D with N(0) = 46.08, N' = 0.1317,
+    # N'' = 99, D(0) = 962.1, D' = -528.6, D'' = 1187.8; r = N/D, r' = (N' D - N D')/D^2
+    N, N1, N2, D, D1, D2 = 46.08, 0.1317, 99.0, 962.1, -528.6, 1187.8
+    r = N / D
+    r1 = (N1 * D - N * D1) / D**2
+    r2 = (N2 - 2 * r1 * D1 - r * D2) / D
+    a = 0.3
+    d_mm, d_ma, d_aa = seed_cl_second_partials(0.0, a)
+    assert_allclose([d_mm, d_ma, d_aa], [80 * math.sin(a) * r2, 80 * math.cos(a) * r1, -80 * math.sin(a) * r],
+                    rtol=1e-13)
+
+
+def test_cl_derivative_outputs_off_by_default_and_values():
+    for comp in (AnalyticAeroComp(num_nodes=2), ConstantAeroComp(num_nodes=2)):
+        p = _problem(comp, f"test_aero_clder_off_{type(comp).__name__}", [0.5, 2.0], [0.1, 0.2])
+        names = [n for n, _ in p.model.c.list_outputs(out_stream=None)]
+        assert "CL_mach" not in names and "CL_alpha" not in names
+    rng = np.random.default_rng(3)
+    m, a = rng.uniform(0.0, 8.0, 6), rng.uniform(0.0, 0.5, 6)
+    p = _problem(AnalyticAeroComp(num_nodes=6, output_cl_derivatives=True), "test_aero_clder_on", m, a)
+    _, cl_m, cl_a = seed_cl_partials(m, a)
+    assert_allclose(p.get_val("CL_mach"), cl_m, rtol=1e-15)
+    assert_allclose(p.get_val("CL_alpha"), cl_a, rtol=1e-15)
+    assert_allclose(p.get_val("CL_alpha", units="1/deg"), cl_a * DEG, rtol=1e-14)
+    # independent check: central differences of CL itself
+    dm, da = 1e-6, 1e-7
+    assert_allclose(p.get_val("CL_mach"), (seed_cl(m + dm, a) - seed_cl(m - dm, a)) / (2 * dm), rtol=1e-7)
+    assert_allclose(p.get_val("CL_alpha"), (seed_cl(m, a + da) - seed_cl(m, a - da)) / (2 * da), rtol=1e-7)
+    pc = _problem(ConstantAeroComp(num_nodes=3, cl=0.2, output_cl_derivatives=True), "test_aero_clder_const",
+                  [0.5, 1.0, 3.0], [0.1, 0.0, 0.3])
+    assert np.all(pc.get_val("CL_mach") == 0.0) and np.all(pc.get_val("CL_alpha") == 0.0)
+    assert_check_partials(pc.check_partials(method="cs", out_stream=None), atol=1e-14, rtol=1e-14)
+
+
+def test_analytic_comp_cl_derivative_partials_random():
+    rng = np.random.default_rng(43)
+    for k in range(3):
+        nn = 25
+        m = rng.uniform(0.0, 25.0, nn)
+        m[:3] = [0.0, 1.0, 0.957]
+        a = rng.uniform(0.0, np.pi, nn)
+        a[:2] = [0.0, np.pi]
+        p = _problem(AnalyticAeroComp(num_nodes=nn, output_cl_derivatives=True), f"test_aero_clder_cp_{k}", m, a)
+        cpd = p.check_partials(method="cs", out_stream=None)
+        assert_check_partials(cpd, atol=1e-10, rtol=1e-10)

@@ -318,3 +318,65 @@ def test_msis_cache_robustness(tmp_path):
     with pytest.warns(UserWarning, match="bad table arrays"):
         again = msis_table(**SITE, date=DATE, cache_dir=cache)
     assert_near_equal(again.rho, good.rho, 0.0)
+
+
+# ------------------------------------------------------------------------------------------
+# Rate of the speed of sound (option output_rate)
+# ------------------------------------------------------------------------------------------
+
+def _rate_problem(comp, h, h_dot):
+    prob = om.Problem(name=f"test_atmosphere_{next(_ids)}", reports=False)
+    prob.model.add_subsystem("atm", comp, promotes=["*"])
+    prob.setup(force_alloc_complex=True)
+    prob.set_val("h", h)
+    prob.set_val("h_dot", h_dot)
+    prob.run_model()
+    return prob
+
+
+def test_rate_outputs_off_by_default():
+    for comp in (ExponentialAtmosphereComp(num_nodes=2), MSISAtmosphereComp(num_nodes=2, **SITE)):
+        prob = _problem(comp, [1e3, 2e3])
+        names = [n for n, _ in prob.model.atm.list_outputs(out_stream=None)]
+        assert "sos_dot" not in names
+        assert "h_dot" not in [n for n, _ in prob.model.atm.list_inputs(out_stream=None)]
+
+
+def test_exponential_sos_dot_is_zero():
+    h = _random_altitudes(4)
+    prob = _rate_problem(ExponentialAtmosphereComp(num_nodes=h.size, output_rate=True), h,
+                         np.linspace(-500.0, 3000.0, h.size))
+    assert np.all(prob.get_val("sos_dot") == 0.0)
+    data = prob.check_partials(method="cs", out_stream=None)
+    assert_check_partials(data, atol=1e-10, rtol=1e-10)
+
+
+@pytest.mark.parametrize("cfg", [CONFIGS[0], CONFIGS[1]])
+def test_msis_sos_dot_matches_finite_difference_in_time(cfg):
+    """sos_dot against a central difference of sos along h(t) = h0 + h_dot t, and the second
+    derivative against a central difference of the first, away from the knots (0.5 km grid)."""
+    rng = np.random.default_rng(8)
+    h0 = np.round(rng.uniform(1e3, 190e3, 10) / 500.0) * 500.0 + 250.0      # mid-way between knots
+    h0 = np.concatenate([h0, [-3000.0, 230e3]])                              # extrapolated: linear ln
+    h_dot = rng.uniform(-800.0, 3000.0, h0.size)
+    comp = MSISAtmosphereComp(num_nodes=h0.size, output_rate=True, **cfg)
+    prob = _rate_problem(comp, h0, h_dot)
+    prof = comp._profile
+    dt = 1e-3
+    fd = (prof(h0 + h_dot * dt)[3] - prof(h0 - h_dot * dt)[3]) / (2.0 * dt)
+    assert_near_equal(prob.get_val("sos_dot"), fd, 1e-7)
+    d1, d2 = prof.sos_derivs(h0)
+    _, dd = prof(h0, derivs=True)
+    assert_near_equal(d1, dd[3], 1e-14)
+    dh = 1.0
+    fd2 = (prof.sos_derivs(h0 + dh)[0] - prof.sos_derivs(h0 - dh)[0]) / (2.0 * dh)
+    assert_near_equal(d2, fd2, 1e-6)
+
+
+@pytest.mark.parametrize("seed, cfg", [(0, CONFIGS[0]), (1, CONFIGS[2])])
+def test_msis_rate_partials(seed, cfg):
+    h = _random_altitudes(seed)                      # includes the table ends and beyond
+    h_dot = np.random.default_rng(seed).uniform(-1000.0, 3000.0, h.size)
+    prob = _rate_problem(MSISAtmosphereComp(num_nodes=h.size, output_rate=True, **cfg), h, h_dot)
+    data = prob.check_partials(method="cs", out_stream=None)
+    assert_check_partials(data, atol=1e-10, rtol=1e-9)

@@ -5,8 +5,8 @@ from numpy.testing import assert_allclose
 from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent import constants as C
-from mdo_ascent.components.geometry import (AltitudeComp, altitude, block_diag_pattern, local_frame,
-                                            local_frame_jacobian)
+from mdo_ascent.components.geometry import (AltitudeComp, altitude, altitude_rate, block_diag_pattern,
+                                            local_frame, local_frame_hessian, local_frame_jacobian)
 
 
 def _positions(rng, nn, h_lo=0.0, h_hi=30e3, lat_max=np.pi / 2):
@@ -100,3 +100,56 @@ def test_local_frame_jacobian_complex_step():
         e, n, _ = local_frame(rc)
         assert_allclose(np.imag(e) / step, de[..., j], rtol=1e-10, atol=1e-14)
         assert_allclose(np.imag(n) / step, dn[..., j], rtol=1e-10, atol=1e-14)
+
+
+def test_altitude_rate_off_by_default():
+    p = _problem("geom_rate_off", 2)
+    assert "h_dot" not in p.model.c._var_rel_names["output"]
+    assert "v" not in p.model.c._var_rel_names["input"]
+
+
+def test_altitude_rate_values_hand_calc_and_finite_difference():
+    p = _problem("geom_rate_values", 3, output_rate=True)
+    r = np.array([[C.WGS84_A + 1000.0, 0.0, 0.0], [3.0e6, 4.0e6, 12.0e6], [3.0e6, 4.0e6, 12.0e6]])
+    v = np.array([[120.0, 7000.0, -5.0], [13.0, 0.0, 0.0], [4.0, -3.0, 0.0]])
+    p.set_val("r", r)
+    p.set_val("v", v)
+    p.run_model()
+    # radial component by hand: 120; (3,4,12)/13 . (13,0,0) = 3; (4,-3,0) is horizontal there: 0
+    assert_allclose(p.get_val("h_dot"), [120.0, 3.0, 0.0], rtol=1e-14, atol=1e-12)
+    # total derivative of h along r(t) = r0 + v t (central difference)
+    dt = 0.1                     # truncation ~ dt^2 h'''/6 ~ 1e-6 m/s, roundoff ~ 1e-9 m / dt
+    fd = (altitude(r + v * dt) - altitude(r - v * dt)) / (2.0 * dt)
+    assert_allclose(altitude_rate(r, v), fd, rtol=0, atol=1e-6)
+
+
+def test_altitude_rate_partials():
+    rng = np.random.default_rng(12)
+    nn = 7
+    p = _problem("geom_rate_partials", nn, output_rate=True)
+    for k in range(3):
+        r = _positions(rng, nn, 0.0, 300e3)
+        if k == 2:
+            r[0] = [0.0, 0.0, C.WGS84_A + 10.0]  # on the polar axis
+        p.set_val("r", r)
+        p.set_val("v", rng.normal(0.0, 3000.0, (nn, 3)))
+        p.run_model()
+        data = p.check_partials(method="cs", out_stream=None)
+        assert_check_partials(data, atol=1e-10, rtol=1e-10)
+
+
+def test_local_frame_hessian_complex_step():
+    rng = np.random.default_rng(6)
+    r = _positions(rng, 20)
+    r[0] = [3.0, -2.0, C.WGS84_A]  # a few metres from the polar axis
+    h_e, h_n = local_frame_hessian(r)
+    assert_allclose(h_e, np.swapaxes(h_e, -1, -2), rtol=1e-12, atol=1e-20)
+    assert_allclose(h_n, np.swapaxes(h_n, -1, -2), rtol=1e-12, atol=1e-20)
+    step = 1e-30
+    for k in range(3):
+        rc = r.astype(complex)
+        rc[:, k] += 1j * step
+        de, dn = local_frame_jacobian(rc)
+        scale = 1.0 / np.sum(r * r, axis=1)[:, None, None]          # natural size of the Hessian, 1/m^2
+        assert_allclose(np.imag(de) / step, h_e[..., k], rtol=1e-9, atol=1e-9 * scale.max())
+        assert_allclose(np.imag(dn) / step, h_n[..., k], rtol=1e-9, atol=1e-9 * scale.max())
