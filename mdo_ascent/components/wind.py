@@ -10,6 +10,14 @@ V_tot = v_air - v. Wind is horizontal and a function of altitude only, as in the
 
 Wind profiles implement the small ``WindProfile`` interface below (the tabulated balloon profile here, the
 Kriging wind surfaces in ``mdo_ascent.surrogates`` later).
+
+With option ``output_rate`` `WindComp` also gives the total time derivative of v_air along the trajectory,
+
+    v_air_dot = d(v_air)/dr . v + d(v_air)/dh * h_dot
+              = omega z_hat x v + (local-frame rotation: dE/dr.v, dN/dr.v) + (wind shear: s', psi' times h_dot),
+
+for dC_L/dt in the stability criterion (seed eq. 4); its partials need the profiles' second derivatives
+(``d2speed_dh2``, ``d2direction_dh2``) and ``geometry.local_frame_hessian``.
 """
 from __future__ import annotations
 
@@ -22,7 +30,8 @@ import numpy as np
 import openmdao.api as om
 
 from mdo_ascent import constants as C
-from mdo_ascent.components.geometry import block_diag_pattern, local_frame, local_frame_jacobian
+from mdo_ascent.components.geometry import (block_diag_pattern, local_frame, local_frame_hessian,
+                                            local_frame_jacobian)
 from mdo_ascent.cs_math import Spline1D
 
 WIND_CONVENTIONS = ("from", "towards")
@@ -55,6 +64,14 @@ class WindProfile:
         [0, 2 pi): it should be continuous in h (unwrapped).
     dspeed_dh(h), ddirection_dh(h)
         derivatives of the two, 1/s and rad/m.
+    d2speed_dh2(h), d2direction_dh2(h)
+        second derivatives of the two, 1/(m*s) and rad/m**2. Needed only by ``WindComp(output_rate=True)``
+        (the partials of v_air_dot, for dC_L/dt of seed eq. 4); a profile without them still works for
+        v_air. Complex-step safe like the others (h + i*eps -> value + i*eps*third derivative; a profile
+        that is only C1 or C2 may return the one-sided third derivative, or 0, in the imaginary part, since
+        complex step only checks the partials of v_air_dot where the second derivative is smooth).
+        Where the profile is only C1 (e.g. the ends of a spline's blend band) the second derivative jumps;
+        return either one-sided value.
     """
 
     convention = "from"
@@ -71,16 +88,26 @@ class WindProfile:
     def ddirection_dh(self, h):
         raise NotImplementedError
 
+    def d2speed_dh2(self, h):
+        raise NotImplementedError
 
-def _hermite_to_constant(t, v0, m0, c):
+    def d2direction_dh2(self, h):
+        raise NotImplementedError
+
+
+def _hermite_to_constant(t, v0, m0, c, second=False):
     """C1 cubic Hermite blend on t in [0, 1] from value v0 with slope m0 (per unit t) at t = 0 to the constant
-    c with zero slope at t = 1; equal to c for t >= 1. Returns (value, d value / dt); complex-step safe."""
+    c with zero slope at t = 1; equal to c for t >= 1. Returns (value, d value / dt), and with `second` also
+    d2 value / dt2; complex-step safe."""
     beyond = np.real(t) >= 1.0
     h00, h10, h01 = 2.0 * t**3 - 3.0 * t**2 + 1.0, t**3 - 2.0 * t**2 + t, 3.0 * t**2 - 2.0 * t**3
     d00, d10, d01 = 6.0 * t**2 - 6.0 * t, 3.0 * t**2 - 4.0 * t + 1.0, 6.0 * t - 6.0 * t**2
     val = np.where(beyond, c, v0 * h00 + m0 * h10 + c * h01)
     dval = np.where(beyond, 0.0, v0 * d00 + m0 * d10 + c * d01)
-    return val, dval
+    if not second:
+        return val, dval
+    dd00, dd10, dd01 = 12.0 * t - 6.0, 6.0 * t - 4.0, 6.0 - 12.0 * t
+    return val, dval, np.where(beyond, 0.0, v0 * dd00 + m0 * dd10 + c * dd01)
 
 
 def circular_mean(angles):
@@ -111,6 +138,10 @@ class TableWindProfile(WindProfile):
     Hermite over a band of width ``blend_m`` beyond the end sample: the constants are exact from
     ``blend_m`` past the end samples onwards, the splines exact within the table. (Within a band the
     Hermite may overshoot the two end values by up to 4/27 * blend_m * |end slope|.)
+
+    Second derivatives (``d2speed_dh2``, ``d2direction_dh2``) are those of the splines and of the Hermite
+    bands; being C1 only, they jump at the band edges (the natural splines have zero curvature at the end
+    samples, the Hermite bands do not).
     """
 
     def __init__(self, alt_m, speed_m_s, direction_deg, convention="from", blend_m=1000.0):
@@ -188,18 +219,19 @@ class TableWindProfile(WindProfile):
         return cls(alt, spd, dirn, convention=convention, blend_m=blend_m)
 
     def _eval(self, spline, ends, h):
-        """Value and derivative of one spline with the end bands (see the class docstring)."""
+        """Value, first and second derivative of one spline with the end bands (see the class docstring)."""
         b, lo, hi = self.blend_m, self.h_bottom, self.h_top
         hr = np.real(h)
-        v, dv = spline.value(h), spline.deriv(h)
+        v, dv, d2v = spline.value(h), spline.deriv(h), spline.deriv2(h)
         v_lo, v_hi = spline.value(np.array([lo, hi]))
         m_lo, m_hi = spline.deriv(np.array([lo, hi]))
-        val_hi, dval_hi = _hermite_to_constant((h - hi) / b, v_hi, m_hi * b, ends[1])
-        val_lo, dval_lo = _hermite_to_constant((lo - h) / b, v_lo, -m_lo * b, ends[0])
+        val_hi, dval_hi, d2val_hi = _hermite_to_constant((h - hi) / b, v_hi, m_hi * b, ends[1], second=True)
+        val_lo, dval_lo, d2val_lo = _hermite_to_constant((lo - h) / b, v_lo, -m_lo * b, ends[0], second=True)
         above, below = hr > hi, hr < lo
         val = np.where(above, val_hi, np.where(below, val_lo, v))
         dval = np.where(above, dval_hi / b, np.where(below, -dval_lo / b, dv))
-        return val, dval
+        d2val = np.where(above, d2val_hi, np.where(below, d2val_lo, d2v * b * b)) / (b * b)
+        return val, dval, d2val
 
     @staticmethod
     def _as_array(h):
@@ -216,6 +248,12 @@ class TableWindProfile(WindProfile):
 
     def ddirection_dh(self, h):
         return self._eval(self._dir, self._dir_ends, self._as_array(h))[1]
+
+    def d2speed_dh2(self, h):
+        return self._eval(self._speed, self._spd_ends, self._as_array(h))[2]
+
+    def d2direction_dh2(self, h):
+        return self._eval(self._dir, self._dir_ends, self._as_array(h))[2]
 
 
 def representative_profile(convention="from"):
@@ -252,6 +290,51 @@ def air_velocity(r, h, profile=None, omega=C.WGS84_OMEGA, pole_eps=1.0):
     return v
 
 
+def _wind_terms(r, h, profile, pole_eps, second=False):
+    """Local frame, its Jacobians and the profile terms at (r, h) shared by the wind functions.
+
+    amp = sign * s and its h-derivatives, psi and its h-derivatives, horiz = sin psi E + cos psi N and
+    d horiz / d psi = cos psi E - sin psi N; with `second` also the second h-derivatives.
+    """
+    east, north, _ = local_frame(r, pole_eps)
+    d_east, d_north = local_frame_jacobian(r, pole_eps)
+    sign = _towards_sign(profile)
+    psi = profile.direction(h)
+    sp, cp = np.sin(psi)[..., None], np.cos(psi)[..., None]
+    t = {"east": east, "north": north, "d_east": d_east, "d_north": d_north, "sp": sp, "cp": cp,
+         "amp": sign * profile.speed(h), "amp1": sign * profile.dspeed_dh(h), "psi1": profile.ddirection_dh(h),
+         "horiz": sp * east + cp * north, "dhoriz": cp * east - sp * north}
+    if second:
+        t["amp2"] = sign * profile.d2speed_dh2(h)
+        t["psi2"] = profile.d2direction_dh2(h)
+    return t
+
+
+def _dr_matvec(jac, v):
+    """(..., 3, 3) Jacobians times (..., 3) vectors."""
+    return np.einsum("...ij,...j->...i", jac, v)
+
+
+def air_velocity_rate(r, h, v, h_dot, profile=None, omega=C.WGS84_OMEGA, pole_eps=1.0):
+    """Total time derivative of `air_velocity` along a trajectory with velocity v (..., 3) m/s and altitude
+    rate h_dot (...) m/s: omega z_hat x v + (dW/dr) v + (dW/dh) h_dot, m/s**2. Complex-step safe."""
+    r, v = np.asarray(r), np.asarray(v)
+    zero = np.zeros_like(v[..., 0])
+    rate = omega * np.stack([-v[..., 1], v[..., 0], zero], axis=-1)
+    if profile is None:
+        return rate
+    t = _wind_terms(r, h, profile, pole_eps)
+    dw_dh = t["amp1"][..., None] * t["horiz"] + (t["amp"] * t["psi1"])[..., None] * t["dhoriz"]
+    horiz_v = t["sp"] * _dr_matvec(t["d_east"], v) + t["cp"] * _dr_matvec(t["d_north"], v)
+    return rate + dw_dh * np.asarray(h_dot)[..., None] + t["amp"][..., None] * horiz_v
+
+
+def _implements(profile, method):
+    """Whether `profile` has a callable `method` other than the WindProfile stub."""
+    fun = getattr(profile, method, None)
+    return callable(fun) and getattr(fun, "__func__", fun) is not getattr(WindProfile, method)
+
+
 def _check_profile(name, value):
     if value is None:
         return
@@ -269,6 +352,12 @@ class WindComp(om.ExplicitComponent):
     (a ``WindProfile``; its ``convention`` says whether directions are 'from' or 'towards'). With
     profile=None the air co-rotates with the planet. The local east/north frame is regularised on the
     polar axis (option ``pole_eps``, see ``geometry.local_frame``).
+
+    With ``output_rate`` the component also takes the vehicle velocity ``v`` and the altitude rate ``h_dot``
+    (from ``AltitudeComp(output_rate=True)``: h is a separate input here, so its rate is too) and outputs
+    ``v_air_dot``, the total time derivative of v_air along the trajectory (`air_velocity_rate`), for
+    dC_L/dt in the stability criterion (seed eq. 4). Its partials use the profile's second derivatives
+    (``d2speed_dh2``, ``d2direction_dh2``) and the Hessian of the local frame.
     """
 
     def initialize(self):
@@ -279,48 +368,87 @@ class WindComp(om.ExplicitComponent):
                              desc="planet rotation rate about the ECI z axis, rad/s")
         self.options.declare("pole_eps", types=(int, float), default=1.0,
                              desc="regularisation length of the east/north frame on the polar axis, m")
+        self.options.declare("output_rate", types=bool, default=False,
+                             desc="also take inputs v, h_dot and output v_air_dot = d(v_air)/dt along the "
+                                  "trajectory (for dC_L/dt, seed eq. 4)")
 
     def setup(self):
-        if not self.options["pole_eps"] > 0.0:
-            raise ValueError(f"option 'pole_eps' must be positive, got {self.options['pole_eps']!r}")
-        nn = self.options["num_nodes"]
+        o = self.options
+        if not o["pole_eps"] > 0.0:
+            raise ValueError(f"option 'pole_eps' must be positive, got {o['pole_eps']!r}")
+        profile, rate = o["profile"], o["output_rate"]
+        if rate and profile is not None:
+            missing = [m for m in ("d2speed_dh2", "d2direction_dh2") if not _implements(profile, m)]
+            if missing:
+                raise ValueError(f"option 'profile' must implement {missing} for output_rate=True")
+        nn = o["num_nodes"]
         self.add_input("r", shape=(nn, 3), units="m", desc="ECI position")
         self.add_input("h", shape=(nn,), units="m", desc="altitude above the reference sphere")
         self.add_output("v_air", shape=(nn, 3), units="m/s",
                         desc="ECI velocity of the air: planet rotation plus wind")
+        if rate:
+            self.add_input("v", shape=(nn, 3), units="m/s", desc="ECI vehicle velocity")
+            self.add_input("h_dot", shape=(nn,), units="m/s", desc="altitude rate dh/dt (= r_hat . v)")
+            self.add_output("v_air_dot", shape=(nn, 3), units="m/s**2",
+                            desc="time derivative of the ECI air velocity along the trajectory")
         rows, cols = block_diag_pattern(nn, 3, 3)
-        if self.options["profile"] is None:
+        rows_h, cols_h = block_diag_pattern(nn, 3, 1)
+        if profile is None:
             # d(omega z x r)/dr is constant: only the entries dv_x/dy = -omega, dv_y/dx = omega
             ar3 = 3 * np.arange(nn)
-            omega = self.options["omega"]
-            self.declare_partials("v_air", "r", rows=np.concatenate([ar3, ar3 + 1]),
-                                  cols=np.concatenate([ar3 + 1, ar3]),
-                                  val=np.concatenate([np.full(nn, -omega), np.full(nn, omega)]))
+            omega = o["omega"]
+            pattern = dict(rows=np.concatenate([ar3, ar3 + 1]), cols=np.concatenate([ar3 + 1, ar3]),
+                           val=np.concatenate([np.full(nn, -omega), np.full(nn, omega)]))
+            self.declare_partials("v_air", "r", **pattern)
+            if rate:                                   # v_air_dot = omega z x v: same constant pattern in v
+                self.declare_partials("v_air_dot", "v", **pattern)
         else:
             self.declare_partials("v_air", "r", rows=rows, cols=cols)
-            rows_h, cols_h = block_diag_pattern(nn, 3, 1)
             self.declare_partials("v_air", "h", rows=rows_h, cols=cols_h)
+            if rate:
+                self.declare_partials("v_air_dot", ["r", "v"], rows=rows, cols=cols)
+                self.declare_partials("v_air_dot", ["h", "h_dot"], rows=rows_h, cols=cols_h)
 
     def compute(self, inputs, outputs):
         o = self.options
         outputs["v_air"] = air_velocity(inputs["r"], inputs["h"], o["profile"], o["omega"], o["pole_eps"])
+        if o["output_rate"]:
+            outputs["v_air_dot"] = air_velocity_rate(inputs["r"], inputs["h"], inputs["v"], inputs["h_dot"],
+                                                     o["profile"], o["omega"], o["pole_eps"])
 
     def compute_partials(self, inputs, partials):
         o = self.options
         profile = o["profile"]
         if profile is None:
             return
+        rate = o["output_rate"]
         r, h = inputs["r"], inputs["h"]
-        east, north, _ = local_frame(r, o["pole_eps"])
-        d_east, d_north = local_frame_jacobian(r, o["pole_eps"])
-        sign = _towards_sign(profile)
-        s, psi = profile.speed(h), profile.direction(h)
-        ds, dpsi = profile.dspeed_dh(h), profile.ddirection_dh(h)
-        sp, cp = np.sin(psi)[:, None], np.cos(psi)[:, None]
-        horiz = sp * east + cp * north                   # unit vector the wind blows towards (times sign)
-        d_horiz = cp * east - sp * north                 # d horiz / d psi
-        partials["v_air", "h"] = (sign * (ds[:, None] * horiz + (s * dpsi)[:, None] * d_horiz)).ravel()
-        jac = (sign * s)[:, None, None] * (sp[..., None] * d_east + cp[..., None] * d_north)
+        t = _wind_terms(r, h, profile, o["pole_eps"], second=rate)
+        amp, amp1, psi1, sp, cp = t["amp"], t["amp1"], t["psi1"], t["sp"], t["cp"]
+        horiz, dhoriz = t["horiz"], t["dhoriz"]            # wind direction and its psi-derivative
+        dv_dh = amp1[:, None] * horiz + (amp * psi1)[:, None] * dhoriz
+        dhoriz_dr = sp[..., None] * t["d_east"] + cp[..., None] * t["d_north"]    # d horiz / dr
+        jac = amp[:, None, None] * dhoriz_dr
         jac[:, 0, 1] -= o["omega"]
         jac[:, 1, 0] += o["omega"]
+        partials["v_air", "h"] = dv_dh.ravel()
         partials["v_air", "r"] = jac.ravel()
+        if not rate:
+            return
+        v, h_dot = inputs["v"], inputs["h_dot"]
+        amp2, psi2 = t["amp2"], t["psi2"]
+        ddhoriz_dr = cp[..., None] * t["d_east"] - sp[..., None] * t["d_north"]   # d dhoriz / dr
+        horiz_v = _dr_matvec(dhoriz_dr, v)                 # (d horiz / dr) v
+        dhoriz_v = _dr_matvec(ddhoriz_dr, v)
+        # d/dh of dv_dh (d2 horiz / d psi2 = -horiz) and of amp * horiz_v
+        d2v_dh2 = (amp2 - amp * psi1 * psi1)[:, None] * horiz + (2.0 * amp1 * psi1 + amp * psi2)[:, None] * dhoriz
+        partials["v_air_dot", "h"] = (d2v_dh2 * h_dot[:, None] + amp1[:, None] * horiz_v
+                                      + (amp * psi1)[:, None] * dhoriz_v).ravel()
+        partials["v_air_dot", "h_dot"] = dv_dh.ravel()
+        partials["v_air_dot", "v"] = jac.ravel()           # v_air_dot is linear in v with the matrix dv_air/dr
+        h_east, h_north = local_frame_hessian(r, o["pole_eps"])
+        hv = (sp[..., None] * np.einsum("nijk,nj->nik", h_east, v)
+              + cp[..., None] * np.einsum("nijk,nj->nik", h_north, v))          # d/dr of (d horiz / dr) v
+        jac_r = (h_dot[:, None, None] * (amp1[:, None, None] * dhoriz_dr + (amp * psi1)[:, None, None] * ddhoriz_dr)
+                 + amp[:, None, None] * hv)
+        partials["v_air_dot", "r"] = jac_r.ravel()

@@ -10,7 +10,7 @@ from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent import constants as C
 from mdo_ascent.components.wind import (TableWindProfile, WindComp, WindProfile, air_velocity,
-                                        representative_profile)
+                                        air_velocity_rate, representative_profile)
 from tests.components.test_geometry import _positions
 
 R, OMEGA = C.WGS84_A, C.WGS84_OMEGA
@@ -210,3 +210,112 @@ def test_wind_partials(with_wind):
         _run(p, r)
         data = p.check_partials(method="cs", out_stream=None)
         assert_check_partials(data, atol=1e-13, rtol=1e-9)
+
+
+# --- option output_rate: v_air_dot ---------------------------------------------------------------------
+
+def _rate_problem(name, nn, **opts):
+    return _problem(name, nn, output_rate=True, **opts)
+
+
+def _run_rate(p, r, v):
+    rmag = np.sqrt(np.sum(r * r, -1))
+    p.set_val("v", v)
+    p.set_val("h_dot", np.sum(r * v, -1) / rmag)          # consistent with r and v
+    _run(p, r)
+    return p.get_val("v_air_dot")
+
+
+def test_rate_off_by_default_and_profile_needs_second_derivatives():
+    p = _problem("wind_rate_off", 2, profile=representative_profile())
+    names = [n for n, _ in p.model.c.list_outputs(out_stream=None)]
+    assert names == ["v_air"]
+
+    class FirstOnly(WindProfile):
+        convention = "from"
+        speed = direction = dspeed_dh = ddirection_dh = staticmethod(lambda h: 0.0 * h)
+
+    WindComp(num_nodes=2, profile=FirstOnly())                 # fine without the rate
+    p = om.Problem(name="wind_rate_needs_d2", reports=False)
+    p.model.add_subsystem("c", WindComp(num_nodes=2, profile=FirstOnly(), output_rate=True))
+    with pytest.raises(ValueError, match="profile.*d2speed_dh2"):
+        p.setup()
+
+
+def test_profile_second_derivatives_complex_step():
+    prof = representative_profile()
+    h = np.linspace(-1.5e3, 24e3, 517)
+    h = h[np.min(np.abs(h[:, None] - prof.alt_m[None, :]), axis=1) > 1.0]   # off the knots (d2 kinks)
+    step = 1e-30
+    assert_allclose(np.imag(prof.dspeed_dh(h + 1j * step)) / step, prof.d2speed_dh2(h), rtol=1e-9, atol=1e-15)
+    assert_allclose(np.imag(prof.ddirection_dh(h + 1j * step)) / step, prof.d2direction_dh2(h),
+                    rtol=1e-9, atol=1e-18)
+    # independent: central differences of the first derivatives, and zero beyond the bands
+    dh = 0.01
+    hh = np.array([3.1e3, 11.62e3, 22.4e3, -0.3e3])      # in the table, at the jet, in both bands
+    assert_allclose(prof.d2speed_dh2(hh), (prof.dspeed_dh(hh + dh) - prof.dspeed_dh(hh - dh)) / (2 * dh),
+                    rtol=1e-6, atol=1e-12)
+    assert_allclose(prof.d2direction_dh2(hh),
+                    (prof.ddirection_dh(hh + dh) - prof.ddirection_dh(hh - dh)) / (2 * dh), rtol=1e-6, atol=1e-14)
+    far = np.array([-5e3, 30e3])
+    assert np.all(prof.d2speed_dh2(far) == 0.0) and np.all(prof.d2direction_dh2(far) == 0.0)
+    assert np.any(np.abs(prof.d2speed_dh2(hh)) > 1e-6)   # not trivially zero
+
+
+@pytest.mark.parametrize("with_wind", [True, False])
+def test_rate_matches_finite_difference_along_straight_line(with_wind):
+    """v_air_dot against a central difference of v_air along r(t) = r0 + v t, h(t) = |r(t)| - R."""
+    rng = np.random.default_rng(31)
+    nn = 10
+    profile = representative_profile() if with_wind else None
+    r0 = _positions(rng, nn, 500.0, 21e3, lat_max=np.radians(80.0))
+    r0[0] = (R + 11.6e3) * np.array([0.0, 0.02, 0.9998])    # near the pole (~130 km from the axis), at the jet
+    r0[1] = (R + 22.3e3) * np.array([0.6, 0.8, 0.0])        # in the upper blend band
+    v = rng.normal(0.0, 1200.0, (nn, 3))
+    v += 800.0 * r0 / np.sqrt(np.sum(r0 * r0, -1))[:, None]  # climbing: crosses the shear layers
+    p = _rate_problem(f"wind_rate_fd_{with_wind}", nn, profile=profile)
+    vdot = _run_rate(p, r0, v)
+    assert_allclose(vdot, air_velocity_rate(r0, p.get_val("h"), v, p.get_val("h_dot"), profile), rtol=1e-15)
+
+    def v_air_at(dt):
+        r = r0 + v * dt
+        return air_velocity(r, np.sqrt(np.sum(r * r, -1)) - R, profile)
+
+    # central differences with one Richardson step: the sharp jet makes the plain O(dt^2) error ~1e-4
+    # at dt = 1 ms and 4 km/s climb rate; the extrapolated one is ~1e-8
+    dt = 1e-3
+    fd1 = (v_air_at(dt) - v_air_at(-dt)) / (2.0 * dt)
+    fd2 = (v_air_at(2.0 * dt) - v_air_at(-2.0 * dt)) / (4.0 * dt)
+    fd = (4.0 * fd1 - fd2) / 3.0
+    scale = np.max(np.abs(fd))
+    assert_allclose(vdot, fd, rtol=1e-7, atol=1e-8 * scale)
+    if with_wind:
+        # the wind (shear and frame rotation) contributes a lot more than the planet rotation alone
+        rot = OMEGA * np.stack([-v[:, 1], v[:, 0], np.zeros(nn)], -1)
+        assert np.max(np.abs(vdot - rot)) > 1.0
+    else:
+        # planet rotation only: omega z x v, by hand
+        assert_allclose(vdot, OMEGA * np.stack([-v[:, 1], v[:, 0], np.zeros(nn)], -1), rtol=1e-14)
+
+
+@pytest.mark.parametrize("with_wind", [True, False])
+def test_rate_partials(with_wind):
+    rng = np.random.default_rng(41 if with_wind else 42)
+    nn = 12
+    opts = {"profile": representative_profile()} if with_wind else {}
+    p = _rate_problem(f"wind_rate_partials_{with_wind}", nn, **opts)
+    for k in range(3):
+        r = _positions(rng, nn, 0.0, 30e3)
+        lat = np.radians([89.9, -89.999, 89.99999, 0.0])          # near-polar: 11 km, 110 m, 1 m off axis
+        r[:4] = (R + rng.uniform(0.0, 30e3, 4))[:, None] * np.stack(
+            [np.cos(lat) * np.cos(1.0), np.cos(lat) * np.sin(1.0), np.sin(lat)], -1)
+        if k == 2:
+            r[4] = [0.0, 0.0, R + 12e3]                              # exactly on the polar axis
+            r[5] = (R + 22e3 + 500.0) * np.array([0.6, 0.8, 0.0])    # inside the upper blend band
+            r[6] = (R - 400.0) * np.array([0.0, 0.6, 0.8])           # inside the lower blend band
+        v = rng.normal(0.0, 2000.0, (nn, 3))
+        _run_rate(p, r, v)
+        p.set_val("h_dot", rng.normal(0.0, 1000.0, nn))             # independent input: any value
+        p.run_model()
+        data = p.check_partials(method="cs", out_stream=None)
+        assert_check_partials(data, atol=1e-10, rtol=1e-9)
