@@ -168,3 +168,102 @@ def test_lift_rate_partials(seed):
     p.run_model()
     cpd = p.check_partials(method="cs", out_stream=None)
     assert_check_partials(cpd, atol=1e-6, rtol=1e-6)
+
+
+# --- the real components chained along a fixed trajectory ---------------------------------------------
+
+from mdo_ascent import constants as C  # noqa: E402
+from mdo_ascent.components.aero import AnalyticAeroComp  # noqa: E402
+from mdo_ascent.components.airflow import RelativeAirflowComp  # noqa: E402
+from mdo_ascent.components.atmosphere import ExponentialAtmosphereComp, MSISAtmosphereComp  # noqa: E402
+from mdo_ascent.components.geometry import AltitudeComp  # noqa: E402
+from mdo_ascent.components.wind import WindComp, representative_profile  # noqa: E402
+
+
+def _ascent(t):
+    """A fixed ascent-like trajectory: r(t) cubic in t (so v_dot = a0 + j t exactly) from 6 km above Cape
+    Canaveral, climbing through the jet of the representative wind profile, and a thrust direction u(t)
+    (not unit length) pitching over in the up-east plane with a small out-of-plane wobble; w = du/dt."""
+    t = np.atleast_1d(t)[:, None]
+    lat = np.radians(28.5)
+    up = np.array([np.cos(lat), 0.0, np.sin(lat)])
+    east = np.array([0.0, 1.0, 0.0])
+    north = np.cross(up, east)
+    r0 = (C.WGS84_A + 6e3) * up
+    v0 = 300.0 * up + (C.WGS84_OMEGA * C.WGS84_A * np.cos(lat) + 150.0) * east + 20.0 * north
+    a0 = 12.0 * up + 14.0 * east - 1.0 * north
+    jerk = 0.3 * up + 0.2 * east + 0.05 * north
+    r = r0 + v0 * t + 0.5 * a0 * t**2 + jerk * t**3 / 6.0
+    v = v0 + a0 * t + 0.5 * jerk * t**2
+    v_dot = a0 + jerk * t
+    th, thd = 0.35 + 0.012 * t, 0.012
+    ph, phd = 0.05 * np.sin(0.4 * t), 0.02 * np.cos(0.4 * t)
+    sc, scd = 1.0 + 0.002 * t, 0.002
+    dirn = np.cos(th) * up + np.sin(th) * east + ph * north
+    ddirn = thd * (-np.sin(th) * up + np.cos(th) * east) + phd * north
+    return r, v, v_dot, sc * dirn, scd * dirn + sc * ddirn
+
+
+def _chain_problem(nn, name, atmosphere):
+    p = om.Problem(name=name, reports=False)
+    m = p.model
+    m.add_subsystem("alt", AltitudeComp(num_nodes=nn, output_rate=True), promotes=["*"])
+    m.add_subsystem("atm", atmosphere, promotes_inputs=["h", "h_dot"], promotes_outputs=["rho", "sos", "sos_dot"])
+    m.add_subsystem("wind", WindComp(num_nodes=nn, profile=representative_profile(), output_rate=True),
+                    promotes=["*"])
+    m.add_subsystem("air", RelativeAirflowComp(num_nodes=nn), promotes=["*"])
+    m.add_subsystem("aero", AnalyticAeroComp(num_nodes=nn, output_cl_derivatives=True), promotes=["*"])
+    m.add_subsystem("lr", LiftRateComp(num_nodes=nn), promotes=["*"])
+    p.setup()
+    return p
+
+
+def _set_trajectory(p, t):
+    r, v, v_dot, u, w = _ascent(t)
+    for name, val in (("r", r), ("v", v), ("v_dot", v_dot), ("u", u), ("w", w)):
+        p.set_val(name, val)
+    p.run_model()
+
+
+@pytest.mark.parametrize("model", ["exponential", "msis"])
+def test_cl_dot_of_the_real_chain_matches_finite_difference_in_time(model, tmp_path):
+    """CL_dot from LiftRateComp fed by the rate outputs of AltitudeComp -> atmosphere -> WindComp ->
+    RelativeAirflowComp -> AnalyticAeroComp, against a central difference in time of the CL that the same
+    chain computes along the trajectory (with one Richardson step: the wind jet is sharp)."""
+    t = np.linspace(0.0, 40.0, 9)            # 6 km to ~26 km: the jet at 11.5 km and the upper blend band
+    nn = t.size
+    atm = (ExponentialAtmosphereComp(num_nodes=nn, output_rate=True) if model == "exponential" else
+           MSISAtmosphereComp(num_nodes=nn, output_rate=True, latitude_deg=28.5, longitude_deg=-80.6,
+                              cache_dir=str(tmp_path)))
+    p = _chain_problem(nn, f"cl_dot_chain_{model}", atm)
+    _set_trajectory(p, t)
+    cl_dot = p.get_val("CL_dot").copy()
+    h = p.get_val("h")
+    assert h[0] == pytest.approx(6e3) and h[-1] > 22e3
+    alpha = p.get_val("alpha", units="deg")
+    assert np.all((alpha > 0.5) & (alpha < 30.0))
+    if model == "msis":
+        assert np.max(np.abs(p.get_val("sos_dot"))) > 0.5          # the sos rate matters here
+
+    def cl_at(dt):
+        _set_trajectory(p, t + dt)
+        return p.get_val("CL").copy()
+
+    dt = 2e-3
+    fd1 = (cl_at(dt) - cl_at(-dt)) / (2.0 * dt)
+    fd2 = (cl_at(2.0 * dt) - cl_at(-2.0 * dt)) / (4.0 * dt)
+    fd = (4.0 * fd1 - fd2) / 3.0
+    assert_allclose(cl_dot, fd, rtol=1e-7, atol=1e-9)         # measured: 1.5e-9 relative
+    assert np.max(np.abs(cl_dot)) > 1e-2
+
+    # the test can fail: leaving out the wind part of v_air_dot (planet rotation only) changes CL_dot a lot
+    _set_trajectory(p, t)
+    v, v_dot = p.get_val("v"), p.get_val("v_dot")
+    rotation_only = C.WGS84_OMEGA * np.stack([-v[:, 1], v[:, 0], np.zeros(nn)], -1)
+    _, _, cl_dot_no_wind = lift_rate(p.get_val("v_rel"), rotation_only - v_dot, p.get_val("u"), p.get_val("w"),
+                                     p.get_val("sos"), p.get_val("sos_dot"), p.get_val("CL_mach"),
+                                     p.get_val("CL_alpha"), 1e-3, 1e-6)
+    assert_allclose(lift_rate(p.get_val("v_rel"), p.get_val("v_air_dot") - v_dot, p.get_val("u"),
+                              p.get_val("w"), p.get_val("sos"), p.get_val("sos_dot"), p.get_val("CL_mach"),
+                              p.get_val("CL_alpha"), 1e-3, 1e-6)[2], cl_dot, rtol=1e-14)
+    assert np.max(np.abs(cl_dot_no_wind - fd)) > 1e-2 * np.max(np.abs(fd))
