@@ -104,8 +104,8 @@ def test_local_frame_jacobian_complex_step():
 
 def test_altitude_rate_off_by_default():
     p = _problem("geom_rate_off", 2)
-    assert "h_dot" not in p.model.c._var_rel_names["output"]
-    assert "v" not in p.model.c._var_rel_names["input"]
+    assert [n for n, _ in p.model.c.list_outputs(out_stream=None)] == ["h"]
+    assert [n for n, _ in p.model.c.list_inputs(out_stream=None)] == ["r"]
 
 
 def test_altitude_rate_values_hand_calc_and_finite_difference():
