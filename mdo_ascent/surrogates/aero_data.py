@@ -1,0 +1,184 @@
+"""Aerodynamic data sources: the "expensive" analyses (CFD runs, wind-tunnel tests) the response surfaces
+are built from (seed Sec. III.A, IV, VI.A).
+
+Interface (`AeroDataSource`): ``evaluate(mach, alpha, re=None) -> (CD, CL)`` at arrays of points (alpha in
+rad, Re' the Reynolds number per metre, optional). Every evaluated point is an expensive sample: the
+source counts them (``n_evaluations``) and logs them (``log``: one record per call with the points and the
+results; ``samples()`` concatenates them), so an adaptive loop can report its sampling budget.
+
+* `AnalyticAeroSource`: the seed's analytic model, eqs. 13-14 (``components.aero.seed_cd``/``seed_cl``),
+  the stand-in for CFD / wind-tunnel runs in the seed's example (Sec. VI.A). Re' is ignored.
+* `TableAeroSource`: a CSV of samples ``mach,alpha_deg,CD,CL`` (header required; '#' comments and blank
+  lines skipped; a bad line raises ValueError naming the file and line). Two modes (option ``mode``):
+  'exact' (default) returns only tabulated points (a query that is not in the table, to 1e-9 relative,
+  raises ValueError): a table of wind-tunnel or CFD runs cannot answer a new condition without a new run,
+  and interpolating it would feed the Kriging surface interpolated values dressed up as data (its s'
+  would then be meaningless). 'grid' interpolates bilinearly when the points form a full regular
+  Mach x alpha grid (ValueError otherwise, and outside the grid), for tables that are already a
+  trusted, dense aero database.
+* `CallableAeroSource(fn)`: any user callable ``fn(mach, alpha[, re]) -> (CD, CL)``.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import RegularGridInterpolator
+
+from mdo_ascent import constants as C
+from mdo_ascent.components.aero import seed_cd, seed_cl
+
+AERO_CSV_COLUMNS = ("mach", "alpha_deg", "CD", "CL")
+TABLE_MODES = ("exact", "grid")
+
+
+class AeroDataSource:
+    """Base class: subclasses implement ``_evaluate(mach, alpha, re) -> (CD, CL)`` on 1-D float arrays."""
+
+    uses_re = False
+
+    def __init__(self):
+        self.n_evaluations = 0
+        self.log = []
+
+    def evaluate(self, mach, alpha, re=None):
+        """CD and CL at the points (mach, alpha[, re]); alpha in rad. Counts and logs every point."""
+        mach = np.atleast_1d(np.asarray(mach, dtype=float)).ravel()
+        alpha = np.atleast_1d(np.asarray(alpha, dtype=float)).ravel()
+        if mach.shape != alpha.shape:
+            raise ValueError(f"evaluate: mach has {mach.size} points but alpha has {alpha.size}")
+        if re is not None:
+            re = np.broadcast_to(np.asarray(re, dtype=float).ravel(), mach.shape).copy()
+        if not (np.all(np.isfinite(mach)) and np.all(np.isfinite(alpha))):
+            raise ValueError("evaluate: mach and alpha must be finite")
+        cd, cl = self._evaluate(mach, alpha, re)
+        cd = np.broadcast_to(np.asarray(cd, dtype=float), mach.shape).copy()
+        cl = np.broadcast_to(np.asarray(cl, dtype=float), mach.shape).copy()
+        if not (np.all(np.isfinite(cd)) and np.all(np.isfinite(cl))):
+            raise ValueError("evaluate: the source returned non-finite CD or CL")
+        self.n_evaluations += mach.size
+        self.log.append({"mach": mach, "alpha": alpha, "re": re, "CD": cd, "CL": cl})
+        return cd, cl
+
+    def samples(self):
+        """All evaluated points so far: dict of 1-D arrays mach, alpha (rad), CD, CL."""
+        keys = ("mach", "alpha", "CD", "CL")
+        if not self.log:
+            return {k: np.zeros(0) for k in keys}
+        return {k: np.concatenate([rec[k] for rec in self.log]) for k in keys}
+
+    def _evaluate(self, mach, alpha, re):
+        raise NotImplementedError
+
+
+class AnalyticAeroSource(AeroDataSource):
+    """Seed eqs. 13-14 (``seed_cd``, ``seed_cl``) as an expensive source."""
+
+    def _evaluate(self, mach, alpha, re):
+        return seed_cd(mach, alpha), seed_cl(mach, alpha)
+
+
+class CallableAeroSource(AeroDataSource):
+    """A user callable ``fn(mach, alpha) -> (CD, CL)`` (or ``fn(mach, alpha, re)`` with uses_re=True)."""
+
+    def __init__(self, fn, uses_re=False):
+        if not callable(fn):
+            raise ValueError(f"option 'fn' must be callable, got {fn!r}")
+        super().__init__()
+        self.fn = fn
+        self.uses_re = bool(uses_re)
+
+    def _evaluate(self, mach, alpha, re):
+        if self.uses_re:
+            if re is None:
+                raise ValueError("evaluate: this source needs re (Reynolds number per metre)")
+            return self.fn(mach, alpha, re)
+        return self.fn(mach, alpha)
+
+
+def read_aero_csv(path):
+    """Read a ``mach,alpha_deg,CD,CL`` CSV: returns (mach, alpha_rad, CD, CL) arrays. A bad line raises
+    ValueError naming the file and line number."""
+    path = Path(path)
+    rows = []
+    header_seen = False
+    with open(path, newline="") as f:
+        for lineno, row in enumerate(csv.reader(f), start=1):
+            if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
+                continue
+            cells = [c.strip() for c in row]
+            if not header_seen:
+                if tuple(cells) != AERO_CSV_COLUMNS:
+                    raise ValueError(f"{path}:{lineno}: header must be {','.join(AERO_CSV_COLUMNS)}, "
+                                     f"got {','.join(cells)}")
+                header_seen = True
+                continue
+            if len(cells) != 4:
+                raise ValueError(f"{path}:{lineno}: expected 4 columns, got {len(cells)}")
+            try:
+                vals = [float(c) for c in cells]
+            except ValueError:
+                raise ValueError(f"{path}:{lineno}: non-numeric value in {','.join(cells)}") from None
+            if not all(math.isfinite(v) for v in vals):
+                raise ValueError(f"{path}:{lineno}: non-finite value in {','.join(cells)}")
+            if vals[0] < 0.0:
+                raise ValueError(f"{path}:{lineno}: negative Mach number {vals[0]}")
+            rows.append(vals)
+    if not header_seen:
+        raise ValueError(f"{path}: empty file, expected header {','.join(AERO_CSV_COLUMNS)}")
+    if not rows:
+        raise ValueError(f"{path}: no samples")
+    a = np.array(rows)
+    key = np.round(a[:, :2], 12)
+    if np.unique(key, axis=0).shape[0] != a.shape[0]:
+        raise ValueError(f"{path}: duplicate (mach, alpha_deg) points")
+    return a[:, 0], a[:, 1] * C.DEG, a[:, 2], a[:, 3]
+
+
+class TableAeroSource(AeroDataSource):
+    """Tabulated aero samples from a ``mach,alpha_deg,CD,CL`` CSV (see the module docstring for ``mode``)."""
+
+    def __init__(self, path, mode="exact"):
+        if mode not in TABLE_MODES:
+            raise ValueError(f"option 'mode' must be one of {TABLE_MODES}, got {mode!r}")
+        super().__init__()
+        self.path = Path(path)
+        self.mode = mode
+        self.mach, self.alpha, self.cd, self.cl = read_aero_csv(self.path)
+        if mode == "grid":
+            mg, ag = np.unique(self.mach), np.unique(self.alpha)
+            if mg.size < 2 or ag.size < 2 or mg.size * ag.size != self.mach.size:
+                raise ValueError(f"{self.path}: mode 'grid' needs a full regular Mach x alpha grid "
+                                 f"({mg.size} x {ag.size} values for {self.mach.size} points)")
+            im, ia = np.searchsorted(mg, self.mach), np.searchsorted(ag, self.alpha)
+            cd_g, cl_g = np.empty((mg.size, ag.size)), np.empty((mg.size, ag.size))
+            cd_g[im, ia], cl_g[im, ia] = self.cd, self.cl
+            self._interp = [RegularGridInterpolator((mg, ag), g, bounds_error=False, fill_value=np.nan)
+                            for g in (cd_g, cl_g)]
+
+    def points(self):
+        """The tabulated points, (n, 2) columns (mach, alpha rad): the design an 'exact' table offers."""
+        return np.column_stack([self.mach, self.alpha])
+
+    def _evaluate(self, mach, alpha, re):
+        if self.mode == "grid":
+            pts = np.column_stack([mach, alpha])
+            cd, cl = (f(pts) for f in self._interp)
+            bad = ~np.isfinite(cd)
+            if np.any(bad):
+                i = int(np.argmax(bad))
+                raise ValueError(f"{self.path}: point M={mach[i]:g}, alpha={alpha[i] / C.DEG:g} deg is "
+                                 "outside the tabulated grid")
+            return cd, cl
+        scale = np.array([max(np.ptp(self.mach), 1.0), max(np.ptp(self.alpha), C.DEG)])
+        d = (np.abs(mach[:, None] - self.mach[None, :]) / scale[0]
+             + np.abs(alpha[:, None] - self.alpha[None, :]) / scale[1])
+        idx = np.argmin(d, axis=1)
+        miss = d[np.arange(mach.size), idx] > 1e-9
+        if np.any(miss):
+            i = int(np.argmax(miss))
+            raise ValueError(f"{self.path}: point M={mach[i]:g}, alpha={alpha[i] / C.DEG:g} deg is not "
+                             "tabulated (mode 'exact' returns only the tabulated samples)")
+        return self.cd[idx], self.cl[idx]

@@ -1,0 +1,418 @@
+"""Kriging response surfaces with SMT, tuned by the standardized cross-validated residual (seed Sec. IV).
+
+* `fit_kriging(x, y, poly, corr, theta_bounds, ...)`: one SMT ``KRG`` model for one output (maximum
+  likelihood hyperparameters; SMT standardises x and y by their sample mean and standard deviation, so
+  inputs with different scales, Mach and alpha, are handled and ``theta_bounds`` refer to standardised
+  inputs).
+* `loo_scvr(model)`: leave-one-out standardized cross-validated residuals, seed eq. 11,
+  SCVR_i = (f(y_i) - f_{-i}(y_i)) / s_{-i}(y_i).
+* `tune_kriging(x, y, ...)`: fits every (regression, correlation, theta bounds) candidate and keeps the one
+  with the smallest max |SCVR| (seed Sec. IV: "the parameters are tuned to minimize the maximum of the
+  SCVR with the initial sample population"). Returns a `TuningResult` with the SCVR figures of every
+  candidate (max |SCVR|, RMS SCVR, fit time) and the chosen one.
+* `KrigingPredictor`: the fitted predictor rebuilt from the model's parameters (beta, gamma, theta,
+  normalisation, regression terms) with its value, gradient and Hessian and the variance s'^2 with its
+  gradient, in NumPy; checked against SMT's predict_values / predict_derivatives / predict_variances in
+  the tests. SMT gives no second derivatives (and no derivatives at all for a quadratic trend), which
+  the stability criterion needs (dC_L/dM and dC_L/dalpha are outputs).
+
+How LOO is computed (decision)
+------------------------------
+Closed form with the full-fit correlation parameters theta (Dubrule 1983). With R the correlation matrix
+(nugget included), F the regression matrix and P = R^-1 - R^-1 F (F^T R^-1 F)^-1 F^T R^-1 (the upper-left
+block of the inverse of the bordered universal-Kriging matrix [[R, F], [F^T, 0]]):
+
+    e_i = y_i - f_{-i}(y_i) = (P y)_i / P_ii                                (beta re-estimated without i)
+    sigma2_{-i} = (y^T P y - (P y)_i^2 / P_ii) / (n - 1)                     (SMT's sigma2 without i)
+    s_{-i}^2(y_i) = sigma2_{-i} (1 / P_ii - nugget)
+
+These are exactly the predictions of a model refitted without point i with theta held at the full-fit
+value in physical units, beta and sigma2 re-estimated (checked against SMT refits with
+``hyper_opt='NoOp'`` in the tests). One O(n^3) factorisation gives all n residuals, against n maximum
+likelihood refits for true LOO (``loo_scvr(..., method='refit')``, which re-optimises theta for every
+left-out point). On the 50 initial aero samples one ML fit takes about 0.2-0.5 s on this machine (2 shared
+cores), so a true-refit LOO is about 50 x that per candidate; the closed form is a few ms. Holding theta
+at its full-fit value makes the LOO slightly optimistic, the usual price of the closed form.
+
+Kernels
+-------
+The predictor's Hessian needs a twice-differentiable correlation: 'squar_exp' (C-inf), 'matern52' (C4) and
+'matern32' (C2: its Hessian is continuous but has kinks at the samples). 'abs_exp' (C0) and 'pow_exp'
+(power < 2: unbounded second derivative at the samples) can be scored by `tune_kriging` but are not
+eligible when ``require_c2=True`` (the default) and `KrigingPredictor` rejects them.
+"""
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import linalg
+from smt.surrogate_models import KRG
+
+SMOOTH_KERNELS = ("squar_exp", "matern52", "matern32")
+ALL_KERNELS = ("squar_exp", "matern52", "matern32", "abs_exp")
+POLYS = ("constant", "linear", "quadratic")
+SMT_DEFAULT_THETA_BOUNDS = (1e-6, 20.0)
+SMT_DEFAULT_THETA0 = 1e-2
+SMT_DEFAULT_NUGGET = 100.0 * np.finfo(float).eps
+# Theta-bound candidates (standardised inputs): SMT's default, and a wider one allowing shorter
+# correlation lengths (matern theta multiplies |dx|, squar_exp theta multiplies dx^2).
+DEFAULT_THETA_BOUNDS_CANDIDATES = ((1e-6, 20.0), (1e-4, 100.0))
+LOO_METHODS = ("closed_form", "refit")
+
+
+def _check_choice(name, value, allowed):
+    if value not in allowed:
+        raise ValueError(f"option '{name}' must be one of {allowed}, got {value!r}")
+
+
+def _as_2d(x):
+    x = np.asarray(x, dtype=float)
+    return x[:, None] if x.ndim == 1 else x
+
+
+def fit_kriging(x, y, poly="constant", corr="squar_exp", theta_bounds=SMT_DEFAULT_THETA_BOUNDS,
+                theta0=None, nugget=SMT_DEFAULT_NUGGET, n_start=2, seed=0, hyper_opt="TNC"):
+    """Fit one SMT ``KRG`` model of y (n,) at x (n, nx) by maximum likelihood.
+
+    ``n_start`` is SMT's multistart count (starts: theta0, one random point, plus n_start LHS points when
+    n_start > 1); SMT's default 10 costs 5-25 s for 50 points here for the same optimum, hence 2.
+    ``theta0`` defaults to SMT's 1e-2 per input, clipped into ``theta_bounds``.
+    """
+    _check_choice("poly", poly, POLYS)
+    _check_choice("corr", corr, ALL_KERNELS + ("pow_exp",))
+    x = _as_2d(x)
+    y = np.asarray(y, dtype=float).ravel()
+    if x.shape[0] != y.size:
+        raise ValueError(f"fit_kriging: x has {x.shape[0]} rows but y has {y.size} values")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise ValueError("fit_kriging: samples must be finite")
+    lo, hi = float(theta_bounds[0]), float(theta_bounds[1])
+    if not 0.0 < lo < hi:
+        raise ValueError(f"option 'theta_bounds' must satisfy 0 < lower < upper, got {theta_bounds!r}")
+    nx = x.shape[1]
+    if theta0 is None:
+        theta0 = np.full(nx, min(max(SMT_DEFAULT_THETA0, lo), hi))
+    theta0 = np.broadcast_to(np.asarray(theta0, dtype=float), (nx,)).copy()
+    model = KRG(poly=poly, corr=corr, theta0=theta0, theta_bounds=[lo, hi], nugget=float(nugget),
+                n_start=int(n_start), seed=seed, hyper_opt=hyper_opt, print_global=False)
+    model.set_training_values(x, y)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model.train()
+    return model
+
+
+def _training(model):
+    x, y = model.training_points[None][0]
+    return np.asarray(x, dtype=float), np.asarray(y, dtype=float).ravel()
+
+
+def _bordered_p(model):
+    """P = R^-1 - R^-1 F (F^T R^-1 F)^-1 F^T R^-1 of a fitted model, as C^-T (I - Q Q^T) C^-1 with
+    R = C C^T and C^-1 F = Q G (SMT's factors; better conditioned than forming R^-1)."""
+    C, Q = model.optimal_par["C"], model.optimal_par["Q"]
+    Cinv = linalg.solve_triangular(C, np.eye(C.shape[0]), lower=True)
+    W = Cinv - Q @ (Q.T @ Cinv)
+    return Cinv.T @ W
+
+
+def loo_closed_form(model):
+    """Closed-form LOO of a fitted KRG (see the module docstring): returns (e, s2) arrays of the LOO errors
+    y_i - f_{-i}(y_i) and the LOO variances s_{-i}^2(y_i), in the units of y."""
+    _, y = _training(model)
+    P = _bordered_p(model)
+    Py = P @ y
+    Pii = np.diag(P)
+    n = y.size
+    e = Py / Pii
+    sigma2 = (y @ Py - Py * Py / Pii) / (n - 1)
+    s2 = sigma2 * (1.0 / Pii - model.options["nugget"])
+    return e, np.maximum(s2, 0.0)
+
+
+def _scaled_theta(model, x_keep):
+    """The full-fit theta expressed for a model standardised on x_keep (same physical length scales)."""
+    from smt.utils.misc import standardization  # noqa: local import keeps the dependency explicit
+    scale_new = standardization(x_keep.copy(), np.zeros((x_keep.shape[0], 1)))[4]
+    ratio = scale_new / model.X_scale
+    power = 2.0 if model.options["corr"] == "squar_exp" else 1.0
+    return np.asarray(model.optimal_theta) * ratio**power
+
+
+def loo_refit(model, hold_theta=False, n_start=None):
+    """LOO by n refits of the same model class without point i: returns (e, s2).
+
+    hold_theta=True refits with theta fixed at the full-fit value (``hyper_opt='NoOp'``, same physical
+    length scales), which the closed form reproduces exactly; hold_theta=False re-optimises theta (true LOO).
+    """
+    x, y = _training(model)
+    o = model.options
+    n = y.size
+    e, s2 = np.empty(n), np.empty(n)
+    for i in range(n):
+        keep = np.arange(n) != i
+        kw = dict(poly=o["poly"], corr=o["corr"], theta_bounds=o["theta_bounds"], nugget=o["nugget"],
+                  n_start=o["n_start"] if n_start is None else n_start, seed=0)
+        if hold_theta:
+            kw.update(theta0=_scaled_theta(model, x[keep]), hyper_opt="NoOp",
+                      theta_bounds=[1e-300, 1e300])
+        m = fit_kriging(x[keep], y[keep], **kw)
+        xi = x[i:i + 1]
+        e[i] = y[i] - m.predict_values(xi)[0, 0]
+        if o["poly"] == "constant" or o["corr"] not in SMOOTH_KERNELS:
+            s2[i] = m.predict_variances(xi)[0, 0]
+        else:  # SMT 2.15 predict_variances mis-solves with G^T for non-constant trends (see KrigingPredictor)
+            s2[i] = KrigingPredictor(m).variance(xi)[0]
+    return e, s2
+
+
+def loo_scvr(model, method="closed_form"):
+    """Seed eq. 11 for every sample: SCVR_i = (f(y_i) - f_{-i}(y_i)) / s_{-i}(y_i)."""
+    _check_choice("method", method, LOO_METHODS)
+    e, s2 = loo_closed_form(model) if method == "closed_form" else loo_refit(model)
+    return e / np.sqrt(np.maximum(s2, np.finfo(float).tiny))
+
+
+@dataclass
+class CandidateScore:
+    """SCVR figures of one Kriging candidate."""
+    poly: str
+    corr: str
+    theta_bounds: tuple
+    max_abs_scvr: float
+    rms_scvr: float
+    fit_time_s: float
+    loo_time_s: float
+    eligible: bool
+    theta: tuple = ()
+
+    @property
+    def label(self):
+        return f"{self.poly}/{self.corr}/[{self.theta_bounds[0]:g}, {self.theta_bounds[1]:g}]"
+
+
+@dataclass
+class TuningResult:
+    """All candidates' SCVR figures and the chosen one (smallest max |SCVR| among the eligible)."""
+    scores: list
+    chosen: CandidateScore
+    model: object = field(repr=False)
+    loo_method: str = "closed_form"
+
+    def table(self):
+        """A plain-text table of the candidates (chosen one marked with '*')."""
+        lines = [f"{'candidate':44s} {'max|SCVR|':>10s} {'RMS SCVR':>9s} {'fit s':>7s} {'LOO s':>7s}  theta"]
+        for s in self.scores:
+            mark = "*" if s is self.chosen else (" " if s.eligible else "x")
+            th = ", ".join(f"{t:.3g}" for t in s.theta)
+            lines.append(f"{mark}{s.label:43s} {s.max_abs_scvr:10.3f} {s.rms_scvr:9.3f} "
+                         f"{s.fit_time_s:7.2f} {s.loo_time_s:7.3f}  [{th}]")
+        return "\n".join(lines)
+
+
+def tune_kriging(x, y, polys=POLYS, corrs=SMOOTH_KERNELS, theta_bounds=DEFAULT_THETA_BOUNDS_CANDIDATES,
+                 require_c2=True, nugget=SMT_DEFAULT_NUGGET, n_start=2, seed=0):
+    """Fit every (poly, corr, theta bounds) candidate, score it by the closed-form LOO SCVR, return the
+    `TuningResult` whose ``model`` is the eligible candidate with the smallest max |SCVR| (ties: the
+    smaller RMS). Candidates whose fit fails (e.g. a quadratic trend with too few samples) are skipped."""
+    for p in polys:
+        _check_choice("polys", p, POLYS)
+    for c in corrs:
+        _check_choice("corrs", c, ALL_KERNELS)
+    scores, models = [], []
+    for poly in polys:
+        for corr in corrs:
+            for tb in theta_bounds:
+                t0 = time.perf_counter()
+                try:
+                    m = fit_kriging(x, y, poly=poly, corr=corr, theta_bounds=tb, nugget=nugget,
+                                    n_start=n_start, seed=seed)
+                    t1 = time.perf_counter()
+                    scvr = loo_scvr(m)
+                except (ValueError, np.linalg.LinAlgError, Exception) as exc:  # SMT raises bare Exception
+                    if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+                        raise
+                    continue
+                t2 = time.perf_counter()
+                if not np.all(np.isfinite(scvr)):
+                    continue
+                scores.append(CandidateScore(poly, corr, tuple(float(b) for b in tb),
+                                             float(np.max(np.abs(scvr))), float(np.sqrt(np.mean(scvr**2))),
+                                             t1 - t0, t2 - t1, (corr in SMOOTH_KERNELS) or not require_c2,
+                                             tuple(float(t) for t in np.atleast_1d(m.optimal_theta))))
+                models.append(m)
+    eligible = [i for i, s in enumerate(scores) if s.eligible]
+    if not eligible:
+        raise ValueError("tune_kriging: no candidate could be fitted")
+    best = min(eligible, key=lambda i: (scores[i].max_abs_scvr, scores[i].rms_scvr))
+    return TuningResult(scores, scores[best], models[best])
+
+
+# ---------------------------------------------------------------------------------------------------
+# The predictor, rebuilt from the fitted parameters
+# ---------------------------------------------------------------------------------------------------
+_SQ3, _SQ5 = np.sqrt(3.0), np.sqrt(5.0)
+
+
+def kernel_1d(corr, theta, d, order=2):
+    """One factor g(d) of SMT's product correlation and its derivatives up to ``order`` (<= 3) in the
+    standardised difference d: [g, g', g'', g'''][:order + 1].
+
+    squar_exp: g = exp(-theta d^2); matern52: (1 + sqrt5 t + 5/3 t^2) exp(-sqrt5 t); matern32:
+    (1 + sqrt3 t) exp(-sqrt3 t), with t = theta |d| (SMT's conventions)."""
+    a = theta
+    if corr == "squar_exp":
+        g = np.exp(-a * d * d)
+        out = [g, -2.0 * a * d * g, (4.0 * a * a * d * d - 2.0 * a) * g,
+               (12.0 * a * a * d - 8.0 * a**3 * d**3) * g]
+    elif corr == "matern52":
+        t = a * np.abs(d)
+        e = np.exp(-_SQ5 * t)
+        out = [(1.0 + _SQ5 * t + 5.0 / 3.0 * t * t) * e,
+               -5.0 / 3.0 * a * a * d * (1.0 + _SQ5 * t) * e,
+               -5.0 / 3.0 * a * a * (1.0 + _SQ5 * t - 5.0 * t * t) * e,
+               25.0 / 3.0 * a**4 * d * (3.0 - _SQ5 * t) * e]
+    elif corr == "matern32":
+        t = a * np.abs(d)
+        e = np.exp(-_SQ3 * t)
+        out = [(1.0 + _SQ3 * t) * e, -3.0 * a * a * d * e, -3.0 * a * a * (1.0 - _SQ3 * t) * e,
+               3.0 * _SQ3 * a**3 * np.sign(d) * (2.0 - _SQ3 * t) * e]
+    else:
+        raise ValueError(f"kernel {corr!r} is not twice differentiable; use one of {SMOOTH_KERNELS}")
+    return out[:order + 1]
+
+
+def _regression(poly, z, order):
+    """SMT's regression basis f(z) (m, p) and its derivatives df (m, p, nx), d2f (m, p, nx, nx)."""
+    m, nx = z.shape
+    cols, dcols, d2cols = [np.ones(m)], [np.zeros((m, nx))], [np.zeros((m, nx, nx))]
+    if poly in ("linear", "quadratic"):
+        for k in range(nx):
+            cols.append(z[:, k])
+            dk = np.zeros((m, nx))
+            dk[:, k] = 1.0
+            dcols.append(dk)
+            d2cols.append(np.zeros((m, nx, nx)))
+    if poly == "quadratic":
+        for k in range(nx):
+            for j in range(k, nx):                         # SMT order: x_k * x[k:]
+                cols.append(z[:, k] * z[:, j])
+                dk = np.zeros((m, nx))
+                dk[:, k] += z[:, j]
+                dk[:, j] += z[:, k]
+                dcols.append(dk)
+                h = np.zeros((m, nx, nx))
+                h[:, k, j] += 1.0
+                h[:, j, k] += 1.0
+                d2cols.append(h)
+    out = [np.stack(cols, axis=1)]
+    if order >= 1:
+        out.append(np.stack(dcols, axis=1))
+    if order >= 2:
+        out.append(np.stack(d2cols, axis=1))
+    return out
+
+
+class KrigingPredictor:
+    """A fitted SMT KRG model's predictor in NumPy, with derivatives (physical input units).
+
+    mean(x) = y_mean + y_std [f(z) beta + r(z) gamma],  z = (x - X_offset) / X_scale,
+    r_i(z) = prod_k g_k(z_k - Z_ik),
+    s'^2(x) = sigma2 [1 - r^T R^-1 r + u^T (F^T R^-1 F)^-1 u],  u = F^T R^-1 r - f.
+
+    The variance is computed with SMT's factors (R = C C^T, C^-1 F = Q G). Note: SMT 2.15's own
+    ``predict_variances`` solves G^T v = ... with ``solve_triangular(G.T, ...)`` without ``lower=True``, i.e.
+    with the wrong triangle, so for linear and quadratic trends its variance is slightly wrong (1e-3
+    relative on the aero samples); for a constant trend (G is 1 x 1) the two agree to round-off.
+    """
+
+    def __init__(self, model):
+        corr = model.options["corr"]
+        if corr not in SMOOTH_KERNELS:
+            raise ValueError(f"KrigingPredictor: kernel {corr!r} is not twice differentiable; "
+                             f"use one of {SMOOTH_KERNELS}")
+        self.corr, self.poly = corr, model.options["poly"]
+        self.theta = np.asarray(model.optimal_theta, dtype=float).ravel()
+        self.x_offset = np.asarray(model.X_offset, dtype=float).ravel()
+        self.x_scale = np.asarray(model.X_scale, dtype=float).ravel()
+        self.y_mean = float(np.ravel(model.y_mean)[0])
+        self.y_std = float(np.ravel(model.y_std)[0])
+        self.Z = np.asarray(model.X_norma, dtype=float)
+        par = model.optimal_par
+        self.beta = np.asarray(par["beta"], dtype=float).ravel()
+        self.gamma = np.asarray(par["gamma"], dtype=float).ravel()
+        self.sigma2 = float(np.ravel(par["sigma2"])[0])
+        self._C, self._Ft, self._G = par["C"], par["Ft"], par["G"]
+        self.nx = self.Z.shape[1]
+
+    def _corr(self, z, order):
+        """r (m, n), dr (m, n, nx), d2r (m, n, nx, nx) in standardised coordinates."""
+        d = z[:, None, :] - self.Z[None, :, :]
+        gs = [kernel_1d(self.corr, self.theta[k], d[..., k], order) for k in range(self.nx)]
+        r = np.prod(np.stack([g[0] for g in gs], axis=-1), axis=-1)
+        out = [r]
+        if order >= 1:
+            def prod_except(fac):
+                return np.prod(np.stack([fac[k] for k in range(self.nx)], axis=-1), axis=-1)
+            dr = np.empty(d.shape)
+            for k in range(self.nx):
+                dr[..., k] = prod_except([gs[j][1] if j == k else gs[j][0] for j in range(self.nx)])
+            out.append(dr)
+        if order >= 2:
+            d2r = np.empty(d.shape + (self.nx,))
+            for k in range(self.nx):
+                for l in range(self.nx):
+                    if k == l:
+                        fac = [gs[j][2] if j == k else gs[j][0] for j in range(self.nx)]
+                    else:
+                        fac = [gs[j][1] if j in (k, l) else gs[j][0] for j in range(self.nx)]
+                    d2r[..., k, l] = prod_except(fac)
+            out.append(d2r)
+        return out
+
+    def _z(self, x):
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 1:
+            x = x[:, None] if self.nx == 1 else x[None, :]
+        if x.shape[1] != self.nx:
+            raise ValueError(f"KrigingPredictor: expected {self.nx} inputs per point, got {x.shape[1]}")
+        return (x - self.x_offset) / self.x_scale
+
+    def mean(self, x, order=0):
+        """Mean at x (m, nx) and, for order >= 1, its gradient (m, nx) and, order 2, Hessian (m, nx, nx)."""
+        z = self._z(x)
+        rs = self._corr(z, order)
+        fs = _regression(self.poly, z, order)
+        out = [self.y_mean + self.y_std * (fs[0] @ self.beta + rs[0] @ self.gamma)]
+        if order >= 1:
+            g = np.einsum("mpk,p->mk", fs[1], self.beta) + np.einsum("mnk,n->mk", rs[1], self.gamma)
+            out.append(g * self.y_std / self.x_scale)
+        if order >= 2:
+            h = (np.einsum("mpkl,p->mkl", fs[2], self.beta)
+                 + np.einsum("mnkl,n->mkl", rs[2], self.gamma))
+            out.append(h * self.y_std / np.outer(self.x_scale, self.x_scale))
+        return out if order else out[0]
+
+    def variance(self, x, order=0):
+        """Kriging variance s'^2 at x (m,) and, order 1, its gradient (m, nx) (physical units)."""
+        z = self._z(x)
+        rs = self._corr(z, order)
+        fs = _regression(self.poly, z, order)
+        r, f = rs[0], fs[0]
+        m = r.shape[0]
+        rt = linalg.solve_triangular(self._C, r.T, lower=True)                     # (n, m)
+        u = linalg.solve_triangular(self._G, self._Ft.T @ rt - f.T, trans="T")    # (p, m)
+        s2 = self.sigma2 * (1.0 - np.sum(rt * rt, axis=0) + np.sum(u * u, axis=0))
+        if not order:
+            return s2
+        dr, df = rs[1], fs[1]
+        n, p = self._C.shape[0], self._Ft.shape[1]
+        drt = linalg.solve_triangular(self._C, dr.transpose(1, 0, 2).reshape(n, -1), lower=True)
+        du = linalg.solve_triangular(self._G, self._Ft.T @ drt - df.transpose(1, 0, 2).reshape(p, -1),
+                                     trans="T")
+        drt, du = drt.reshape(n, m, self.nx), du.reshape(p, m, self.nx)
+        ds2 = 2.0 * self.sigma2 * (np.einsum("pm,pmk->mk", u, du) - np.einsum("nm,nmk->mk", rt, drt))
+        return s2, ds2 / self.x_scale
