@@ -23,6 +23,8 @@ import openmdao.api as om
 from openmdao.core.analysis_error import AnalysisError
 from openmdao.core.driver import Driver, RecordingDebugging
 
+from mdo_ascent.drivers._coloring import fast_total_coloring
+
 try:  # pragma: no cover - import guard
     import cyipopt
 except ImportError:  # pragma: no cover
@@ -33,11 +35,18 @@ except ImportError:  # pragma: no cover
 DEFAULT_OPT_SETTINGS = {
     'print_level': 0,
     'sb': 'yes',
-    'tol': 1e-6,
-    'acceptable_tol': 1e-4,
-    'acceptable_iter': 10,
-    'constr_viol_tol': 1e-6,
     'max_iter': 3000,
+    'tol': 1e-6,
+    'constr_viol_tol': 1e-6,
+    # The L-BFGS tail: the optimum is found long before the dual infeasibility reaches `tol`.
+    # Stop ("Solved_To_Acceptable_Level") once, for 5 consecutive iterations, the constraints
+    # are satisfied to 1e-6, the relative objective change is below 1e-7 and the overall error
+    # is below 1e-2.  On the shuttle reentry (Radau 15x3) this cut 115 iterations to 71 with the
+    # objective unchanged to 2e-9 (relative).
+    'acceptable_tol': 1e-2,
+    'acceptable_constr_viol_tol': 1e-6,
+    'acceptable_obj_change_tol': 1e-7,
+    'acceptable_iter': 5,
     'mu_strategy': 'adaptive',
     'bound_mult_init_method': 'mu-based',
     'nlp_scaling_method': 'gradient-based',
@@ -102,6 +111,9 @@ class IpoptDriver(Driver):
         The info dictionary returned by cyipopt (x, g, obj_val, multipliers, status...).
     ipopt_iterations : int
         Number of IPOPT iterations of the last run.
+    ipopt_history : list of tuple
+        (iteration, scaled objective, primal infeasibility, dual infeasibility, mu) per
+        IPOPT iteration of the last run.
     timings : dict
         Wall-clock seconds spent in: model evaluations, total derivatives, Hessian, IPOPT setup,
         and the whole solve.
@@ -137,6 +149,7 @@ class IpoptDriver(Driver):
         self.ipopt_message = ''
         self.ipopt_info = None
         self.ipopt_iterations = 0
+        self.ipopt_history = []
         self.timings = {}
         self._exc_info = None
         self._reset_state()
@@ -152,6 +165,14 @@ class IpoptDriver(Driver):
         self.options.declare('auto_coloring', types=bool, default=True,
                              desc='Declare total-derivative coloring automatically if the user '
                                   'did not (needed for a sparse Jacobian).')
+        self.options.declare('coloring', default='fast', values=('fast', 'openmdao'),
+                             desc="How a dynamic total coloring (declared by the user or by "
+                                  "auto_coloring) is computed: 'fast' (sparsity from "
+                                  "sparsity_full_jacs Jacobians, vectorised greedy coloring) or "
+                                  "'openmdao' (Problem.get_total_coloring).")
+        self.options.declare('sparsity_full_jacs', types=int, default=1, lower=1,
+                             desc="Number of full total Jacobians used for the sparsity with "
+                                  "coloring='fast'.")
         self.options.declare('print_results', types=bool, default=True,
                              desc='Print a one-line summary of the IPOPT result.')
 
@@ -216,12 +237,13 @@ class IpoptDriver(Driver):
         self.ipopt_status = None
         self.ipopt_message = ''
         self.ipopt_info = None
+        self.ipopt_history = []
         self._total_jac = None
         self._total_jac_linear = None
         self._exc_info = None
         self._reset_state()
-        self.timings = {'model': 0.0, 'totals': 0.0, 'hessian': 0.0, 'setup': 0.0,
-                        'solve': 0.0}
+        self.timings = {'model': 0.0, 'totals': 0.0, 'hessian': 0.0, 'coloring': 0.0,
+                        'setup': 0.0, 'solve': 0.0}
 
         self._check_for_missing_objective()
         self._check_for_invalid_desvar_values()
@@ -245,7 +267,15 @@ class IpoptDriver(Driver):
         self._build_layout(x0)
 
         # Total coloring (computes it if dynamic and not yet computed).
-        coloring = problem.get_total_coloring(self._coloring_info, run_model=False)
+        t0 = time.perf_counter()
+        info = self._coloring_info
+        coloring = None
+        if self.options['coloring'] == 'fast' and info.dynamic and info.static is None \
+                and info.do_compute_coloring():
+            coloring = fast_total_coloring(self, self.options['sparsity_full_jacs'])
+        if coloring is None:
+            coloring = problem.get_total_coloring(info, run_model=False)
+        self.timings['coloring'] = time.perf_counter() - t0
         self._build_jac_structure(coloring)
         self._build_linear_constraints(x0)
 
@@ -592,6 +622,7 @@ class IpoptDriver(Driver):
                      regularization_size, alpha_du, alpha_pr, ls_trials):
         """IPOPT callback at every iteration: count iterations; stop after a Python error."""
         self.ipopt_iterations = iter_count
+        self.ipopt_history.append((iter_count, obj_value, inf_pr, inf_du, mu))
         return self._exc_info is None
 
     # Hessian callbacks only exist when hessian='fd-colored' (cyipopt looks them up with getattr

@@ -1,0 +1,83 @@
+"""Tests of the fast total coloring used by IpoptDriver (mdo_ascent/drivers/_coloring.py)."""
+import numpy as np
+import openmdao.api as om
+import pytest
+from scipy.sparse import random as sprandom
+
+from mdo_ascent.drivers import IpoptDriver
+from mdo_ascent.drivers._coloring import greedy_column_groups, coloring_from_sparsity
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_greedy_groups_are_structurally_orthogonal(seed):
+    J = sprandom(60, 80, density=0.05, random_state=seed, format='csc')
+    J.data[:] = 1.0
+    groups = greedy_column_groups(J)
+    assert sorted(c for g in groups for c in g) == list(range(80))
+    dense = J.toarray() != 0
+    for g in groups:
+        # no row has two nonzeros among the columns of one group
+        assert dense[:, g].sum(axis=1).max() <= 1
+
+
+def test_banded_matrix_needs_bandwidth_colors():
+    n = 50
+    J = np.zeros((n, n))
+    for k in (-1, 0, 1):
+        J += np.eye(n, k=k)
+    coloring = coloring_from_sparsity(J != 0, mode='fwd')
+    assert coloring.total_solves() == 3
+    # compressed-Jacobian recovery with these groups reproduces the matrix
+    vals = np.random.default_rng(3).uniform(1, 2, (n, n)) * (J != 0)
+    rebuilt = np.zeros_like(vals)
+    for cols in coloring.color_iter('fwd'):
+        compressed = vals[:, cols].sum(axis=1)
+        for c in cols:
+            rows = np.nonzero(J[:, c])[0]
+            rebuilt[rows, c] = compressed[rows]
+    assert np.array_equal(rebuilt, vals)
+
+
+def _brachistochrone(name, coloring):
+    import dymos as dm
+    from dymos.examples.brachistochrone import BrachistochroneODE
+    p = om.Problem(model=om.Group(), name=name, reports=False)
+    p.driver = IpoptDriver(print_results=False, coloring=coloring)
+    traj = p.model.add_subsystem('traj', dm.Trajectory())
+    phase = traj.add_phase('phase0', dm.Phase(ode_class=BrachistochroneODE,
+                                              transcription=dm.GaussLobatto(num_segments=8)))
+    phase.set_time_options(fix_initial=True, duration_bounds=(0.5, 10))
+    phase.add_state('x', fix_initial=True, fix_final=True)
+    phase.add_state('y', fix_initial=True, fix_final=True)
+    phase.add_state('v', fix_initial=True, fix_final=False)
+    phase.add_control('theta', continuity=True, rate_continuity=True, units='deg',
+                      lower=0.01, upper=179.9)
+    phase.add_parameter('g', units='m/s**2', val=9.80665, opt=False)
+    phase.add_objective('time', loc='final', scaler=10)
+    p.setup()
+    phase.set_time_val(initial=0.0, duration=2.0)
+    phase.set_state_val('x', [0, 10])
+    phase.set_state_val('y', [10, 5])
+    phase.set_state_val('v', [0, 9.9])
+    phase.set_control_val('theta', [5, 100.5])
+    return p
+
+
+def test_fast_coloring_matches_openmdao_sparsity():
+    res = {}
+    for kind in ('fast', 'openmdao'):
+        p = _brachistochrone(f'brach_col_{kind}', kind)
+        p.run_driver()
+        rows, cols = p.driver.jacobianstructure()
+        res[kind] = (set(zip(rows.tolist(), cols.tolist())),
+                     p.driver._coloring_info.coloring.total_solves(),
+                     float(p.get_val('traj.phase0.timeseries.time')[-1, 0]))
+    assert res['fast'][0] == res['openmdao'][0]
+    assert res['fast'][1] <= res['openmdao'][1] + 2
+    assert abs(res['fast'][2] - 1.8016) < 2e-3
+    assert abs(res['fast'][2] - res['openmdao'][2]) < 1e-6
