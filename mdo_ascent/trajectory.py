@@ -1,0 +1,833 @@
+"""The trajectory: one Dymos phase per mission phase, links, constraints, objective, guess, scaling, solve.
+
+``build_problem(mission)`` turns a `mission.Mission` into an `om.Problem` holding a `dymos.Trajectory`:
+
+* one phase per mission phase (burns and coasts), ODE `odes.AscentODE` with the phase's equivalent engine,
+  transcription from ``mission.grid`` (Radau by default, Gauss-Lobatto, Birkhoff);
+* states r, v, m, u (u the thrust-direction pseudostate), control w = du/dt (seed eqs. 1);
+* links (seed eqs. 2): r, v, u continuous; m_end(a) - m_start(b) = dry mass dropped at the start of b;
+  time continuous (only where it is not already fixed by the fixed durations before it);
+* boundary conditions (seed sec. II.C): launch-site position on the rotating sphere, v0 = omega x r0,
+  u0 = local vertical, m0 = gross mass; terminal orbit through `OrbitalElementsComp`;
+* path constraints (seed sec. II.D) from ``mission.constraints``; objective: maximise the final mass (eq. 3);
+* scaling derived from the mission's magnitudes (`scales`).
+
+``set_initial_guess`` writes an automatic guess (radius and angle interpolated toward the target orbit, so
+the guess never passes below ground) or a warm start from a previous `Solution`; ``solve`` runs the mesh
+sequence (``mission.grid.num_segments`` then each of ``mission.grid.refine``, each warm started from the
+last), integrates the optimal controls explicitly and returns a `solution.Solution`.
+"""
+from __future__ import annotations
+
+import math
+import re
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+import openmdao.api as om
+import dymos as dm
+
+from . import constants as C
+from .components.orbit import elements_from_rv, rv_from_elements
+from .components.propulsion import combine_engines
+from .drivers.ipopt import make_driver
+from .odes import AscentODE
+from .solution import PhaseSummary, Solution
+
+TRAJ = "traj"
+
+
+#: ODE outputs added to every phase's timeseries (states and the control come by themselves).
+TIMESERIES_OUTPUTS = ("h", "mach", "alpha", "q", "thrust", "mdot", "v_rel", "airspeed", "rho", "p", "CD",
+                      "CL", "a_axial", "a_lateral", "q_alpha", "heat_flux", "u_norm")
+
+_TRANSCRIPTIONS = ("radau", "gauss-lobatto", "birkhoff")
+
+
+# ----------------------------------------------------------------------------------------------------------
+# mission magnitudes
+def _phase_id(name):
+    """A legal OpenMDAO system name for a mission phase name."""
+    s = re.sub(r"\W", "_", str(name))
+    return s if s and not s[0].isdigit() else f"p_{s}"
+
+
+def _pow10(x, how="round"):
+    f = {"round": round, "floor": math.floor, "ceil": math.ceil}[how]
+    return 10.0 ** f(math.log10(abs(x)))
+
+
+def vertical_liftoff(mission):
+    """Whether u(t0) is the local vertical (seed sec. II.C). ``mission.constraints.vertical_liftoff``
+    (default True) turns it off for benchmarks that leave the initial thrust direction free (Delta III)."""
+    return bool(getattr(mission.constraints, "vertical_liftoff", True))
+
+
+def launch_state(mission):
+    """(r0, v0, u0) on the rotating sphere: r0 at the launch site, v0 = omega x r0, u0 = r0 / |r0|."""
+    site, planet = mission.launch, mission.planet
+    rad = planet.radius + site.altitude
+    cl = math.cos(site.latitude)
+    r0 = rad * np.array([cl * math.cos(site.longitude), cl * math.sin(site.longitude), math.sin(site.latitude)])
+    v0 = np.cross([0.0, 0.0, planet.omega], r0)
+    return r0, v0, r0 / rad
+
+
+@dataclass
+class PhasePlan:
+    """What the builder knows about one mission phase before any optimisation."""
+    name: str                 # mission phase name
+    pid: str                  # OpenMDAO phase name
+    kind: str
+    engine: object            # equivalent engine or None
+    mdot: float               # kg/s
+    drop_mass: float          # kg dropped at the start of this phase
+    m_start: float            # nominal mass at the start (after the drop), kg
+    duration: float           # nominal (guess) duration, s
+    fixed: bool               # duration fixed
+    dur_min: float
+    dur_max: float
+    t_start: float            # nominal start time, s
+    t_fixed: bool             # start time known (all phases before have fixed durations)
+
+
+def plan_phases(mission):
+    """Nominal masses, durations, bounds and propellant bookkeeping of each phase (list of PhasePlan)."""
+    veh = mission.vehicle
+    remaining = {n: e.propellant_mass for n, e in veh.engines.items()}
+    dropped = set()
+    m = veh.gross_mass
+    t = 0.0
+    t_fixed = True
+    plans = []
+    for ph in mission.phases:
+        drop = sum(veh.engines[n].dry_mass + remaining[n] for n in ph.drop)
+        # propellant left in a dropped engine goes with it (normally zero)
+        dropped.update(ph.drop)
+        m -= drop
+        if ph.kind == "burn" and ph.engines:
+            engs = [veh.engines[n] for n in ph.engines]
+            eq = combine_engines(engs)
+            mdot = sum(e.mdot for e in engs)
+            t_depl = min(remaining[e.name] / e.mdot for e in engs)
+        else:
+            eq, mdot, t_depl = None, 0.0, math.inf
+        if ph.duration is not None:
+            dur, fixed = float(ph.duration), True
+            lo = hi = dur
+        else:
+            lo = ph.duration_min if ph.duration_min is not None else 0.0
+            hi = ph.duration_max if ph.duration_max is not None else t_depl
+            if not math.isfinite(hi):
+                raise ValueError(f"phase '{ph.name}': a free-duration coast needs 'duration_max'")
+            hi = min(hi, t_depl)
+            lo = max(lo, min(1.0, 0.1 * hi))
+            dur, fixed = max(lo, 0.95 * hi), False
+        if eq is not None:
+            for e in engs:
+                remaining[e.name] -= e.mdot * dur
+        plans.append(PhasePlan(ph.name, _phase_id(ph.name), ph.kind, eq, mdot, drop, m, dur, fixed, lo, hi,
+                               t, t_fixed))
+        m -= mdot * dur
+        t += dur
+        t_fixed = t_fixed and fixed
+    return plans
+
+
+def final_mass_estimate(mission):
+    """Payload plus the dry mass of every engine never dropped: the order of magnitude of m(t_f)."""
+    veh = mission.vehicle
+    dropped = {n for ph in mission.phases for n in ph.drop}
+    return veh.payload_mass + sum(e.dry_mass for n, e in veh.engines.items() if n not in dropped)
+
+
+def target_radius_speed(mission):
+    """A representative radius and speed of the target orbit (circular radius, or perigee)."""
+    tg, mu = mission.target, mission.planet.mu
+    if tg.kind == "circular":
+        rad = mission.planet.radius + tg.altitude
+        return rad, math.sqrt(mu / rad)
+    a = tg.a
+    e = tg.e or 0.0
+    rp = a * (1.0 - e)
+    return rp, math.sqrt(mu * (1.0 + e) / rp)
+
+
+def scales(mission, plans=None):
+    """Reference values (driver scaling) derived from the mission's magnitudes."""
+    plans = plans or plan_phases(mission)
+    rad, speed = target_radius_speed(mission)
+    t_total = sum(p.duration for p in plans)
+    drops = [p.drop_mass for p in plans if p.drop_mass > 0.0]
+    return {
+        "r": mission.planet.radius,
+        "v": _pow10(speed, "floor"),
+        "w": _pow10(0.5 * math.pi / t_total, "ceil"),
+        "t": _pow10(t_total / len(plans), "floor"),
+        "objective": -_pow10(final_mass_estimate(mission), "round"),
+        "drop": _pow10(min(drops), "floor") if drops else 1.0,
+        "h_vec": rad * speed,
+        "radius": rad,
+        "speed": speed,
+    }
+
+
+# ----------------------------------------------------------------------------------------------------------
+# terminal conditions
+def target_vectors(mission):
+    """Target angular-momentum and eccentricity vectors for an 'elements' target with a, e, i, raan, argp."""
+    tg, mu = mission.target, mission.planet.mu
+    p = tg.a * (1.0 - tg.e ** 2)
+    si, ci = math.sin(tg.i), math.cos(tg.i)
+    h_vec = math.sqrt(mu * p) * np.array([si * math.sin(tg.raan), -si * math.cos(tg.raan), ci])
+    r, v = rv_from_elements(tg.a, tg.e, tg.i, tg.raan, tg.argp, 0.0, mu=mu)   # at perigee: e_vec || r
+    e_vec = tg.e * r / np.sqrt(np.sum(r * r))
+    return h_vec, e_vec
+
+
+def _add_terminal_constraints(phase, mission, sc):
+    """Terminal orbit (seed sec. II.C): a well-posed subset of conditions for the given target."""
+    tg, mu = mission.target, mission.planet.mu
+    if tg.kind == "circular":
+        rad = mission.planet.radius + tg.altitude
+        phase.add_boundary_constraint("r_mag", loc="final", equals=rad, ref=rad)
+        phase.add_boundary_constraint("fpa", loc="final", equals=0.0, ref=1.0)
+        if tg.raan is not None and tg.i is not None:
+            si, ci = math.sin(tg.i), math.cos(tg.i)
+            hmag = math.sqrt(mu * rad)
+            h_t = hmag * np.array([si * math.sin(tg.raan), -si * math.cos(tg.raan), ci])
+            phase.add_boundary_constraint("h_vec", loc="final", equals=h_t, ref=hmag, shape=(3,))
+        else:
+            phase.add_boundary_constraint("v_mag", loc="final", equals=math.sqrt(mu / rad),
+                                          ref=math.sqrt(mu / rad))
+            if tg.i is not None:
+                phase.add_boundary_constraint("i", loc="final", equals=tg.i, ref=1.0)
+        return
+    if tg.kind != "elements":
+        raise ValueError(f"target.kind must be 'elements' or 'circular', got {tg.kind!r}")
+    if None not in (tg.a, tg.e, tg.i, tg.raan, tg.argp) and tg.e > 0.0:
+        h_t, e_t = target_vectors(mission)
+        phase.add_boundary_constraint("h_vec", loc="final", equals=h_t, ref=float(np.sqrt(h_t @ h_t)),
+                                      shape=(3,))
+        keep = [k for k in range(3) if k != int(np.argmax(np.abs(h_t)))]   # h . e = 0 fixes the third
+        phase.add_boundary_constraint("e_vec", loc="final", indices=keep, equals=e_t[keep], ref=1.0,
+                                      shape=(3,))
+        return
+    # a subset of the classical elements, constrained one by one
+    rad, _ = target_radius_speed(mission) if tg.a is not None else (mission.planet.radius, 0.0)
+    if tg.a is not None:
+        phase.add_boundary_constraint("a", loc="final", equals=tg.a, ref=tg.a)
+    if tg.e is not None:
+        if tg.e == 0.0:
+            phase.add_boundary_constraint("fpa", loc="final", equals=0.0, ref=1.0)
+            if tg.a is not None:
+                phase.add_boundary_constraint("r_mag", loc="final", equals=tg.a, ref=tg.a)
+        else:
+            phase.add_boundary_constraint("e", loc="final", equals=tg.e, ref=1.0)
+    if tg.i is not None:
+        phase.add_boundary_constraint("i", loc="final", equals=tg.i, ref=1.0)
+    if tg.raan is not None:
+        phase.add_boundary_constraint("raan", loc="final", equals=tg.raan, ref=1.0)
+    if tg.argp is not None and (tg.e or 0.0) > 0.0:
+        phase.add_boundary_constraint("argp", loc="final", equals=tg.argp, ref=1.0)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# building
+def _transcription(grid, nseg):
+    kind = grid.transcription.lower()
+    if kind == "radau":
+        return dm.Radau(num_segments=nseg, order=grid.order, compressed=True)
+    if kind == "gauss-lobatto":
+        order = grid.order if grid.order % 2 == 1 else grid.order + 1
+        return dm.GaussLobatto(num_segments=nseg, order=order, compressed=True)
+    if kind == "birkhoff":
+        return dm.Birkhoff(num_nodes=nseg * grid.order + 1)
+    raise ValueError(f"grid.transcription must be one of {_TRANSCRIPTIONS}, got {grid.transcription!r}")
+
+
+def wind_profile(mission):
+    """The WindProfile of the mission (None when physics.wind is off)."""
+    if not mission.physics.wind:
+        return None
+    from .components.wind import TableWindProfile, representative_profile
+    if mission.wind.file:
+        return TableWindProfile.from_csv(mission.wind.file, convention=mission.wind.direction_convention)
+    return representative_profile(convention=mission.wind.direction_convention)
+
+
+def ode_kwargs(mission, plan, *, orbit=False, aero_factory=None, wind=None):
+    """The AscentODE options of one phase."""
+    return dict(physics=mission.physics, planet=mission.planet, engine=plan.engine,
+                reference_area=float(mission.vehicle.reference_area), cd=float(mission.vehicle.cd),
+                nose_radius=float(mission.vehicle.nose_radius), atmosphere=mission.atmosphere,
+                msis=mission.msis, launch=mission.launch, wind_profile=wind, aero_factory=aero_factory,
+                orbit=orbit)
+
+
+def _problem_name(mission, nseg):
+    return f"{_phase_id(mission.name).lower()}_{nseg}seg_{id(mission) % 10000:04d}_{int(_time.time()*1e3) % 100000}"
+
+
+def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_factory=None, driver=True):
+    """The `om.Problem` of `mission`: a Dymos trajectory with one phase per mission phase.
+
+    num_segments overrides ``mission.grid.num_segments`` (per-phase values in ``mission.grid.segments``
+    still apply, scaled by the same factor). With ``setup`` the problem is set up and holds the automatic
+    initial guess. ``aero_factory(num_nodes)`` replaces the aerodynamics (Kriging surfaces).
+    The problem's ``name`` defaults to one unique per call (OpenMDAO writes ``<name>_out``).
+    """
+    grid = mission.grid
+    nseg_base = grid.num_segments if num_segments is None else int(num_segments)
+    factor = nseg_base / grid.num_segments
+    plans = plan_phases(mission)
+    sc = scales(mission, plans)
+    cons = mission.constraints
+    wind = wind_profile(mission)
+
+    prob = om.Problem(name=name or _problem_name(mission, nseg_base), reports=False)
+    traj = dm.Trajectory()
+    prob.model.add_subsystem(TRAJ, traj)
+    r0, v0, u0 = launch_state(mission)
+    n = len(plans)
+
+    for k, plan in enumerate(plans):
+        last = k == n - 1
+        nseg = mission.grid.segments.get(plan.name)
+        nseg = max(1, int(round(nseg * factor))) if nseg is not None else nseg_base
+        phase = dm.Phase(ode_class=AscentODE,
+                         ode_init_kwargs=ode_kwargs(mission, plan, orbit=last, aero_factory=aero_factory,
+                                                    wind=wind),
+                         transcription=_transcription(grid, nseg))
+        traj.add_phase(plan.pid, phase)
+
+        t_kw = dict(units="s", duration_ref=sc["t"], initial_ref=sc["t"])
+        if plan.t_fixed:
+            t_kw.update(fix_initial=True, initial_val=plan.t_start)
+        else:
+            t_kw.update(fix_initial=False, initial_bounds=(0.0, 10.0 * sum(p.dur_max for p in plans)))
+        if plan.fixed:
+            t_kw.update(fix_duration=True, duration_val=plan.duration)
+        else:
+            t_kw.update(fix_duration=False, duration_bounds=(plan.dur_min, plan.dur_max))
+        phase.set_time_options(**t_kw)
+
+        first = k == 0
+        phase.add_state("r", shape=(3,), units="m", rate_source="r_dot", targets=["r"], fix_initial=first,
+                        ref=sc["r"], defect_ref=sc["r"])
+        phase.add_state("v", shape=(3,), units="m/s", rate_source="v_dot", targets=["v"], fix_initial=first,
+                        ref=sc["v"], defect_ref=sc["v"])
+        phase.add_state("m", units="kg", rate_source="m_dot", targets=["m"], fix_initial=first,
+                        ref=plan.m_start, defect_ref=plan.m_start, lower=0.1 * mission.vehicle.payload_mass,
+                        upper=1.5 * plan.m_start)
+        phase.add_state("u", shape=(3,), units=None, rate_source="u_dot", targets=["u"], fix_initial=False,
+                        ref=1.0, defect_ref=1.0, lower=-1.5, upper=1.5)
+        phase.add_control("w", shape=(3,), units="1/s", targets=["w"], opt=True, ref=sc["w"],
+                          lower=-100.0 * sc["w"], upper=100.0 * sc["w"], continuity=True,
+                          rate_continuity=False)
+
+        if first and vertical_liftoff(mission):
+            # u0 = local vertical: two components fixed, the third follows from |u| = 1 (fixing all three
+            # would leave the path constraint |u| = 1 at the first node with an empty Jacobian row)
+            keep = [j for j in range(3) if j != int(np.argmax(np.abs(u0)))]
+            phase.add_boundary_constraint("u", loc="initial", indices=keep, equals=u0[keep], ref=1.0)
+        # path constraints (seed sec. II.D)
+        phase.add_path_constraint("u_norm", equals=1.0, ref=1.0)
+        if cons.min_altitude is not None:
+            lower = cons.min_altitude
+            if mission.launch.altitude <= lower + 1.0 and first:
+                lower = mission.launch.altitude - 10.0        # the fixed lift-off point sits on the bound
+            phase.add_path_constraint("h", lower=lower, ref=1.0e4)
+        for var, lim, units in (("a_axial", cons.max_axial_accel, "m/s**2"),
+                                ("a_lateral", cons.max_lateral_accel, "m/s**2"),
+                                ("q", cons.max_q, "Pa"), ("q_alpha", cons.max_q_alpha, "Pa*rad"),
+                                ("heat_flux", cons.max_heat_flux, "W/m**2")):
+            if lim is not None:
+                phase.add_path_constraint(var, upper=lim, ref=lim, units=units)
+        if plan.name in cons.burnout_alpha_max:
+            phase.add_boundary_constraint("alpha", loc="final", upper=cons.burnout_alpha_max[plan.name],
+                                          ref=1.0)
+        if cons.w_zero_at_burnout and plan.kind == "burn":
+            phase.add_boundary_constraint("w", loc="final", equals=np.zeros(3), ref=sc["w"])
+
+        for out in TIMESERIES_OUTPUTS:
+            phase.add_timeseries_output(out)
+        if last:
+            for out in ("a", "e", "i", "raan", "argp", "ta", "r_mag", "v_mag", "fpa"):
+                phase.add_timeseries_output(out)
+            _add_terminal_constraints(phase, mission, sc)
+            phase.add_objective("m", loc="final", ref=sc["objective"])
+
+    # links (seed eqs. 2)
+    for a, b in zip(plans[:-1], plans[1:]):
+        for var, ref in (("r", sc["r"]), ("v", sc["v"]), ("u", 1.0)):
+            traj.add_linkage_constraint(a.pid, b.pid, var, var, ref=ref)
+        traj.add_linkage_constraint(a.pid, b.pid, "m", "m", equals=b.drop_mass, ref=sc["drop"])
+        if not b.t_fixed:
+            traj.add_linkage_constraint(a.pid, b.pid, "time", "time", ref=sc["t"])
+
+    if driver:
+        prob.driver = _make_driver(mission)
+
+    if setup:
+        prob.setup(check=False)
+        set_initial_guess(prob, mission)
+    prob._mdo_ascent = {"mission": mission, "plans": plans, "scales": sc, "r0": r0, "v0": v0, "u0": u0,
+                        "aero_factory": aero_factory}
+    return prob
+
+
+#: IPOPT settings of the trajectory (mission.optimizer.options override them). With L-BFGS the optimum is
+#: found early and the dual infeasibility then stalls for hundreds of iterations (measured-notes); the
+#: 'acceptable' exit is therefore: feasible to constr_viol_tol, complementary, and the objective changing
+#: by less than 1e-7 (relative) over 15 consecutive iterations, whatever the dual infeasibility.
+TRAJECTORY_IPOPT = {
+    "acceptable_tol": 1e10,
+    "acceptable_dual_inf_tol": 1e10,
+    "acceptable_obj_change_tol": 1e-7,
+    "acceptable_iter": 15,
+    "acceptable_compl_inf_tol": 1e-4,
+}
+
+
+def _make_driver(mission):
+    opt = mission.optimizer
+    name = opt.name.lower()
+    if name == "ipopt":
+        settings = dict(TRAJECTORY_IPOPT)
+        settings.update({"max_iter": int(opt.max_iter), "tol": float(opt.tol), "print_level": int(opt.print_level),
+                         "acceptable_constr_viol_tol": float(opt.tol)})
+        settings.update(opt.options)
+        drv = make_driver("ipopt", opt_settings=settings)
+        drv.options["print_results"] = opt.print_level > 0
+        return drv
+    if name == "slsqp":
+        return make_driver("slsqp", maxiter=int(opt.max_iter), tol=float(opt.tol), disp=opt.print_level > 0)
+    return make_driver(opt.name, opt_settings=dict(opt.options))
+
+
+# ----------------------------------------------------------------------------------------------------------
+# initial guess
+def _phase(prob, pid):
+    return prob.model._get_subsystem(f"{TRAJ}.phases.{pid}")
+
+
+def _orbit_plane(mission, r0_hat):
+    """Unit normal of the target orbit plane (given RAAN, or the ascending pass over the launch site)."""
+    tg = mission.target
+    inc = tg.i if tg.i is not None else abs(mission.launch.latitude)
+    if tg.raan is not None:
+        si = math.sin(inc)
+        return np.array([si * math.sin(tg.raan), -si * math.cos(tg.raan), math.cos(inc)])
+    lat = mission.launch.latitude
+    east = np.cross([0.0, 0.0, 1.0], r0_hat)
+    east /= np.sqrt(east @ east)
+    north = np.cross(r0_hat, east)
+    s_az = np.clip(math.cos(inc) / max(math.cos(lat), 1e-9), -1.0, 1.0)
+    az = math.asin(s_az)
+    direction = math.sin(az) * east + math.cos(az) * north
+    hh = np.cross(r0_hat, direction)
+    return hh / np.sqrt(hh @ hh)
+
+
+def _insertion(mission, theta, p1, p2, h_hat):
+    """(r_f, v_f) on the target orbit at in-plane angle theta from p1 (toward p2)."""
+    tg, mu = mission.target, mission.planet.mu
+    d = math.cos(theta) * p1 + math.sin(theta) * p2
+    t_dir = np.cross(h_hat, d)
+    if tg.kind == "circular" or tg.a is None:
+        rad = mission.planet.radius + (tg.altitude if tg.altitude is not None else 200e3)
+        return rad * d, math.sqrt(mu / rad) * t_dir
+    e = tg.e or 0.0
+    inc = tg.i if tg.i is not None else math.acos(np.clip(h_hat[2], -1, 1))
+    node = np.cross([0.0, 0.0, 1.0], h_hat)
+    if node @ node < 1e-12:
+        node = p1.copy()
+    node /= np.sqrt(node @ node)
+    raan = math.atan2(node[1], node[0])
+    arg_lat = math.atan2(np.cross(node, d) @ h_hat, node @ d)
+    argp = tg.argp if tg.argp is not None else arg_lat          # free argp: insert at perigee
+    r, v = rv_from_elements(tg.a, e, inc, raan, argp, arg_lat - argp, mu=mu)
+    return np.asarray(r), np.asarray(v)
+
+
+def automatic_guess(mission, plans=None, n=801):
+    """A trajectory guess (dict of time, r, v, m, u, w arrays) that stays above ground.
+
+    Radius and in-plane angle are interpolated from the launch site toward an insertion point on the
+    target orbit (never the Cartesian components: a straight line cuts ~300 km below the surface, where the
+    exponential density explodes), r(tau) = R0 + (R_f - R0)(1 - (1 - tau)^2), angle = theta_f tau^2 with the
+    downrange angle theta_f = v_f T / (2 R_f) (the horizontal speed reaches v_f at burnout). The velocity is
+    dr/dt blended to v0 at lift-off and to the target-orbit velocity at insertion; u turns from the local
+    vertical to the velocity direction; w = du/dt; m is exact (constant mass flow per phase).
+    """
+    plans = plans or plan_phases(mission)
+    r0, v0, u0 = launch_state(mission)
+    r0_hat = u0
+    t_total = sum(p.duration for p in plans)
+    h_hat = _orbit_plane(mission, r0_hat)
+    off = r0_hat @ h_hat
+    p1 = r0_hat - off * h_hat
+    p1 /= np.sqrt(p1 @ p1)
+    p2 = np.cross(h_hat, p1)
+    rad_f, speed_f = target_radius_speed(mission)
+    theta = speed_f * t_total / (2.0 * rad_f)
+    for _ in range(5):                                   # fixed point on the insertion radius and speed
+        r_f, v_f = _insertion(mission, theta, p1, p2, h_hat)
+        rad_f = float(np.sqrt(r_f @ r_f))
+        v_h = float(np.sqrt(np.sum(np.cross(r_f / rad_f, v_f) ** 2)))
+        theta = v_h * t_total / (2.0 * rad_f)
+    r_f, v_f = _insertion(mission, theta, p1, p2, h_hat)
+    rad_f = float(np.sqrt(r_f @ r_f))
+
+    t = np.linspace(0.0, t_total, n)
+    tau = t / t_total
+    rad0 = float(np.sqrt(r0 @ r0))
+    rad = rad0 + (rad_f - rad0) * (1.0 - (1.0 - tau) ** 2)
+    ang = theta * tau ** 2
+    k = off / math.sqrt(max(1.0 - off * off, 1e-12))
+    d = (np.cos(ang)[:, None] * p1 + np.sin(ang)[:, None] * p2 + (k * (1.0 - tau) ** 2)[:, None] * h_hat)
+    d /= np.sqrt(np.sum(d * d, axis=1))[:, None]
+    r = rad[:, None] * d
+    rdot = np.gradient(r, t, axis=0, edge_order=2)
+    v = rdot + ((1.0 - tau) ** 2)[:, None] * (v0 - rdot[0]) + (tau ** 2)[:, None] * (v_f - rdot[-1])
+    v_hat = v / np.sqrt(np.sum(v * v, axis=1))[:, None]
+    b = (1.0 - (1.0 - tau) ** 2)[:, None]
+    u = (1.0 - b) * d + b * v_hat
+    u /= np.sqrt(np.sum(u * u, axis=1))[:, None]
+    u[0] = u0
+    w = np.gradient(u, t, axis=0, edge_order=2)
+
+    m = np.empty(n)
+    phase_of = np.empty(n, dtype=object)
+    for p in plans:
+        sel = t >= p.t_start - 1e-9 if p is not plans[0] else np.ones(n, bool)
+        m[sel] = p.m_start - p.mdot * (t[sel] - p.t_start)
+        phase_of[sel] = p.name
+    return {"time": t, "r": r, "v": v, "m": m, "u": u, "w": w, "phase": phase_of}
+
+
+def _phase_series(ts, name, plan):
+    """time and variable arrays of one phase from a concatenated timeseries (duplicates removed)."""
+    sel = np.asarray(ts["phase"]) == name
+    t = np.asarray(ts["time"])[sel]
+    out = {"time": t}
+    for key in ("r", "v", "m", "u", "w"):
+        out[key] = np.asarray(ts[key])[sel]
+    # drop repeated times (segment boundaries) so interpolation is well defined
+    keep = np.concatenate([[True], np.diff(t) > 1e-9 * max(1.0, abs(t[-1]))]) if t.size else sel[:0]
+    return {k: v[keep] for k, v in out.items()}
+
+
+def set_initial_guess(prob, mission, guess=None):
+    """Write an initial guess into a set-up problem built by `build_problem`.
+
+    guess: None (automatic guess), a `Solution` (warm start, e.g. from a coarser grid or a previous run)
+    or a timeseries dict with keys time, phase, r, v, m, u, w as in `Solution.timeseries`.
+    Fixed initial conditions (launch state, gross mass) and fixed durations always come from the mission.
+    """
+    meta = getattr(prob, "_mdo_ascent", None)
+    plans = meta["plans"] if meta else plan_phases(mission)
+    r0, v0, u0 = launch_state(mission)
+    if guess is None:
+        ts = automatic_guess(mission, plans)
+        per_phase = None
+    else:
+        ts = guess.timeseries if isinstance(guess, Solution) else guess
+        per_phase = True
+    t_all = np.asarray(ts["time"])
+
+    for k, plan in enumerate(plans):
+        phase = _phase(prob, plan.pid)
+        if per_phase and np.any(np.asarray(ts["phase"]) == plan.name):
+            s = _phase_series(ts, plan.name, plan)
+            t0, dur = float(s["time"][0]), float(s["time"][-1] - s["time"][0])
+        else:
+            t0 = plan.t_start
+            dur = plan.duration
+            s = None
+        if plan.t_fixed:
+            t0 = plan.t_start
+        if plan.fixed:
+            dur = plan.duration
+        dur = float(np.clip(dur, plan.dur_min, plan.dur_max))
+        phase.set_time_val(initial=t0, duration=dur)
+        if s is None:
+            sel = (t_all >= t0 - 1e-9) & (t_all <= t0 + dur + 1e-9)
+            s = {key: np.asarray(ts[key])[sel] for key in ("time", "r", "v", "m", "u", "w")}
+            if s["time"].size < 2:
+                s = {key: np.asarray(ts[key])[[0, -1]] for key in ("time", "r", "v", "m", "u", "w")}
+        # rescale the phase's own time axis onto [t0, t0 + dur]
+        ts_ph = s["time"]
+        span = ts_ph[-1] - ts_ph[0]
+        tt = t0 + (ts_ph - ts_ph[0]) * (dur / span if span > 0 else 1.0)
+        vals = {key: s[key].copy() for key in ("r", "v", "m", "u", "w")}
+        if k == 0:
+            vals["r"][0], vals["v"][0], vals["u"][0] = r0, v0, u0
+            vals["m"][0] = mission.vehicle.gross_mass
+        for key in ("r", "v", "m", "u"):
+            phase.set_state_val(key, vals[key], time_vals=tt)
+        phase.set_control_val("w", vals["w"], time_vals=tt)
+    if meta is not None:
+        meta["guess"] = "automatic" if guess is None else "warm"
+
+
+# ----------------------------------------------------------------------------------------------------------
+# results
+def _get(prob, pid, var, units=None):
+    return prob.get_val(f"{TRAJ}.{pid}.timeseries.{var}", units=units)
+
+
+def terminal_summary(mission, r, v):
+    """The terminal dict of a Solution from the final state."""
+    el = elements_from_rv(np.asarray(r, float), np.asarray(v, float), mu=mission.planet.mu)
+    return {"altitude_km": (el["r_mag"] - mission.planet.radius) / 1e3, "a_km": el["a"] / 1e3,
+            "e": float(el["e"]), "i_deg": math.degrees(el["i"]), "raan_deg": math.degrees(el["raan"]),
+            "argp_deg": math.degrees(el["argp"]), "ta_deg": math.degrees(el["ta"]),
+            "r_km": el["r_mag"] / 1e3, "v_m_s": float(el["v_mag"]), "fpa_deg": math.degrees(el["fpa"])}
+
+
+def extract_solution(prob, mission, *, converged=None, nlp_iterations=None, wall_time=0.0, message=""):
+    """A `Solution` from a problem that has been run (fields per solution.Solution)."""
+    plans = prob._mdo_ascent["plans"] if hasattr(prob, "_mdo_ascent") else plan_phases(mission)
+    drv = prob.driver
+    if converged is None:
+        converged = not bool(getattr(drv, "fail", False)) if hasattr(drv, "fail") else bool(drv.result.success)
+    if nlp_iterations is None:
+        nlp_iterations = int(getattr(drv, "ipopt_iterations", 0) or getattr(drv.result, "iter_count", 0))
+    if not message:
+        message = getattr(drv, "ipopt_message", "") or str(getattr(drv.result, "exit_status", ""))
+
+    series = {}
+    phases = []
+    for plan in plans:
+        t = _get(prob, plan.pid, "time", "s").ravel()
+        block = {"time": t, "phase": np.array([plan.name] * t.size, dtype=object)}
+        for var, units in (("r", "m"), ("v", "m/s"), ("m", "kg"), ("u", None), ("w", "1/s")):
+            block[var] = _get(prob, plan.pid, var, units)
+        for out in TIMESERIES_OUTPUTS:
+            block[out] = _get(prob, plan.pid, out)
+        for key in list(block):
+            if block[key].ndim == 2 and block[key].shape[1] == 1:
+                block[key] = block[key][:, 0]
+        for key, val in block.items():
+            series.setdefault(key, []).append(val)
+        phases.append(PhaseSummary(plan.name, float(t[0]), float(t[-1]), float(block["m"][0]),
+                                   float(block["m"][-1])))
+    timeseries = {k: np.concatenate(v) for k, v in series.items()}
+    r_f, v_f = timeseries["r"][-1], timeseries["v"][-1]
+    sol = Solution(mission=mission.name, converged=bool(converged), final_mass=float(timeseries["m"][-1]),
+                   final_time=float(timeseries["time"][-1]), nlp_iterations=int(nlp_iterations),
+                   wall_time=float(wall_time), message=message, phases=phases,
+                   terminal=terminal_summary(mission, r_f, v_f), timeseries=timeseries)
+    if not converged:
+        sol.infeasibility = infeasibility_report(prob, mission, sol)
+    return sol
+
+
+def infeasibility_report(prob, mission, sol=None):
+    """Why the NLP did not converge: worst constraint violation and a verdict.
+
+    'insufficient performance' when a constraint (normally the terminal orbit) is still violated with every
+    free burn at its propellant-depletion bound, or when even an ideal (Tsiolkovsky) burn of all the
+    propellant cannot reach the orbital speed; 'not converged' otherwise.
+    """
+    drv = prob.driver
+    details = []
+    worst, worst_scaled, worst_raw = "", 0.0, 0.0
+    try:
+        viol = drv.get_constraint_values(driver_scaling=False, viol=True)
+        meta = drv._cons
+        for name, val in viol.items():
+            val = np.atleast_1d(np.asarray(val, float))
+            if val.size == 0:
+                continue
+            raw = float(np.max(np.abs(val)))
+            scaler = meta[name].get("total_scaler")
+            s = np.atleast_1d(scaler if scaler is not None else 1.0)
+            scaled = float(np.max(np.abs(val * (s if s.size in (1, val.size) else s[0]))))
+            if raw > 0.0:
+                details.append({"constraint": name, "max_violation": raw, "scaled": scaled})
+            if scaled > worst_scaled:
+                worst, worst_scaled, worst_raw = name, scaled, raw
+    except Exception as err:  # pragma: no cover - report, never raise
+        details.append({"error": f"constraint values unavailable: {err}"})
+    details.sort(key=lambda d: -d.get("scaled", 0.0))
+
+    plans = prob._mdo_ascent["plans"] if hasattr(prob, "_mdo_ascent") else plan_phases(mission)
+    at_depletion = []
+    for plan in plans:
+        if plan.kind == "burn" and not plan.fixed:
+            dur = float(_phase(prob, plan.pid).get_val("t_duration", units="s")[0])
+            at_depletion.append(dur >= plan.dur_max * (1.0 - 1e-3))
+    dv_ideal, dv_needed = ideal_delta_v(mission)
+    terminal_bad = any(("final" in d.get("constraint", "") or "boundary" in d.get("constraint", ""))
+                       and d.get("scaled", 0) > 1e-4 for d in details)
+    insufficient = (dv_ideal < dv_needed) or (at_depletion and all(at_depletion) and worst_scaled > 1e-4) \
+        or (terminal_bad and at_depletion and all(at_depletion))
+    return {"verdict": "insufficient performance" if insufficient else "not converged",
+            "max_violation": worst_raw, "max_violation_scaled": worst_scaled, "worst_constraint": worst,
+            "burns_at_propellant_depletion": bool(at_depletion and all(at_depletion)),
+            "ideal_delta_v_m_s": dv_ideal, "orbit_speed_m_s": dv_needed, "details": details[:20]}
+
+
+def ideal_delta_v(mission):
+    """(Tsiolkovsky delta-v of the whole vehicle, inertial speed at the target minus the site's rotation).
+
+    A necessary condition only: gravity and drag losses are ignored.
+    """
+    plans = plan_phases(mission)
+    dv = 0.0
+    for p in plans:
+        if p.engine is None or p.mdot == 0.0:
+            continue
+        m0 = p.m_start
+        m1 = p.m_start - p.mdot * p.dur_max
+        isp = p.engine.isp_vac
+        dv += C.G0 * isp * math.log(m0 / max(m1, 1e-9))
+    _, speed = target_radius_speed(mission)
+    _, v0, _ = launch_state(mission)
+    return dv, speed - float(np.sqrt(v0 @ v0))
+
+
+# ----------------------------------------------------------------------------------------------------------
+# explicit integration of the optimal controls
+class _ODEEval:
+    """The AscentODE of one phase at a single node, as a plain function rhs(t, y)."""
+
+    def __init__(self, mission, plan, aero_factory, wind, name):
+        p = om.Problem(name=name, reports=False)
+        p.model.add_subsystem("ode", AscentODE(num_nodes=1, loads=False,
+                                               **{k: v for k, v in ode_kwargs(mission, plan, aero_factory=aero_factory,
+                                                                                wind=wind).items()
+                                                  if k != "orbit"}),
+                              promotes=["*"])
+        p.setup(check=False)
+        p.final_setup()
+        self.p = p
+
+    def __call__(self, y, w):
+        p = self.p
+        p.set_val("r", y[0:3][None, :], units="m")
+        p.set_val("v", y[3:6][None, :], units="m/s")
+        p.set_val("m", y[6:7], units="kg")
+        p.set_val("u", y[7:10][None, :])
+        p.set_val("w", w[None, :], units="1/s")
+        p.model.run_solve_nonlinear()
+        return np.concatenate([p.get_val("r_dot")[0], p.get_val("v_dot")[0], p.get_val("m_dot"),
+                               p.get_val("u_dot")[0]])
+
+
+def simulate_solution(mission, sol, *, aero_factory=None, rtol=1e-9, atol=None):
+    """Integrate the optimal controls explicitly (SciPy DOP853) from the launch state through every phase,
+    applying the mass drops between phases; compare with the collocated trajectory.
+
+    Returns a dict: position_m, velocity_m_s, mass_kg (terminal errors), per-phase errors, integrated
+    terminal elements, and the number of right-hand-side evaluations.
+    """
+    from scipy.integrate import solve_ivp
+    from scipy.interpolate import CubicSpline
+
+    plans = plan_phases(mission)
+    wind = wind_profile(mission)
+    ts = sol.timeseries
+    r0, v0, u0 = launch_state(mission)
+    y = np.concatenate([r0, v0, [mission.vehicle.gross_mass], u0])
+    per_phase = []
+    nfev = 0
+    if atol is None:
+        atol = np.array([1e-3] * 3 + [1e-6] * 3 + [1e-6] + [1e-10] * 3)
+    for k, plan in enumerate(plans):
+        s = _phase_series(ts, plan.name, plan)
+        if k > 0:
+            y = y.copy()
+            y[6] -= plan.drop_mass
+        t = s["time"]
+        if t.size >= 4:
+            w_of_t = CubicSpline(t, s["w"], axis=0)
+        else:
+            w_of_t = lambda tt, _t=t, _w=s["w"]: np.array([np.interp(tt, _t, _w[:, j]) for j in range(3)])
+        f = _ODEEval(mission, plan, aero_factory, wind, name=f"sim_{plan.pid}_{id(sol)}_{k}")
+
+        def rhs(tt, yy, f=f, w_of_t=w_of_t):
+            return f(yy, np.asarray(w_of_t(tt)))
+
+        res = solve_ivp(rhs, (t[0], t[-1]), y, method="DOP853", rtol=rtol, atol=atol)
+        nfev += res.nfev
+        y = res.y[:, -1]
+        ref = np.concatenate([s["r"][-1], s["v"][-1], [s["m"][-1]], s["u"][-1]])
+        err = y - ref
+        per_phase.append({"phase": plan.name, "position_m": float(np.sqrt(err[0:3] @ err[0:3])),
+                          "velocity_m_s": float(np.sqrt(err[3:6] @ err[3:6])), "mass_kg": float(abs(err[6]))})
+    last = per_phase[-1]
+    return {"position_m": last["position_m"], "velocity_m_s": last["velocity_m_s"], "mass_kg": last["mass_kg"],
+            "terminal": terminal_summary(mission, y[0:3], y[3:6]), "phases": per_phase, "nfev": int(nfev),
+            "method": "scipy DOP853, chained through the phases from the launch state"}
+
+
+# ----------------------------------------------------------------------------------------------------------
+# solve
+def run_problem(prob):
+    """run_driver, returning (converged, iterations, message, seconds); never raises on a failed solve."""
+    t0 = _time.perf_counter()
+    try:
+        failed = prob.run_driver()
+        drv = prob.driver
+        failed = bool(getattr(drv, "fail", failed if isinstance(failed, bool) else not drv.result.success))
+        msg = getattr(drv, "ipopt_message", "") or str(getattr(drv.result, "exit_status", ""))
+        iters = int(getattr(drv, "ipopt_iterations", 0) or getattr(drv.result, "iter_count", 0) or 0)
+    except Exception as err:  # a model evaluation failure must end in a report, not a traceback
+        failed, msg, iters = True, f"{type(err).__name__}: {err}", 0
+        try:
+            prob.run_model()
+        except Exception:
+            pass
+    return (not failed), iters, msg, _time.perf_counter() - t0
+
+
+def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=True, grids=None, name=None):
+    """Solve `mission`: build, guess, optimise on each grid of the mesh sequence, simulate, extract.
+
+    grids: list of segments per phase (default ``[mission.grid.num_segments] + mission.grid.refine``); each
+    grid after the first is warm started from the solution on the previous one. guess: optional warm start
+    (a `Solution` or its timeseries) for the first grid. progress: optional callable(str).
+    """
+    say = progress or (lambda msg: None)
+    grids = list(grids) if grids is not None else [mission.grid.num_segments] + list(mission.grid.refine)
+    t_start = _time.perf_counter()
+    history = []
+    sol = None
+    prev = guess
+    total_iter = 0
+    for j, nseg in enumerate(grids):
+        pname = f"{name}_{nseg}" if name else None
+        prob = build_problem(mission, num_segments=nseg, setup=True, name=pname, aero_factory=aero_factory)
+        if prev is not None:
+            set_initial_guess(prob, mission, prev)
+        say(f"grid {j + 1}/{len(grids)}: {nseg} segments per phase, {'warm' if prev is not None else 'automatic'}"
+            f" guess")
+        ok, iters, msg, secs = run_problem(prob)
+        total_iter += iters
+        sol = extract_solution(prob, mission, converged=ok, nlp_iterations=iters, wall_time=secs, message=msg)
+        history.append({"num_segments": nseg, "iterations": iters, "seconds": secs, "converged": ok,
+                        "final_mass": sol.final_mass, "message": msg})
+        say(f"grid {nseg}: {'converged' if ok else 'NOT converged'} in {iters} iterations, {secs:.1f} s, "
+            f"final mass {sol.final_mass:.3f} kg ({msg})")
+        prob.cleanup()
+        if not ok:
+            break
+        prev = sol
+    sol.nlp_iterations = total_iter
+    sol.extra["grid_history"] = history
+    sol.extra["problem_name"] = prob._name if hasattr(prob, "_name") else None
+    if simulate and sol.converged:
+        try:
+            say("simulating the optimal controls")
+            sim = simulate_solution(mission, sol, aero_factory=aero_factory)
+            sol.simulate_terminal_error = {k: sim[k] for k in ("position_m", "velocity_m_s", "mass_kg")}
+            sol.extra["simulation"] = sim
+        except Exception as err:  # pragma: no cover - a report, not a traceback
+            sol.simulate_terminal_error = {"error": f"{type(err).__name__}: {err}"}
+    sol.wall_time = _time.perf_counter() - t_start
+    return sol
