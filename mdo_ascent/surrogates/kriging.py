@@ -74,11 +74,13 @@ def _as_2d(x):
 
 
 def fit_kriging(x, y, poly="constant", corr="squar_exp", theta_bounds=SMT_DEFAULT_THETA_BOUNDS,
-                theta0=None, nugget=SMT_DEFAULT_NUGGET, n_start=2, seed=0, hyper_opt="TNC"):
+                theta0=None, nugget=SMT_DEFAULT_NUGGET, n_start=3, seed=0, hyper_opt="TNC"):
     """Fit one SMT ``KRG`` model of y (n,) at x (n, nx) by maximum likelihood.
 
     ``n_start`` is SMT's multistart count (starts: theta0, one random point, plus n_start LHS points when
-    n_start > 1); SMT's default 10 costs 5-25 s for 50 points here for the same optimum, hence 2.
+    n_start > 1); SMT's default 10 costs 5-25 s for 50 points on this machine. The likelihood is
+    multimodal: with n_start=1 the 50-sample CD fit can land on a degenerate optimum (theta at its lower
+    bound, cond(R) ~ 1e15); 3 is the default here.
     ``theta0`` defaults to SMT's 1e-2 per input, clipped into ``theta_bounds``.
     """
     _check_choice("poly", poly, POLYS)
@@ -214,7 +216,7 @@ class TuningResult:
 
 
 def tune_kriging(x, y, polys=POLYS, corrs=SMOOTH_KERNELS, theta_bounds=DEFAULT_THETA_BOUNDS_CANDIDATES,
-                 require_c2=True, nugget=SMT_DEFAULT_NUGGET, n_start=2, seed=0):
+                 require_c2=True, nugget=SMT_DEFAULT_NUGGET, n_start=3, seed=0):
     """Fit every (poly, corr, theta bounds) candidate, score it by the closed-form LOO SCVR, return the
     `TuningResult` whose ``model`` is the eligible candidate with the smallest max |SCVR| (ties: the
     smaller RMS). Candidates whose fit fails (e.g. a quadratic trend with too few samples) are skipped."""
@@ -416,3 +418,21 @@ class KrigingPredictor:
         drt, du = drt.reshape(n, m, self.nx), du.reshape(p, m, self.nx)
         ds2 = 2.0 * self.sigma2 * (np.einsum("pm,pmk->mk", u, du) - np.einsum("nm,nmk->mk", rt, drt))
         return s2, ds2 / self.x_scale
+
+    def mean_1d(self, x, order=3):
+        """For a 1-D model: the mean at x (m,) and its first ``order`` (<= 3) derivatives, a list of (m,)
+        arrays [value, d/dx, d2/dx2, d3/dx3][:order + 1] (physical units)."""
+        if self.nx != 1:
+            raise ValueError("mean_1d needs a model with one input")
+        z = (np.asarray(x, dtype=float).ravel() - self.x_offset[0]) / self.x_scale[0]
+        gs = kernel_1d(self.corr, self.theta[0], z[:, None] - self.Z[None, :, 0], order)
+        p = self.beta.size                                     # 1, 2 or 3 terms: 1, z, z^2
+        powers = np.arange(p)
+        out = []
+        for k in range(order + 1):
+            coef = np.array([np.prod(np.arange(j - k + 1, j + 1)) if j >= k else 0.0 for j in powers])
+            trend = sum(coef[j] * self.beta[j] * z ** max(j - k, 0) for j in powers if j >= k)
+            val = (trend if np.ndim(trend) else np.full(z.shape, float(trend))) + gs[k] @ self.gamma
+            out.append(val * self.y_std / self.x_scale[0] ** k)
+        out[0] = out[0] + self.y_mean
+        return out

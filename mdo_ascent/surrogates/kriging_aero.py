@@ -69,7 +69,7 @@ class AeroSurrogate:
     def __init__(self, mach, alpha, cd, cl, bounds=AERO_BOUNDS, tune=True, poly="constant",
                  corr="squar_exp", theta_bounds=SMT_DEFAULT_THETA_BOUNDS, polys=POLYS, corrs=SMOOTH_KERNELS,
                  theta_bounds_candidates=DEFAULT_THETA_BOUNDS_CANDIDATES, margin=0.1, std_floor=1e-8,
-                 n_start=2, seed=0, nugget=SMT_DEFAULT_NUGGET):
+                 n_start=3, seed=0, nugget=SMT_DEFAULT_NUGGET):
         b = np.asarray(bounds, dtype=float)
         if b.shape != (2, 2) or not np.all(np.isfinite(b)) or not np.all(b[:, 1] > b[:, 0]):
             raise ValueError(f"option 'bounds' must be ((M_lo, M_hi), (alpha_lo, alpha_hi)) with lo < hi, "

@@ -1,0 +1,160 @@
+"""One-dimensional Kriging "surfaces" of wind speed and direction vs altitude (seed Sec. VI.B).
+
+`KrigingWindProfile` implements the ``WindProfile`` interface of ``mdo_ascent.components.wind`` (so
+``WindComp`` accepts it) from a balloon sounding: by default the shipped representative profile
+(``wind_profile_representative.csv``); ``KrigingWindProfile.from_csv(path)`` loads a user's
+``altitude_km,speed_m_s,direction_deg`` file through the same loader as ``TableWindProfile.from_csv``.
+
+* Inside the sounding: Kriging means of the speed and of the unwrapped direction (rad), tuned by the max
+  |SCVR| (``tune=True``, `kriging.tune_kriging`) or with a given kernel. ``speed_std(h)`` and
+  ``direction_std(h)`` give s' for the seed's +/- 3 s' band (Fig. 3).
+* Outside (seed Sec. VI.B): exactly as ``TableWindProfile``: above the top sample the speed is held at the
+  top sample value and the direction at the circular mean of all samples (on the branch nearest the top
+  sample), below the bottom sample both are held at the bottom sample values, reached from the surface's
+  end value and slope by a C1 cubic Hermite over ``blend_m`` (default 1 km) beyond the end sample. s' is the
+  Kriging s' at the raw altitude (it grows away from the data) even where the mean is held.
+* Derivatives: ``dspeed_dh``, ``ddirection_dh`` and the second derivatives ``d2speed_dh2``,
+  ``d2direction_dh2`` (the wind shear rate for the stability criterion), all complex-step safe by the
+  real-value-plus-derivative trick (f(h + i e) = f(h) + i e f'(h), using the Kriging mean's derivatives up
+  to the third). The second derivatives jump at the ends of the Hermite bands (the blend is C1, as in
+  ``TableWindProfile``).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mdo_ascent.components.wind import (TableWindProfile, WindProfile, check_convention, circular_mean,
+                                        representative_profile)
+from mdo_ascent.surrogates.kriging import (DEFAULT_THETA_BOUNDS_CANDIDATES, SMOOTH_KERNELS,
+                                           SMT_DEFAULT_THETA_BOUNDS, KrigingPredictor, fit_kriging,
+                                           tune_kriging)
+
+WIND_TUNE_POLYS = ("constant", "linear")
+
+
+def _hermite_to_constant_derivs(t, v0, m0, c):
+    """The C1 cubic Hermite of ``components.wind._hermite_to_constant`` (v0, slope m0 per unit t at t = 0,
+    constant c with zero slope at t = 1; c for t >= 1) and its derivatives in t: [f, f', f'', f''']."""
+    h = [(2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t, 3 * t**2 - 2 * t**3),
+         (6 * t**2 - 6 * t, 3 * t**2 - 4 * t + 1, 6 * t - 6 * t**2),
+         (12 * t - 6, 6 * t - 4, 6 - 12 * t),
+         (12.0 + 0 * t, 6.0 + 0 * t, -12.0 + 0 * t)]
+    beyond = t >= 1.0
+    out = []
+    for k, (h00, h10, h01) in enumerate(h):
+        val = v0 * h00 + m0 * h10 + c * h01
+        out.append(np.where(beyond, c if k == 0 else 0.0, val))
+    return out
+
+
+class KrigingWindProfile(WindProfile):
+    """Kriging wind profile (see the module docstring).
+
+    Parameters
+    ----------
+    alt_m, speed_m_s, direction_deg : the sounding (altitude strictly increasing, >= 4 samples).
+    convention : 'from' (default) or 'towards', as in ``TableWindProfile``.
+    blend_m : width of the Hermite bands beyond the end samples, m.
+    tune : choose regression/correlation/theta bounds per quantity by the max |SCVR| (default True; about
+        10-30 s for the 89-sample representative profile on a loaded 2-core machine) or use ``poly``,
+        ``corr``, ``theta_bounds``.
+    """
+
+    def __init__(self, alt_m, speed_m_s, direction_deg, convention="from", blend_m=1000.0, tune=True,
+                 poly="constant", corr="matern32", theta_bounds=SMT_DEFAULT_THETA_BOUNDS,
+                 polys=WIND_TUNE_POLYS, corrs=SMOOTH_KERNELS,
+                 theta_bounds_candidates=DEFAULT_THETA_BOUNDS_CANDIDATES, n_start=3, seed=0):
+        check_convention(convention)
+        if corr not in SMOOTH_KERNELS:
+            raise ValueError(f"option 'corr' must be one of {SMOOTH_KERNELS}, got {corr!r}")
+        # validation of the samples (and the seed's constants) exactly as the tabulated profile
+        table = TableWindProfile(alt_m, speed_m_s, direction_deg, convention=convention, blend_m=blend_m)
+        self.table = table
+        self.convention, self.blend_m = convention, table.blend_m
+        self.alt_m, self.speed_m_s, self.direction_deg = table.alt_m, table.speed_m_s, table.direction_deg
+        self.h_bottom, self.h_top = table.h_bottom, table.h_top
+        psi = np.unwrap(np.radians(self.direction_deg))
+        self.direction_mean = circular_mean(psi)
+        top = self.direction_mean + 2.0 * math.pi * round((psi[-1] - self.direction_mean) / (2.0 * math.pi))
+        self._ends = {"speed": (self.speed_m_s[0], self.speed_m_s[-1]), "direction": (psi[0], top)}
+        self.models, self.predictors, self.tuning = {}, {}, {}
+        for name, y in (("speed", self.speed_m_s), ("direction", psi)):
+            if tune:
+                res = tune_kriging(self.alt_m, y, polys=polys, corrs=corrs, theta_bounds=theta_bounds_candidates,
+                                   n_start=n_start, seed=seed)
+                self.tuning[name], model = res, res.model
+            else:
+                model = fit_kriging(self.alt_m, y, poly=poly, corr=corr, theta_bounds=theta_bounds,
+                                    n_start=n_start, seed=seed)
+            self.models[name] = model
+            self.predictors[name] = KrigingPredictor(model)
+
+    @classmethod
+    def from_csv(cls, path, convention="from", blend_m=1000.0, **kwargs):
+        """Fit a sounding CSV ``altitude_km,speed_m_s,direction_deg`` (``TableWindProfile.from_csv``)."""
+        t = TableWindProfile.from_csv(path, convention=convention, blend_m=blend_m)
+        return cls(t.alt_m, t.speed_m_s, t.direction_deg, convention=convention, blend_m=blend_m, **kwargs)
+
+    @classmethod
+    def representative(cls, convention="from", **kwargs):
+        """The shipped representative sounding (``components.wind.representative_profile``)."""
+        t = representative_profile(convention=convention)
+        return cls(t.alt_m, t.speed_m_s, t.direction_deg, convention=convention, blend_m=t.blend_m, **kwargs)
+
+    # --- real evaluation: [value, d/dh, d2/dh2, d3/dh3] ------------------------------------------
+    def _derivs(self, name, h):
+        p = self.predictors[name]
+        lo, hi, b = self.h_bottom, self.h_top, self.blend_m
+        hr = np.asarray(h, dtype=float).ravel()
+        inside = p.mean_1d(np.clip(hr, lo, hi), order=3)
+        (v_lo, v_hi), (m_lo, m_hi) = p.mean_1d(np.array([lo, hi]), order=1)
+        c_lo, c_hi = self._ends[name]
+        above = _hermite_to_constant_derivs((hr - hi) / b, v_hi, m_hi * b, c_hi)
+        below = _hermite_to_constant_derivs((lo - hr) / b, v_lo, -m_lo * b, c_lo)
+        res = []
+        for k in range(4):
+            v = np.where(hr > hi, above[k] / b**k, inside[k])
+            res.append(np.where(hr < lo, below[k] * (-1.0 / b) ** k, v).reshape(np.shape(h)))
+        return res
+
+    def _cs(self, name, h, k):
+        """k-th derivative of ``name`` at h, complex-step safe."""
+        if np.iscomplexobj(h):
+            d = self._derivs(name, np.real(h))
+            return d[k] + 1j * np.imag(h) * d[k + 1]
+        d = self._derivs(name, np.asarray(h, dtype=float))
+        return d[k]
+
+    def speed(self, h):
+        return self._cs("speed", h, 0)
+
+    def dspeed_dh(self, h):
+        return self._cs("speed", h, 1)
+
+    def d2speed_dh2(self, h):
+        """Second derivative of the wind speed, 1/(m s) (wind shear rate)."""
+        return self._cs("speed", h, 2)
+
+    def direction(self, h):
+        return self._cs("direction", h, 0)
+
+    def ddirection_dh(self, h):
+        return self._cs("direction", h, 1)
+
+    def d2direction_dh2(self, h):
+        """Second derivative of the wind direction, rad/m^2."""
+        return self._cs("direction", h, 2)
+
+    def _std(self, name, h):
+        s2 = self.predictors[name].variance(np.real(np.asarray(h)).ravel()[:, None])
+        return np.sqrt(np.maximum(s2, 0.0)).reshape(np.shape(h))
+
+    def speed_std(self, h):
+        """Kriging standard error s' of the speed, m/s (real; the +/- 3 s' band of seed Fig. 3)."""
+        return self._std("speed", h)
+
+    def direction_std(self, h):
+        """Kriging standard error s' of the direction, rad (real)."""
+        return self._std("direction", h)

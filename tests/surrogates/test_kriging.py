@@ -1,0 +1,124 @@
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from mdo_ascent.components.aero import seed_cd, seed_cl
+from mdo_ascent.surrogates.kriging import (SMT_DEFAULT_THETA_BOUNDS, KrigingPredictor, _regression, fit_kriging,
+                                           loo_closed_form, loo_refit, loo_scvr, tune_kriging)
+from mdo_ascent.surrogates.sampling import lhs_samples
+
+
+@pytest.fixture(scope="module")
+def data():
+    x = lhs_samples()                                     # the seed's 50 initial samples
+    return x, {"CD": seed_cd(x[:, 0], x[:, 1]), "CL": seed_cl(x[:, 0], x[:, 1])}
+
+
+def _eval_points(n=9, seed=3):
+    rng = np.random.default_rng(seed)
+    return np.column_stack([rng.uniform(0.05, 2.95, n), rng.uniform(0.005, 0.17, n)])
+
+
+def _explicit_variance(model, x):
+    """sigma2 (1 - r' R^-1 r + u' (F' R^-1 F)^-1 u) with explicit inverses (reference)."""
+    p = KrigingPredictor(model)
+    z = (x - p.x_offset) / p.x_scale
+    r = p._corr(z, 0)[0]
+    R = model.optimal_par["C"] @ model.optimal_par["C"].T
+    F = model.F
+    Ri = np.linalg.inv(R)
+    u = F.T @ Ri @ r.T - _regression(p.poly, z, 0)[0].T
+    A = np.linalg.inv(F.T @ Ri @ F)
+    return p.sigma2 * (1.0 - np.sum(r.T * (Ri @ r.T), 0) + np.sum(u * (A @ u), 0))
+
+
+@pytest.mark.parametrize("poly, corr", [("constant", "squar_exp"), ("linear", "matern52"),
+                                        ("constant", "matern32"), ("quadratic", "matern52"),
+                                        ("linear", "squar_exp")])
+def test_predictor_matches_smt(data, poly, corr):
+    """Value, gradient, Hessian, variance and its gradient of the NumPy predictor against SMT, on a
+    well-conditioned model (20 samples, theta fixed at 2 per standardised input, NoOp) so that the
+    comparison tests the formulas, not round-off."""
+    x, y = data[0][:20], data[1]["CD"][:20] + data[1]["CL"][:20]
+    m = fit_kriging(x, y, poly=poly, corr=corr, theta0=[2.0, 2.0], hyper_opt="NoOp")
+    assert np.linalg.cond(m.optimal_par["C"]) < 1e4
+    p = KrigingPredictor(m)
+    xe = _eval_points()
+    v, g, h = p.mean(xe, order=2)
+    assert_allclose(v, m.predict_values(xe)[:, 0], rtol=1e-12)
+    dx = 1e-6 * np.ptp(x, axis=0)
+    if poly != "quadratic":              # SMT has no derivatives for a quadratic trend
+        g_smt = np.column_stack([m.predict_derivatives(xe, k)[:, 0] for k in range(2)])
+        assert_allclose(g, g_smt, rtol=1e-10, atol=1e-12 * np.max(np.abs(g_smt)))
+        # Hessian: central differences of SMT's own gradient
+        h_fd = np.stack([(np.column_stack([m.predict_derivatives(xe + dx * e, k)[:, 0] for k in range(2)])
+                          - np.column_stack([m.predict_derivatives(xe - dx * e, k)[:, 0] for k in range(2)]))
+                         / (2 * dx @ e) for e in np.eye(2)], axis=-1)
+    else:
+        g_fd = np.column_stack([(m.predict_values(xe + dx * e) - m.predict_values(xe - dx * e))[:, 0]
+                                / (2 * dx @ e) for e in np.eye(2)])
+        assert_allclose(g, g_fd, rtol=1e-6, atol=1e-8 * np.max(np.abs(g)))
+        h_fd = np.stack([(p.mean(xe + dx * e, 1)[1] - p.mean(xe - dx * e, 1)[1]) / (2 * dx @ e)
+                         for e in np.eye(2)], axis=-1)
+    assert_allclose(h, h_fd, rtol=1e-6, atol=1e-7 * np.max(np.abs(h)))
+    assert_allclose(h, np.swapaxes(h, 1, 2), rtol=1e-12, atol=1e-13 * np.max(np.abs(h)))
+    s2, ds2 = p.variance(xe, order=1)
+    assert_allclose(s2, _explicit_variance(m, xe), rtol=1e-9)
+    if poly == "constant":               # SMT's variance is right for a constant trend only (see docstring)
+        assert_allclose(s2, m.predict_variances(xe)[:, 0], rtol=1e-10)
+        ds2_smt = np.column_stack([m.predict_variance_derivatives(xe, k)[:, 0] for k in range(2)])
+        assert_allclose(ds2, ds2_smt, rtol=1e-9, atol=1e-12 * np.max(np.abs(ds2)))
+    else:                                # ... and slightly off otherwise (SMT 2.15 solve_triangular bug)
+        assert not np.allclose(s2, m.predict_variances(xe)[:, 0], rtol=1e-9)
+    ds2_fd = np.column_stack([(p.variance(xe + dx * e) - p.variance(xe - dx * e)) / (2 * dx @ e)
+                              for e in np.eye(2)])
+    assert_allclose(ds2, ds2_fd, rtol=1e-6, atol=1e-8 * np.max(np.abs(ds2)))
+
+
+def test_closed_form_loo_equals_refits_without_each_point(data):
+    x, y = data
+    m = fit_kriging(x[:30], y["CD"][:30], poly="linear", corr="matern52", n_start=1)
+    e_cf, s2_cf = loo_closed_form(m)
+    e_rf, s2_rf = loo_refit(m, hold_theta=True)          # 30 SMT refits, theta held (NoOp)
+    assert_allclose(e_cf, e_rf, rtol=1e-6, atol=1e-9 * np.max(np.abs(e_rf)))
+    assert_allclose(s2_cf, s2_rf, rtol=1e-5)
+    assert np.max(np.abs(e_cf)) > 1e-4                 # a real, nonzero cross-validation error
+
+
+@pytest.mark.parametrize("out", ["CD", "CL"])
+def test_scvr_tuning_no_worse_than_smt_defaults(data, out):
+    """SMT's default model choices (constant trend, squar_exp, theta0 1e-2, bounds [1e-6, 20], SMT's
+    nugget; multistart reduced to n_start=1 for time), scored by true refits without each point (SMT's own
+    predictions, theta held), against the SCVR-tuned choice scored by the closed form."""
+    x, y = data
+    default = fit_kriging(x, y[out], n_start=1)
+    assert default.options["poly"] == "constant" and default.options["corr"] == "squar_exp"
+    assert list(default.options["theta_bounds"]) == list(SMT_DEFAULT_THETA_BOUNDS)
+    e, s2 = loo_refit(default, hold_theta=True)
+    default_max = np.max(np.abs(e / np.sqrt(s2)))
+    res = tune_kriging(x, y[out], polys=("constant", "linear"), corrs=("squar_exp", "matern52", "abs_exp"),
+                       theta_bounds=(SMT_DEFAULT_THETA_BOUNDS,), n_start=1)
+    assert len(res.scores) == 6
+    assert res.chosen.eligible and res.chosen.corr != "abs_exp"
+    assert all(not s.eligible for s in res.scores if s.corr == "abs_exp")
+    assert res.chosen.max_abs_scvr <= default_max * (1 + 1e-6)
+    assert res.chosen.max_abs_scvr == min(s.max_abs_scvr for s in res.scores if s.eligible)
+    assert_allclose(np.max(np.abs(loo_scvr(res.model))), res.chosen.max_abs_scvr, rtol=1e-12)
+    assert "*" in res.table() and res.chosen.label in res.table()
+    if out == "CD":                      # CD is the hard one (seed Fig. 1): the tuning must help there
+        assert res.chosen.max_abs_scvr < 0.8 * default_max
+
+
+def test_bad_options_and_non_smooth_kernel(data):
+    x, y = data
+    with pytest.raises(ValueError, match="option 'poly'"):
+        fit_kriging(x, y["CD"], poly="cubic")
+    with pytest.raises(ValueError, match="option 'theta_bounds'"):
+        fit_kriging(x, y["CD"], theta_bounds=(1.0, 0.5))
+    with pytest.raises(ValueError, match="rows"):
+        fit_kriging(x, y["CD"][:-1])
+    m = fit_kriging(x[:15], y["CD"][:15], corr="abs_exp", theta0=[1.0, 1.0], hyper_opt="NoOp")
+    with pytest.raises(ValueError, match="not twice differentiable"):
+        KrigingPredictor(m)
+    with pytest.raises(ValueError, match="option 'method'"):
+        loo_scvr(m, method="jackknife")

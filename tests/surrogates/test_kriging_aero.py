@@ -1,0 +1,126 @@
+import numpy as np
+import openmdao.api as om
+import pytest
+from numpy.testing import assert_allclose
+from openmdao.utils.assert_utils import assert_check_partials
+
+from mdo_ascent import constants as C
+from mdo_ascent.components.aero import seed_cd, seed_cl
+from mdo_ascent.surrogates.aero_data import AnalyticAeroSource
+from mdo_ascent.surrogates.kriging_aero import AeroSurrogate, KrigingAeroComp, saturate
+
+OUTS = ("CD", "CL", "CD_std", "CL_std", "CL_mach", "CL_alpha")
+
+
+@pytest.fixture(scope="module")
+def surrogate():
+    # small, fast fit: 24 samples, fixed kernels (the SCVR tuning is tested in test_kriging.py)
+    return AeroSurrogate.from_source(AnalyticAeroSource(), n=24, tune=False, poly="linear",
+                                     corr="matern52", n_start=1)
+
+
+def _problem(name, s, mach, alpha):
+    p = om.Problem(name=name, reports=False)
+    p.model.add_subsystem("c", KrigingAeroComp(num_nodes=len(mach), surrogate=s), promotes=["*"])
+    p.setup(force_alloc_complex=True)
+    p.set_val("mach", mach)
+    p.set_val("alpha", alpha)
+    p.run_model()
+    return p
+
+
+# inside the box, near its edges, and far outside (M up to 25, alpha up to 180 deg)
+INSIDE = (np.array([0.3, 1.1, 1.7, 2.6, 0.9]), np.radians([1.0, 4.0, 7.5, 9.0, 2.2]))
+OUTSIDE = (np.array([2.95, 3.2, 4.0, 8.0, 25.0, 1.0, 0.5, 3.5]),
+           np.radians([9.9, 10.5, 20.0, 45.0, 90.0, 95.0, 170.0, 11.0]))
+
+
+@pytest.mark.parametrize("pts", [INSIDE, OUTSIDE], ids=["inside", "outside"])
+def test_partials(surrogate, pts):
+    p = _problem(f"kaero_partials_{len(pts[0])}", surrogate, *pts)
+    # complex step (compute is cs-safe by the value + i J.imag trick) ...
+    assert_check_partials(p.check_partials(method="cs", out_stream=None), atol=1e-10, rtol=1e-10)
+    # ... and central differences of the real compute, the independent check of the analytic partials
+    d = p.check_partials(method="fd", form="central", step=1e-6, out_stream=None)
+    assert_check_partials(d, atol=2e-6, rtol=2e-6)
+    # CL_mach/CL_alpha partials are nonzero second derivatives inside the box
+    if pts is INSIDE:
+        assert np.max(np.abs(d["c"]["CL_alpha", "alpha"]["J_fwd"])) > 1e-3
+
+
+def test_values_against_seed_model_and_predictor(surrogate):
+    m, a = INSIDE
+    p = _problem("kaero_values", surrogate, m, a)
+    cd, cl = p.get_val("CD"), p.get_val("CL")
+    # a 24-sample surface reproduces eqs. 13-14 to a few percent inside the box ...
+    assert_allclose(cd, seed_cd(m, a), rtol=0.06)
+    assert_allclose(cl, seed_cl(m, a), rtol=0.06, atol=0.01)
+    # ... its slope dCL/dalpha is close to the analytic one (CL nearly linear in alpha)
+    assert_allclose(p.get_val("CL_alpha"), seed_cl_alpha(m, a), rtol=0.1)
+    # ... and it returns the samples themselves at the samples, with a tiny s'
+    xs = surrogate.x[:5]
+    p2 = _problem("kaero_at_samples", surrogate, xs[:, 0], xs[:, 1])
+    assert_allclose(p2.get_val("CD"), surrogate.y["CD"][:5], rtol=1e-8)
+    assert np.all(p2.get_val("CD_std") < 1e-5) and np.all(p.get_val("CD_std") > 1e-6)
+    # direct SMT prediction inside the box (no saturation there)
+    smt = surrogate.models["CL"].predict_values(np.column_stack(INSIDE))[:, 0]
+    assert_allclose(cl, smt, rtol=1e-10)
+
+
+def seed_cl_alpha(m, a):
+    from mdo_ascent.components.aero import seed_cl_partials
+    return seed_cl_partials(m, a)[2]
+
+
+def test_outside_the_box_is_saturated_and_uncertain(surrogate):
+    mach = np.concatenate([np.linspace(0.0, 25.0, 60), np.full(40, 1.5)])
+    alpha = np.concatenate([np.full(60, 5.0 * C.DEG), np.linspace(0.0, np.pi, 40)])
+    pred = surrogate.predict(mach, alpha)
+    for k in OUTS:
+        assert np.all(np.isfinite(pred[k][0]))
+    assert np.all(pred["CD"][0] > 0.1)                   # finite, positive CD everywhere
+    lo, hi = surrogate.box[0]
+    w = surrogate.margin * (hi - lo)
+    far = mach > hi + 20 * w
+    # held: the mean at M = 25 equals the mean at the saturation limit hi + w (tanh(20) = 1 - 8e-18)
+    at_limit = surrogate.predictors["CD"].mean(np.array([[hi + w, 5 * C.DEG]]))[0]
+    assert_allclose(pred["CD"][0][far], at_limit, rtol=1e-9)
+    assert np.all(np.abs(pred["CL_mach"][0][far]) < 1e-8)
+    # s' keeps growing away from the data, far beyond its in-box size
+    s_far = pred["CD_std"][0][mach > 10.0]
+    assert np.all(np.diff(s_far) >= -1e-12) and s_far[-1] > 50 * np.max(surrogate.predict(*INSIDE)["CD_std"][0])
+    # saturation is C2: identity inside, slope 1 and zero curvature at the edge
+    v, d1, d2 = saturate(np.array([1.0, 3.0, 3.0 + 1e-9, 100.0]), 0.0, 3.0, 0.3)
+    assert_allclose(v, [1.0, 3.0, 3.0 + 1e-9, 3.3])
+    assert_allclose(d1[:3], 1.0)
+    assert_allclose(d2, 0.0, atol=1e-7)
+
+
+def test_retrain_in_place_without_new_setup():
+    src = AnalyticAeroSource()
+    s = AeroSurrogate.from_source(src, n=12, tune=False, corr="squar_exp", n_start=1)
+    m, a = np.array([1.0, 5.0]), np.radians([5.0, 30.0])
+    p = _problem("kaero_retrain", s, m, a)
+    cd0, std0 = p.get_val("CD").copy(), p.get_val("CD_std").copy()
+    v0, n0 = s.version, src.n_evaluations
+    s.sample(src, m, a)                                 # new expensive samples exactly at the query points
+    assert s.version == v0 + 1 and s.n_samples == 14 and src.n_evaluations == n0 + 2
+    p.run_model()                                        # same Problem, no setup
+    assert_allclose(p.get_val("CD"), seed_cd(m, a), rtol=1e-6)
+    assert not np.allclose(p.get_val("CD"), cd0)
+    assert np.all(p.get_val("CD_std") < 1e-3 * std0)
+    assert s.box[1, 1] == pytest.approx(np.radians(30.0))  # the box grew to the new sample
+    assert_check_partials(p.check_partials(method="cs", out_stream=None), atol=1e-9, rtol=1e-9)
+
+
+def test_bad_options():
+    x = np.linspace(0.1, 2.9, 6)
+    with pytest.raises(ValueError, match="option 'corr'"):
+        AeroSurrogate(x, x / 20, x, x, tune=False, corr="abs_exp")
+    with pytest.raises(ValueError, match="option 'margin'"):
+        AeroSurrogate(x, x / 20, x, x, tune=False, margin=0.0)
+    with pytest.raises(ValueError, match="duplicate"):
+        AeroSurrogate(np.r_[x, x[:1]], np.r_[x, x[:1]] / 20, np.r_[x, 0.0], np.r_[x, 0.0], tune=False)
+    p = om.Problem(name="kaero_bad", reports=False)
+    with pytest.raises(ValueError, match="option 'surrogate'"):
+        p.model.add_subsystem("c", KrigingAeroComp(num_nodes=2, surrogate="not a surrogate"))
