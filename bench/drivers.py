@@ -10,6 +10,8 @@ For the Dymos SSTO example (linear-tangent-free, Gauss-Lobatto 12x3) and the shu
 objective for each driver and the SLSQP/IPOPT time ratio.  Timings on a shared machine are noisy.
 """
 import argparse
+import contextlib
+import io
 import os
 import tempfile
 import time
@@ -118,10 +120,13 @@ def run_case(example, kind, hessian='limited-memory', num_segments=None):
     """Build and solve one example with one driver; return a dict of results."""
     build = {'ssto': build_ssto, 'reentry': build_reentry}[example]
     kwargs = {} if num_segments is None else {'num_segments': num_segments}
-    p = build(_driver(kind, hessian), name=f'bench_{example}_{kind}_{hessian}', **kwargs)
-    t0 = time.perf_counter()
-    result = p.run_driver()
-    wall = time.perf_counter() - t0
+    tag = kind if kind == 'slsqp' else f'{kind}_{hessian}'
+    quiet = io.StringIO()   # Dymos/OpenMDAO coloring summaries
+    with contextlib.redirect_stdout(quiet):
+        p = build(_driver(kind, hessian), name=f'bench_{example}_{tag}', **kwargs)
+        t0 = time.perf_counter()
+        result = p.run_driver()
+        wall = time.perf_counter() - t0
     if example == 'ssto':
         objective = float(p.get_val('traj.phase0.timeseries.time')[-1, 0])
         extra = ''

@@ -436,6 +436,7 @@ class IpoptDriver(Driver):
         if sparsity is None:
             # No coloring: dense structure (fine only for small problems).
             rows, cols = np.divmod(np.arange(n_rows * n), n)
+            self._obj_sparsity_cols = np.arange(n)
         else:
             row_off = {self._obj_name: 0}
             for name in self._nl_cons:
@@ -456,8 +457,10 @@ class IpoptDriver(Driver):
                     cs.append(np.asarray(c) + sl.start)
             rows = np.concatenate(rs) if rs else np.zeros(0, dtype=int)
             cols = np.concatenate(cs) if cs else np.zeros(0, dtype=int)
-            # the objective gradient is always handed over dense
+            # the objective gradient is always handed over dense; its sparsity is kept for the
+            # Hessian of the Lagrangian
             keep = rows != 0
+            self._obj_sparsity_cols = np.unique(cols[~keep])
             rows = np.concatenate([np.zeros(n, dtype=int), rows[keep]])
             cols = np.concatenate([np.arange(n), cols[keep]])
 
@@ -522,23 +525,21 @@ class IpoptDriver(Driver):
         else:
             self._g_nl = np.zeros(0)
 
-    def _ensure_model(self, x):
+    def _ensure_model(self, x, record=True):
         """Run the model at x unless it was already run there. Raise _EvalFailed if it failed."""
         if self._x_model is None or not np.array_equal(x, self._x_model):
             model = self._problem().model
             t0 = time.perf_counter()
             self._set_dvs(x)
             self._x_jac = None
-            with RecordingDebugging(self._get_name(), self.iter_count, self) as rec:
-                self.iter_count += 1
-                try:
-                    self._run_solve_nonlinear()
-                    self._model_ok = True
-                except AnalysisError:
-                    model._clear_iprint()
-                    self._model_ok = False
-                rec.abs = 0.0
-                rec.rel = 0.0
+            if record:
+                with RecordingDebugging(self._get_name(), self.iter_count, self) as rec:
+                    self.iter_count += 1
+                    self._try_run(model)
+                    rec.abs = 0.0
+                    rec.rel = 0.0
+            else:   # Hessian finite-difference points are not driver iterations
+                self._try_run(model)
             self._x_model = np.array(x, copy=True)
             self._n_obj_evals += 1
             self._store_responses()
@@ -548,8 +549,16 @@ class IpoptDriver(Driver):
         if self._f is not None and not np.isfinite(self._f):
             raise _EvalFailed()
 
-    def _ensure_totals(self, x):
-        self._ensure_model(x)
+    def _try_run(self, model):
+        try:
+            self._run_solve_nonlinear()
+            self._model_ok = True
+        except AnalysisError:
+            model._clear_iprint()
+            self._model_ok = False
+
+    def _ensure_totals(self, x, record=True):
+        self._ensure_model(x, record)
         if self._x_jac is not None and np.array_equal(x, self._x_jac):
             return
         t0 = time.perf_counter()

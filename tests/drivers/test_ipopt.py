@@ -447,3 +447,29 @@ def test_dymos_ssto():
     assert_near_equal(p.get_val('traj.phase0.timeseries.time')[-1, 0], 143.0, 0.05)
     assert_near_equal(p.get_val('traj.phase0.timeseries.y')[-1, 0], 1.85e5, 1e-5)
     assert_near_equal(p.get_val('traj.phase0.timeseries.vx')[-1, 0], 7796.6961, 1e-5)
+
+
+def test_fd_colored_hessian_hs71():
+    """The optional exact-structure Hessian (colored FD of the Lagrangian gradient) converges."""
+    p = hs71_problem('hs71_hess', driver=IpoptDriver(print_results=False, hessian='fd-colored'))
+    p.driver.opt_settings['tol'] = 1e-8
+    result = p.run_driver()
+    assert result.success
+    assert_near_equal(p.get_val('f')[0], HS71_F, 1e-6)
+    hess = p.driver._hess
+    rows, cols = hess.hessianstructure()
+    assert np.all(rows >= cols)
+    # compare with the analytic Hessian of the Lagrangian at a point
+    x = np.array([1.2, 4.0, 3.5, 1.5])
+    lam = np.array([0.3, -0.7])
+    H = np.zeros((4, 4))
+    H[rows, cols] = hess.hessian(x, lam, 2.0)
+    s = x[0] + x[1] + x[2]
+    Hf = np.array([[2 * x[3], x[3], x[3], 2 * x[0] + x[1] + x[2]],
+                   [x[3], 0, 0, x[0]], [x[3], 0, 0, x[0]], [2 * x[0] + x[1] + x[2], x[0], x[0], 0]])
+    Hg1 = np.array([[0 if i == j else np.prod(np.delete(x, [i, j])) for j in range(4)]
+                    for i in range(4)])
+    Hg2 = 2 * np.eye(4)
+    expected = np.tril(2.0 * Hf + lam[0] * Hg1 + lam[1] * Hg2)
+    assert s > 0
+    assert_near_equal(H, expected, 1e-5)
