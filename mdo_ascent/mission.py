@@ -985,3 +985,366 @@ def mission_to_dict(mission: Mission) -> dict:
         "grid": grid,
         "optimizer": optimizer,
     }
+
+
+# ================================================================================================
+# Reentry missions (type = "reentry"): separate dataclasses and loader, appended (docs/reentry.md)
+# ================================================================================================
+#
+# A reentry mission shares [mission], [planet], [physics] (gravity, atmosphere), [atmosphere], [msis],
+# [grid] and [optimizer] with an ascent, and has its own [entry], [terminal], [vehicle], [heating],
+# [controls], [objective], [constraints], [time] and [guess] tables. `load_reentry_mission` reads it;
+# `load_mission` is unchanged. Lengths, speeds, areas, masses and densities may be given in SI or in
+# Betts' US units (key suffixes _ft, _ft_s, _ft2, _slug, _slug_ft3, _ft3_s2), converted with OpenMDAO's
+# unit factors. ``[mission] extends = "other.toml"`` reads that file first and overrides it table by table.
+
+from openmdao.utils.units import unit_conversion as _unit_conversion    # noqa: E402
+
+
+def _uc(units):
+    return _unit_conversion(units, {"ft": "m", "ft/s": "m/s", "ft**2": "m**2", "slug": "kg",
+                                    "slug/ft**3": "kg/m**3", "ft**3/s**2": "m**3/s**2",
+                                    "Btu/ft**2/s": "W/m**2"}[units])[0]
+
+
+_FT, _FT_S, _FT2, _SLUG, _SLUG_FT3, _FT3_S2, _BTU = (
+    _uc(u) for u in ("ft", "ft/s", "ft**2", "slug", "slug/ft**3", "ft**3/s**2", "Btu/ft**2/s"))
+
+REENTRY_OBJECTIVES = ("crossrange", "downrange", "latitude", "heat_load")
+REENTRY_PHASE = "entry"             # the one phase of a reentry (name used by [grid] segments)
+
+
+@dataclass
+class EntryState:
+    """Entry interface at t = 0, relative to the (rotating) planet's surface."""
+    altitude: float                     # m above the reference sphere
+    speed: float                        # m/s, speed relative to the planet's surface (air without wind)
+    flight_path_angle: float            # rad, of the relative velocity (< 0: descending)
+    heading: float                      # rad, azimuth of the relative velocity from north towards east
+    latitude: float = 0.0               # rad, geocentric
+    longitude: float = 0.0              # rad; ECI x axis is the meridian 0 at t = 0
+
+
+@dataclass
+class TerminalState:
+    """Terminal conditions (equalities); None: free."""
+    altitude: Optional[float] = None            # m
+    speed: Optional[float] = None               # m/s, relative speed
+    flight_path_angle: Optional[float] = None   # rad, relative
+
+
+@dataclass
+class EntryVehicle:
+    mass: float                         # kg, constant (unpowered)
+    reference_area: float               # m^2
+    cl_coeffs: list                     # C_L = sum c_k alpha**k, alpha in deg
+    cd_coeffs: list                     # C_D = sum c_k alpha**k, alpha in deg
+
+
+@dataclass
+class EntryHeating:
+    """Betts' heat flux q = q_a(alpha) q_r(rho, v), BTU/ft^2/s with rho in slug/ft^3, v in ft/s."""
+    model: str = "betts"
+    qa_coeffs: Optional[list] = None    # q_a = sum c_k alpha**k, alpha in deg
+    qr_coeff: Optional[float] = None    # q_r = qr_coeff sqrt(rho) (v / v_ref)**v_exponent
+    v_exponent: Optional[float] = None
+    v_ref_ft_s: Optional[float] = None  # ft/s (the model's own units)
+
+
+@dataclass
+class EntryControls:
+    alpha_min: float = -90.0 * C.DEG    # rad
+    alpha_max: float = 90.0 * C.DEG
+    bank_min: float = -90.0 * C.DEG     # rad; bank > 0 turns right
+    bank_max: float = 90.0 * C.DEG
+
+
+@dataclass
+class EntryObjective:
+    kind: str = "crossrange"            # maximise crossrange | downrange | latitude; minimise heat_load
+
+
+@dataclass
+class EntryConstraints:
+    max_heat_flux: Optional[float] = None       # W/m^2 (Betts' model)
+    max_q: Optional[float] = None               # Pa
+    max_load_factor: Optional[float] = None     # g0 (aerodynamic, |L + D| / (m g0))
+    min_altitude: Optional[float] = None        # m, path constraint
+
+
+@dataclass
+class EntryTime:
+    duration_min: float = 10.0          # s
+    duration_max: float = 1.0e4         # s
+    duration_guess: float = 2000.0      # s
+
+
+@dataclass
+class EntryGuess:
+    alpha: list = field(default_factory=lambda: [17.4 * C.DEG, 17.4 * C.DEG])   # rad, start/end
+    bank: list = field(default_factory=lambda: [-75.0 * C.DEG, 0.0])            # rad, start/end
+    crossrange: float = 0.0                     # rad, final crossrange of the guessed ground track
+    downrange: Optional[float] = None           # rad; None: mean speed x duration / radius
+
+
+@dataclass
+class ReentryMission:
+    name: str
+    entry: EntryState
+    terminal: TerminalState
+    vehicle: EntryVehicle
+    heating: EntryHeating = field(default_factory=EntryHeating)
+    type: str = "reentry"
+    description: str = ""
+    planet: Planet = field(default_factory=Planet)
+    physics: Physics = field(default_factory=Physics)
+    atmosphere: ExponentialAtmosphere = field(default_factory=ExponentialAtmosphere)
+    msis: MsisOptions = field(default_factory=MsisOptions)
+    controls: EntryControls = field(default_factory=EntryControls)
+    objective: EntryObjective = field(default_factory=EntryObjective)
+    constraints: EntryConstraints = field(default_factory=EntryConstraints)
+    time: EntryTime = field(default_factory=EntryTime)
+    guess: EntryGuess = field(default_factory=EntryGuess)
+    grid: Grid = field(default_factory=Grid)
+    optimizer: Optimizer = field(default_factory=Optimizer)
+    source: Optional[str] = None
+
+    @property
+    def phase_names(self) -> list:
+        return [REENTRY_PHASE]
+
+
+_RE_MISSION_KEYS = _MISSION_KEYS + (_s("extends", "extends", "a mission file this one overrides"),)
+_RE_PLANET_KEYS = _PLANET_KEYS + (
+    _f("mu_ft3_s2", "mu", "a gravitational parameter in ft^3/s^2", _FT3_S2, lo=0, lo_open=True),
+    _f("radius_ft", "radius", "a reference radius in ft", _FT, lo=1e3, hi=1e10),
+)
+_RE_PHYSICS_KEYS = tuple(k for k in _PHYSICS_KEYS if k.key in ("gravity", "atmosphere"))
+_RE_ATMOSPHERE_KEYS = _ATMOSPHERE_KEYS + (
+    _f("rho0_slug_ft3", "rho0", "a sea-level density in slug/ft^3", _SLUG_FT3, lo=0, lo_open=True),
+    _f("scale_height_ft", "scale_height", "a scale height in ft", _FT, lo=0, lo_open=True),
+)
+_ENTRY_KEYS = (
+    _f("altitude_m", "altitude", "an entry altitude in m", 1.0, lo=0, lo_open=True),
+    _f("altitude_ft", "altitude", "an entry altitude in ft", _FT, lo=0, lo_open=True),
+    _f("speed_m_s", "speed", "a relative entry speed in m/s", 1.0, lo=0, lo_open=True),
+    _f("speed_ft_s", "speed", "a relative entry speed in ft/s", _FT_S, lo=0, lo_open=True),
+    _f("flight_path_angle_deg", "flight_path_angle", "a flight-path angle in deg", _DEG, -90, 90,
+       lo_open=True, hi_open=True, required=True),
+    _f("heading_deg", "heading", "a heading (azimuth from north, east positive) in deg", _DEG, -360, 360,
+       required=True),
+    _f("latitude_deg", "latitude", "a latitude in deg", _DEG, -90, 90, lo_open=True, hi_open=True),
+    _f("longitude_deg", "longitude", "a longitude in deg (east positive)", _DEG, -360, 360),
+)
+_TERMINAL_KEYS = (
+    _f("altitude_m", "altitude", "a terminal altitude in m", 1.0, lo=0),
+    _f("altitude_ft", "altitude", "a terminal altitude in ft", _FT, lo=0),
+    _f("speed_m_s", "speed", "a terminal relative speed in m/s", 1.0, lo=0, lo_open=True),
+    _f("speed_ft_s", "speed", "a terminal relative speed in ft/s", _FT_S, lo=0, lo_open=True),
+    _f("flight_path_angle_deg", "flight_path_angle", "a flight-path angle in deg", _DEG, -90, 90,
+       lo_open=True, hi_open=True),
+)
+_ENTRY_VEHICLE_KEYS = (
+    _f("mass_kg", "mass", "a vehicle mass in kg", 1.0, lo=0, lo_open=True),
+    _f("mass_slug", "mass", "a vehicle mass in slug", _SLUG, lo=0, lo_open=True),
+    _f("reference_area_m2", "reference_area", "a reference area in m^2", 1.0, lo=0, lo_open=True),
+    _f("reference_area_ft2", "reference_area", "a reference area in ft^2", _FT2, lo=0, lo_open=True),
+)
+_HEATING_KEYS = (
+    _c("model", "model", "the heating model", ("betts",)),
+    _f("qr_coeff", "qr_coeff", "the q_r coefficient (BTU/ft^2/s per sqrt(slug/ft^3))", lo=0, lo_open=True),
+    _f("v_exponent", "v_exponent", "the speed exponent of q_r", lo=0, lo_open=True),
+    _f("v_ref_ft_s", "v_ref_ft_s", "the reference speed of q_r in ft/s", lo=0, lo_open=True),
+)
+_CONTROL_KEYS = (
+    _f("alpha_min_deg", "alpha_min", "an angle of attack in deg", _DEG, -180, 180),
+    _f("alpha_max_deg", "alpha_max", "an angle of attack in deg", _DEG, -180, 180),
+    _f("bank_min_deg", "bank_min", "a bank angle in deg", _DEG, -180, 180),
+    _f("bank_max_deg", "bank_max", "a bank angle in deg", _DEG, -180, 180),
+)
+_ENTRY_OBJECTIVE_KEYS = (_c("kind", "kind", "the objective", REENTRY_OBJECTIVES, required=True),)
+_ENTRY_CONSTRAINT_KEYS = (
+    _f("max_heat_flux_btu_ft2_s", "max_heat_flux", "a heat-flux limit in BTU/ft^2/s", _BTU, lo=0, lo_open=True),
+    _f("max_heat_flux_kW_m2", "max_heat_flux", "a heat-flux limit in kW/m^2", 1e3, lo=0, lo_open=True),
+    _f("max_q_kPa", "max_q", "a dynamic-pressure limit in kPa", _KPA, lo=0, lo_open=True),
+    _f("max_load_factor_g", "max_load_factor", "an aerodynamic load-factor limit in g0", lo=0, lo_open=True),
+    _f("min_altitude_m", "min_altitude", "a minimum altitude in m", lo=-1e4, hi=1e6),
+)
+_ENTRY_TIME_KEYS = (
+    _f("duration_min_s", "duration_min", "a minimum duration in s", lo=0, lo_open=True),
+    _f("duration_max_s", "duration_max", "a maximum duration in s", lo=0, lo_open=True),
+    _f("duration_guess_s", "duration_guess", "a guessed duration in s", lo=0, lo_open=True),
+)
+_ENTRY_GUESS_KEYS = (
+    _f("crossrange_deg", "crossrange", "a guessed final crossrange in deg", _DEG, -90, 90),
+    _f("downrange_deg", "downrange", "a guessed final downrange in deg", _DEG, 0, 360, lo_open=True),
+)
+_RE_TOP_KEYS = ("mission", "planet", "physics", "atmosphere", "msis", "entry", "terminal", "vehicle",
+                "heating", "controls", "objective", "constraints", "time", "guess", "grid", "optimizer")
+
+
+def _read_coeffs(ctx, path, value, required):
+    if value is _MISSING:
+        if required:
+            ctx.missing(path, "a list of polynomial coefficients in ascending powers of alpha in deg, "
+                              "e.g. [-0.20704, 0.029244]")
+        return None
+    if (not isinstance(value, list) or not value or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)):
+        ctx.fail(path, value, "a non-empty list of finite numbers (coefficients in ascending powers of "
+                              "alpha in deg)")
+    return [float(x) for x in value]
+
+
+def _read_pair(ctx, path, value, lo, hi):
+    """A number or a [start, end] list of numbers in deg within [lo, hi] -> [start, end] in rad."""
+    vals = value if isinstance(value, list) else [value, value]
+    if (len(vals) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                  and math.isfinite(x) and lo <= x <= hi for x in vals)):
+        ctx.fail(path, value, f"an angle in deg in [{lo}, {hi}], or a list [start, end] of two")
+    return [float(x) * _DEG for x in vals]
+
+
+def _re_table(ctx, d, path, keys, extra=()):
+    """Like `_table`, for tables whose keys come in alternative units (one attr, several keys)."""
+    out = _table(ctx, d, path, keys, extra=extra)
+    seen = {}
+    for k in keys:
+        if k.key in d:
+            if k.attr in seen:
+                ctx.message(f"{path}.{k.key}", f"give {seen[k.attr]} or {k.key}, not both")
+            seen[k.attr] = k.key
+    return out
+
+
+def _need(ctx, out, path, attr, keys):
+    if attr not in out:
+        ctx.missing(f"{path}.{keys[0]}", f"{keys[0]} (or {' or '.join(keys[1:])})")
+
+
+def _merge(base, over):
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _read_toml(path):
+    try:
+        with open(path, "rb") as fh:
+            return _toml.load(fh)
+    except FileNotFoundError:
+        raise MissionError(f"{path}: mission file not found") from None
+    except OSError as exc:
+        raise MissionError(f"{path}: cannot read the mission file ({exc})") from None
+    except _toml.TOMLDecodeError as exc:
+        raise MissionError(f"{path}: not valid TOML: {exc}") from None
+
+
+def _resolve_extends(d, source, depth=0):
+    head = d.get("mission") if isinstance(d, dict) else None
+    if not isinstance(head, dict) or "extends" not in head:
+        return d
+    ctx = _Ctx(source)
+    base_path = head["extends"]
+    if not isinstance(base_path, str):
+        ctx.fail("mission.extends", base_path, "the path of a mission file (text)")
+    if depth > 8:
+        ctx.message("mission.extends", "too many nested 'extends' (a cycle?)")
+    if not os.path.isabs(base_path) and source:
+        base_path = os.path.join(os.path.dirname(os.path.abspath(source)), base_path)
+    base = _resolve_extends(_read_toml(base_path), base_path, depth + 1)
+    merged = _merge(base, d)
+    merged["mission"] = {k: v for k, v in merged["mission"].items() if k != "extends"}
+    return merged
+
+
+def load_reentry_mission(path) -> ReentryMission:
+    """Read, validate and resolve a TOML reentry mission file (MissionError naming the key on a bad value)."""
+    path = os.fspath(path)
+    return reentry_mission_from_dict(_read_toml(path), source=path)
+
+
+def reentry_mission_from_dict(d: dict, source: Optional[str] = None) -> ReentryMission:
+    """Build a validated ReentryMission from a dict in the reentry mission-file layout (docs/reentry.md)."""
+    ctx = _Ctx(source)
+    if not isinstance(d, dict):
+        ctx.fail("(top level)", d, "a table")
+    d = _resolve_extends(d, source)
+    for key in d:
+        if key not in _RE_TOP_KEYS:
+            ctx.unknown("", key, list(_RE_TOP_KEYS))
+    head = _table(ctx, _subtable(ctx, d, "mission", True, "a table [mission] with name = ..."),
+                  "mission", _RE_MISSION_KEYS)
+    head.pop("extends", None)
+    if head.get("type") != "reentry":
+        ctx.fail("mission.type", head.get("type", "(missing)"), "\"reentry\" for a reentry mission file")
+    planet = Planet(**_re_table(ctx, _subtable(ctx, d, "planet"), "planet", _RE_PLANET_KEYS))
+    physics = Physics(**_table(ctx, _subtable(ctx, d, "physics"), "physics", _RE_PHYSICS_KEYS))
+    atmosphere = ExponentialAtmosphere(**_re_table(ctx, _subtable(ctx, d, "atmosphere"), "atmosphere",
+                                                   _RE_ATMOSPHERE_KEYS))
+    msis = _read_msis(ctx, _subtable(ctx, d, "msis"))
+
+    e = _subtable(ctx, d, "entry", True, "a table [entry] with altitude, speed, flight_path_angle_deg, "
+                                         "heading_deg")
+    out = _re_table(ctx, e, "entry", _ENTRY_KEYS)
+    _need(ctx, out, "entry", "altitude", ("altitude_m", "altitude_ft"))
+    _need(ctx, out, "entry", "speed", ("speed_m_s", "speed_ft_s"))
+    entry = EntryState(**out)
+
+    terminal = TerminalState(**_re_table(ctx, _subtable(ctx, d, "terminal"), "terminal", _TERMINAL_KEYS))
+
+    v = _subtable(ctx, d, "vehicle", True, "a table [vehicle] with mass, reference area, cl_coeffs, cd_coeffs")
+    out = _re_table(ctx, v, "vehicle", _ENTRY_VEHICLE_KEYS, extra=("cl_coeffs", "cd_coeffs"))
+    _need(ctx, out, "vehicle", "mass", ("mass_kg", "mass_slug"))
+    _need(ctx, out, "vehicle", "reference_area", ("reference_area_m2", "reference_area_ft2"))
+    for key in ("cl_coeffs", "cd_coeffs"):
+        out[key] = _read_coeffs(ctx, f"vehicle.{key}", v.get(key, _MISSING), True)
+    vehicle = EntryVehicle(**out)
+
+    h = _subtable(ctx, d, "heating")
+    out = _table(ctx, h, "heating", _HEATING_KEYS, extra=("qa_coeffs",))
+    out["qa_coeffs"] = _read_coeffs(ctx, "heating.qa_coeffs", h.get("qa_coeffs", _MISSING), False)
+    heating = EntryHeating(**out)
+
+    controls = EntryControls(**_table(ctx, _subtable(ctx, d, "controls"), "controls", _CONTROL_KEYS))
+    for lo, hi in (("alpha_min", "alpha_max"), ("bank_min", "bank_max")):
+        if getattr(controls, lo) >= getattr(controls, hi):
+            ctx.fail(f"controls.{lo}_deg", getattr(controls, lo) / _DEG, f"a value < controls.{hi}_deg")
+
+    objective = EntryObjective(**_table(ctx, _subtable(ctx, d, "objective", True,
+                                                       "a table [objective] with kind = ..."),
+                                        "objective", _ENTRY_OBJECTIVE_KEYS))
+    constraints = EntryConstraints(**_re_table(ctx, _subtable(ctx, d, "constraints"), "constraints",
+                                               _ENTRY_CONSTRAINT_KEYS))
+    heat_needed = constraints.max_heat_flux is not None or objective.kind == "heat_load"
+    if heat_needed:
+        for key in ("qa_coeffs", "qr_coeff", "v_exponent", "v_ref_ft_s"):
+            if getattr(heating, key) is None:
+                ctx.missing(f"heating.{key}", f"the {heating.model!r} heating-model coefficient {key} "
+                                              "(a heat-flux constraint or heat-load objective needs it)")
+    time = EntryTime(**_table(ctx, _subtable(ctx, d, "time"), "time", _ENTRY_TIME_KEYS))
+    if time.duration_min >= time.duration_max:
+        ctx.fail("time.duration_min_s", time.duration_min, "a value < time.duration_max_s")
+    if not time.duration_min <= time.duration_guess <= time.duration_max:
+        ctx.fail("time.duration_guess_s", time.duration_guess, "a value within [duration_min_s, duration_max_s]")
+    g = _subtable(ctx, d, "guess")
+    out = _table(ctx, g, "guess", _ENTRY_GUESS_KEYS, extra=("alpha_deg", "bank_deg"))
+    if "alpha_deg" in g:
+        out["alpha"] = _read_pair(ctx, "guess.alpha_deg", g["alpha_deg"], -180, 180)
+    if "bank_deg" in g:
+        out["bank"] = _read_pair(ctx, "guess.bank_deg", g["bank_deg"], -180, 180)
+    guess = EntryGuess(**out)
+    grid = _read_grid(ctx, _subtable(ctx, d, "grid"), [REENTRY_PHASE])
+    optimizer = _read_optimizer(ctx, _subtable(ctx, d, "optimizer"))
+    return ReentryMission(entry=entry, terminal=terminal, vehicle=vehicle, heating=heating, planet=planet,
+                          physics=physics, atmosphere=atmosphere, msis=msis, controls=controls,
+                          objective=objective, constraints=constraints, time=time, guess=guess, grid=grid,
+                          optimizer=optimizer, source=source, **head)
+
+
+def is_reentry_file(path) -> bool:
+    """True when the TOML file at `path` declares ``[mission] type = "reentry"`` (for dispatching)."""
+    d = _read_toml(os.fspath(path))
+    head = d.get("mission") if isinstance(d, dict) else None
+    return isinstance(head, dict) and head.get("type") == "reentry"
