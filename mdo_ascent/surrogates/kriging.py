@@ -74,13 +74,15 @@ def _as_2d(x):
 
 
 def fit_kriging(x, y, poly="constant", corr="squar_exp", theta_bounds=SMT_DEFAULT_THETA_BOUNDS,
-                theta0=None, nugget=SMT_DEFAULT_NUGGET, n_start=3, seed=0, hyper_opt="TNC"):
+                theta0=None, nugget=SMT_DEFAULT_NUGGET, n_start=3, seed=0, hyper_opt="Cobyla"):
     """Fit one SMT ``KRG`` model of y (n,) at x (n, nx) by maximum likelihood.
 
     ``n_start`` is SMT's multistart count (starts: theta0, one random point, plus n_start LHS points when
     n_start > 1); SMT's default 10 costs 5-25 s for 50 points on this machine. The likelihood is
     multimodal: with n_start=1 the 50-sample CD fit can land on a degenerate optimum (theta at its lower
-    bound, cond(R) ~ 1e15); 3 is the default here.
+    bound, cond(R) ~ 1e15); 3 is the default here. ``hyper_opt`` defaults to 'Cobyla' (SMT's default is
+    'TNC'): on the 50 aero samples it reaches the same likelihood optimum (to 0.05 %) 5-20 times faster,
+    SMT's TNC spending its time in the likelihood gradient.
     ``theta0`` defaults to SMT's 1e-2 per input, clipped into ``theta_bounds``.
     """
     _check_choice("poly", poly, POLYS)
@@ -202,6 +204,7 @@ class TuningResult:
     scores: list
     chosen: CandidateScore
     model: object = field(repr=False)
+    models: list = field(default_factory=list, repr=False)     # the fitted model of every candidate
     loo_method: str = "closed_form"
 
     def table(self):
@@ -216,7 +219,7 @@ class TuningResult:
 
 
 def tune_kriging(x, y, polys=POLYS, corrs=SMOOTH_KERNELS, theta_bounds=DEFAULT_THETA_BOUNDS_CANDIDATES,
-                 require_c2=True, nugget=SMT_DEFAULT_NUGGET, n_start=3, seed=0):
+                 require_c2=True, nugget=SMT_DEFAULT_NUGGET, n_start=3, seed=0, hyper_opt="Cobyla"):
     """Fit every (poly, corr, theta bounds) candidate, score it by the closed-form LOO SCVR, return the
     `TuningResult` whose ``model`` is the eligible candidate with the smallest max |SCVR| (ties: the
     smaller RMS). Candidates whose fit fails (e.g. a quadratic trend with too few samples) are skipped."""
@@ -231,7 +234,7 @@ def tune_kriging(x, y, polys=POLYS, corrs=SMOOTH_KERNELS, theta_bounds=DEFAULT_T
                 t0 = time.perf_counter()
                 try:
                     m = fit_kriging(x, y, poly=poly, corr=corr, theta_bounds=tb, nugget=nugget,
-                                    n_start=n_start, seed=seed)
+                                    n_start=n_start, seed=seed, hyper_opt=hyper_opt)
                     t1 = time.perf_counter()
                     scvr = loo_scvr(m)
                 except (ValueError, np.linalg.LinAlgError, Exception) as exc:  # SMT raises bare Exception
@@ -250,7 +253,7 @@ def tune_kriging(x, y, polys=POLYS, corrs=SMOOTH_KERNELS, theta_bounds=DEFAULT_T
     if not eligible:
         raise ValueError("tune_kriging: no candidate could be fitted")
     best = min(eligible, key=lambda i: (scores[i].max_abs_scvr, scores[i].rms_scvr))
-    return TuningResult(scores, scores[best], models[best])
+    return TuningResult(scores, scores[best], models[best], models=models)
 
 
 # ---------------------------------------------------------------------------------------------------

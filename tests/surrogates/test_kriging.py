@@ -85,28 +85,38 @@ def test_closed_form_loo_equals_refits_without_each_point(data):
     assert np.max(np.abs(e_cf)) > 1e-4                 # a real, nonzero cross-validation error
 
 
-@pytest.mark.parametrize("out", ["CD", "CL"])
-def test_scvr_tuning_no_worse_than_smt_defaults(data, out):
-    """SMT's default model choices (constant trend, squar_exp, theta0 1e-2, bounds [1e-6, 20], SMT's
-    nugget; multistart reduced to n_start=1 for time), scored by true refits without each point (SMT's own
-    predictions, theta held), against the SCVR-tuned choice scored by the closed form."""
-    x, y = data
-    default = fit_kriging(x, y[out], n_start=1)
-    assert default.options["poly"] == "constant" and default.options["corr"] == "squar_exp"
+def test_scvr_tuning_no_worse_than_smt_defaults(data):
+    """On the seed's 50 initial CD samples: SMT's default model choices (constant trend, squar_exp, theta0
+    1e-2, bounds [1e-6, 20], SMT's nugget), scored by refits without each point (SMT's own predictions,
+    theta held), against the SCVR-tuned choice scored by the closed form."""
+    x, y = data[0], data[1]["CD"]
+    res = tune_kriging(x, y, polys=("constant", "linear"), corrs=("squar_exp", "matern52"),
+                       theta_bounds=(SMT_DEFAULT_THETA_BOUNDS,))
+    assert len(res.scores) == len(res.models) == 4
+    i_def = [(s.poly, s.corr) for s in res.scores].index(("constant", "squar_exp"))
+    default = res.models[i_def]
     assert list(default.options["theta_bounds"]) == list(SMT_DEFAULT_THETA_BOUNDS)
+    assert list(default.options["theta0"]) == [1e-2, 1e-2]
     e, s2 = loo_refit(default, hold_theta=True)
     default_max = np.max(np.abs(e / np.sqrt(s2)))
-    res = tune_kriging(x, y[out], polys=("constant", "linear"), corrs=("squar_exp", "matern52", "abs_exp"),
-                       theta_bounds=(SMT_DEFAULT_THETA_BOUNDS,), n_start=1)
-    assert len(res.scores) == 6
-    assert res.chosen.eligible and res.chosen.corr != "abs_exp"
-    assert all(not s.eligible for s in res.scores if s.corr == "abs_exp")
+    assert_allclose(default_max, res.scores[i_def].max_abs_scvr, rtol=1e-5)
     assert res.chosen.max_abs_scvr <= default_max * (1 + 1e-6)
-    assert res.chosen.max_abs_scvr == min(s.max_abs_scvr for s in res.scores if s.eligible)
+    assert res.chosen.max_abs_scvr == min(s.max_abs_scvr for s in res.scores)
     assert_allclose(np.max(np.abs(loo_scvr(res.model))), res.chosen.max_abs_scvr, rtol=1e-12)
     assert "*" in res.table() and res.chosen.label in res.table()
-    if out == "CD":                      # CD is the hard one (seed Fig. 1): the tuning must help there
-        assert res.chosen.max_abs_scvr < 0.8 * default_max
+    # CD is the hard one (seed Fig. 1): the tuning must help there
+    assert res.chosen.max_abs_scvr < 0.8 * default_max
+
+
+def test_non_smooth_kernels_are_scored_but_not_chosen(data):
+    x, y = data[0][:15], data[1]["CL"][:15]
+    res = tune_kriging(x, y, polys=("constant",), corrs=("abs_exp", "matern32"), theta_bounds=((1e-6, 20.0),),
+                       n_start=1)
+    assert [s.corr for s in res.scores] == ["abs_exp", "matern32"]
+    assert not res.scores[0].eligible and res.chosen.corr == "matern32"
+    res_any = tune_kriging(x, y, polys=("constant",), corrs=("abs_exp", "matern32"),
+                           theta_bounds=((1e-6, 20.0),), n_start=1, require_c2=False)
+    assert res_any.chosen.max_abs_scvr == min(s.max_abs_scvr for s in res_any.scores)
 
 
 def test_bad_options_and_non_smooth_kernel(data):

@@ -1,0 +1,89 @@
+import numpy as np
+import openmdao.api as om
+import pytest
+from numpy.testing import assert_allclose
+from openmdao.utils.assert_utils import assert_check_partials
+
+from mdo_ascent import constants as C
+from mdo_ascent.components.wind import WindComp, representative_profile
+from mdo_ascent.surrogates.wind import KrigingWindProfile
+from tests.components.test_geometry import _positions
+
+
+@pytest.fixture(scope="module")
+def prof():
+    # fixed kernel, one ML start: fast (the SCVR tuning path is exercised in test_kriging.py)
+    return KrigingWindProfile.representative(tune=False, poly="constant", corr="matern32", n_start=1)
+
+
+def test_reproduces_the_sounding_and_band(prof):
+    tab = representative_profile()
+    assert_allclose(prof.speed(tab.alt_m), tab.speed_m_s, atol=1e-6)
+    assert_allclose(prof.direction(tab.alt_m), np.unwrap(np.radians(tab.direction_deg)), atol=1e-8)
+    mid = 0.5 * (tab.alt_m[1:] + tab.alt_m[:-1])
+    s_mid, s_at = prof.speed_std(mid), prof.speed_std(tab.alt_m)
+    assert np.all(s_at < 1e-4) and np.all(s_mid > 10 * np.max(s_at))  # s' peaks between samples (Fig. 3)
+    # between samples the surface stays within its own +/- 3 s' of the spline interpolation, roughly
+    assert np.mean(np.abs(prof.speed(mid) - tab.speed(mid)) < 3 * s_mid) > 0.9
+    assert prof.direction_std(np.array([40e3]))[0] > prof.direction_std(mid).max()
+
+
+def test_outside_the_sounding_matches_table_rule(prof):
+    tab = representative_profile()
+    h = np.array([-3000.0, tab.h_top + 1000.0, tab.h_top + 5000.0, 60e3])
+    assert_allclose(prof.speed(h), tab.speed(h), rtol=1e-12)            # held values (top, bottom samples)
+    assert_allclose(prof.speed(h[1:]), tab.speed_m_s[-1], rtol=1e-12)
+    assert_allclose(prof.direction(h), tab.direction(h), rtol=1e-12)    # circular mean above the top
+    assert_allclose(prof.dspeed_dh(h), 0.0, atol=1e-15)
+    assert_allclose(prof.d2direction_dh2(h), 0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ["speed", "direction"])
+def test_derivatives_cs_and_fd(prof, name):
+    f, d1, d2 = (getattr(prof, name), getattr(prof, "d" + name + "_dh"), getattr(prof, "d2" + name + "_dh2"))
+    rng = np.random.default_rng(4)
+    # between samples, in the blend bands above and below, beyond them
+    h = np.concatenate([rng.uniform(100.0, 21900.0, 12), [prof.h_top + 300.0, prof.h_top + 700.0, -400.0]])
+    h = h + 37.0                                          # off the 250 m sample grid
+    eps = 1e-30
+    assert_allclose(np.imag(f(h + 1j * eps)) / eps, d1(h), rtol=1e-12, atol=1e-15)
+    assert_allclose(np.imag(d1(h + 1j * eps)) / eps, d2(h), rtol=1e-12, atol=1e-15)
+    step = 0.05
+    fd1 = (f(h + step) - f(h - step)) / (2 * step)
+    fd2 = (d1(h + step) - d1(h - step)) / (2 * step)
+    assert_allclose(d1(h), fd1, rtol=1e-5, atol=1e-6 * np.max(np.abs(fd1)))
+    assert_allclose(d2(h), fd2, rtol=1e-4, atol=1e-5 * np.max(np.abs(fd2)))
+    assert np.max(np.abs(d2(h))) > 0.0
+
+
+def test_windcomp_accepts_kriging_profile(prof):
+    nn = 10
+    r = _positions(np.random.default_rng(2), nn, 50.0, 30e3, lat_max=np.radians(70.0))
+    p = om.Problem(name="kwind_check", reports=False)
+    p.model.add_subsystem("c", WindComp(num_nodes=nn, profile=prof), promotes=["*"])
+    p.setup(force_alloc_complex=True)
+    p.set_val("r", r)
+    p.set_val("h", np.sqrt(np.sum(r * r, -1)) - C.WGS84_A)
+    p.run_model()
+    assert_check_partials(p.check_partials(method="cs", out_stream=None), atol=1e-9, rtol=1e-9)
+    w = p.get_val("v_air") - C.WGS84_OMEGA * np.stack([-r[:, 1], r[:, 0], np.zeros(nn)], -1)
+    assert_allclose(np.sqrt(np.sum(w * w, -1)), prof.speed(p.get_val("h")), rtol=1e-10)
+
+
+def test_from_csv_and_tuned_fit(tmp_path):
+    path = tmp_path / "sounding.csv"
+    alt = np.arange(0.0, 10.01, 1.0)
+    rows = ["altitude_km,speed_m_s,direction_deg"] + [f"{a},{5 + 2 * a},{350 + 3 * a}" for a in alt]
+    path.write_text("\n".join(rows) + "\n")
+    prof = KrigingWindProfile.from_csv(path, polys=("constant",), corrs=("matern52", "squar_exp"),
+                                       theta_bounds_candidates=((1e-6, 20.0),), n_start=1)
+    assert set(prof.tuning) == {"speed", "direction"}
+    assert_allclose(prof.speed(alt * 1e3), 5 + 2 * alt, atol=1e-4)
+    # direction 350 -> 380 deg is unwrapped, continuous through north
+    assert_allclose(np.degrees(prof.direction(alt * 1e3)), 350 + 3 * alt, atol=1e-4)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("altitude_km,speed_m_s,direction_deg\n0,1,2\n1,-1,2\n")
+    with pytest.raises(ValueError, match=r"bad.csv:3: negative wind speed"):
+        KrigingWindProfile.from_csv(bad)
+    with pytest.raises(ValueError, match="option 'corr'"):
+        KrigingWindProfile(alt * 1e3, 5 + alt, 10 + alt, tune=False, corr="abs_exp")
