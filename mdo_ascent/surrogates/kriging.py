@@ -30,8 +30,9 @@ These are exactly the predictions of a model refitted without point i with theta
 value in physical units, beta and sigma2 re-estimated (checked against SMT refits with
 ``hyper_opt='NoOp'`` in the tests). One O(n^3) factorisation gives all n residuals, against n maximum
 likelihood refits for true LOO (``loo_scvr(..., method='refit')``, which re-optimises theta for every
-left-out point). On the 50 initial aero samples one ML fit takes about 0.2-0.5 s on this machine (2 shared
-cores), so a true-refit LOO is about 50 x that per candidate; the closed form is a few ms. Holding theta
+left-out point). On the 50 initial aero samples one ML fit (Cobyla, 5 starts) takes 0.4-0.6 s for a
+constant trend and 3-5 s for linear/quadratic ones on this machine (2 shared, loaded cores), so a
+true-refit LOO costs 50 such fits (25 s to 4 min) per candidate; the closed form takes 5-20 ms. Holding theta
 at its full-fit value makes the LOO slightly optimistic, the usual price of the closed form.
 
 Kernels
@@ -50,6 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import linalg
 from smt.surrogate_models import KRG
+from smt.utils.misc import standardization
 
 SMOOTH_KERNELS = ("squar_exp", "matern52", "matern32")
 ALL_KERNELS = ("squar_exp", "matern52", "matern32", "abs_exp")
@@ -139,7 +141,6 @@ def loo_closed_form(model):
 
 def _scaled_theta(model, x_keep):
     """The full-fit theta expressed for a model standardised on x_keep (same physical length scales)."""
-    from smt.utils.misc import standardization  # noqa: local import keeps the dependency explicit
     scale_new = standardization(x_keep.copy(), np.zeros((x_keep.shape[0], 1)))[4]
     ratio = scale_new / model.X_scale
     power = 2.0 if model.options["corr"] == "squar_exp" else 1.0
@@ -237,9 +238,7 @@ def tune_kriging(x, y, polys=POLYS, corrs=SMOOTH_KERNELS, theta_bounds=DEFAULT_T
                                     n_start=n_start, seed=seed, hyper_opt=hyper_opt)
                     t1 = time.perf_counter()
                     scvr = loo_scvr(m)
-                except (ValueError, np.linalg.LinAlgError, Exception) as exc:  # SMT raises bare Exception
-                    if isinstance(exc, (KeyboardInterrupt, SystemExit)):
-                        raise
+                except Exception:            # SMT raises a bare Exception for an ill-conditioned F
                     continue
                 t2 = time.perf_counter()
                 if not np.all(np.isfinite(scvr)):

@@ -60,7 +60,10 @@ class AeroSurrogate:
         to the samples.
     tune : True (default): choose regression, correlation and theta bounds per coefficient by minimising
         the max |SCVR| over ``polys`` x ``corrs`` x ``theta_bounds_candidates`` (`kriging.tune_kriging`).
-        False: use ``poly``, ``corr``, ``theta_bounds`` for both.
+        False: use ``poly``, ``corr``, ``theta_bounds`` for both. The full tuning (18 candidates per
+        coefficient) of the 50 initial samples took about 90 s on a loaded 2-core machine; it chose
+        linear/matern52 for CD (max |SCVR| 0.90) and constant/matern32 for CL (1.10). A matern32 mean is C2:
+        the Hessian (the partials of CL_mach, CL_alpha) is continuous but has kinks at the samples.
     margin : saturation width as a fraction of the box size (default 0.1).
     std_floor : floor of the standard errors (see the module docstring).
     n_start, seed, nugget : passed to SMT (see `kriging.fit_kriging`).

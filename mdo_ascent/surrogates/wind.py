@@ -58,8 +58,11 @@ class KrigingWindProfile(WindProfile):
     convention : 'from' (default) or 'towards', as in ``TableWindProfile``.
     blend_m : width of the Hermite bands beyond the end samples, m.
     tune : choose regression/correlation/theta bounds per quantity by the max |SCVR| (default True; about
-        10-30 s for the 89-sample representative profile on a loaded 2-core machine) or use ``poly``,
-        ``corr``, ``theta_bounds``.
+        25 s for the 89-sample representative profile on a loaded 2-core machine) or use ``poly``,
+        ``corr``, ``theta_bounds``. On the representative profile the likelihood often peaks at a
+        degenerate, very long correlation length (theta ~ 1e-4, cond(R) ~ 1e15: the "surface" then no
+        longer passes through the samples); the SCVR rejects those (max |SCVR| 5-20) and keeps
+        linear/matern32 for the speed (3.35) and linear/matern52 for the direction (2.93).
     """
 
     def __init__(self, alt_m, speed_m_s, direction_deg, convention="from", blend_m=1000.0, tune=True,
