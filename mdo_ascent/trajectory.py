@@ -5,7 +5,8 @@
 * one phase per mission phase (burns and coasts), ODE `odes.AscentODE` with the phase's equivalent engine,
   transcription from ``mission.grid`` (Radau by default, Gauss-Lobatto, Birkhoff);
 * states r, v, m, u (u the thrust-direction pseudostate), control w = du/dt (seed eqs. 1);
-* links (seed eqs. 2): r, v, u continuous; m_end(a) - m_start(b) = dry mass dropped at the start of b;
+* links (seed eqs. 2): r, v, u continuous; m_end(a) - m_start(b) = mass dropped at the start of b (see
+  `plan_phases`: dry mass plus leftover propellant, or a fixed initial mass where that is known);
   time continuous (only where it is not already fixed by the fixed durations before it);
 * boundary conditions (seed sec. II.C): launch-site position on the rotating sphere, v0 = omega x r0,
   u0 = local vertical, m0 = gross mass; terminal orbit through `OrbitalElementsComp`;
@@ -82,7 +83,7 @@ class PhasePlan:
     kind: str
     engine: object            # equivalent engine or None
     mdot: float               # kg/s
-    drop_mass: float          # kg dropped at the start of this phase
+    drop_mass: float          # kg dropped at the start of this phase (dry mass + nominal leftover propellant)
     m_start: float            # nominal mass at the start (after the drop), kg
     duration: float           # nominal (guess) duration, s
     fixed: bool               # duration fixed
@@ -90,29 +91,51 @@ class PhasePlan:
     dur_max: float
     t_start: float            # nominal start time, s
     t_fixed: bool             # start time known (all phases before have fixed durations)
+    mass_link: str = "drop"   # how m(start) is tied to the previous phase: "drop" (m_end - m_start =
+    #                           drop_mass, exact), "fixed" (m_start known exactly: fixed initial value),
+    #                           "dry" (drop of the dry mass only: leftover propellant not known), "none"
+    drop_dry: float = 0.0     # dry mass of the engines dropped at the start, kg
 
 
 def plan_phases(mission):
-    """Nominal masses, durations, bounds and propellant bookkeeping of each phase (list of PhasePlan)."""
+    """Nominal masses, durations, bounds and propellant bookkeeping of each phase (list of PhasePlan).
+
+    An engine dropped at the start of a phase takes its leftover propellant with it (seed eqs. 2 with the
+    stage mass m_S = dry mass + what it did not burn). When every phase the engine burned in has a fixed
+    duration the leftover is a constant and the link is m_end - m_start = dry + leftover ("drop"); when the
+    mass after the drop is known exactly (the engines left on board burned only in fixed-duration phases,
+    e.g. an unburnt upper stage) the initial mass is fixed instead ("fixed"); otherwise the dry mass alone
+    is dropped ("dry"), which keeps any unburnt propellant on board.
+    """
     veh = mission.vehicle
     remaining = {n: e.propellant_mass for n, e in veh.engines.items()}
-    dropped = set()
+    exact = {n: True for n in veh.engines}            # burn history only in fixed-duration phases
+    attached = list(veh.engines)
     m = veh.gross_mass
     t = 0.0
     t_fixed = True
     plans = []
-    for ph in mission.phases:
+    for k, ph in enumerate(mission.phases):
+        drop_dry = sum(veh.engines[n].dry_mass for n in ph.drop)
         drop = sum(veh.engines[n].dry_mass + remaining[n] for n in ph.drop)
-        # propellant left in a dropped engine goes with it (normally zero)
-        dropped.update(ph.drop)
+        for n in ph.drop:
+            attached.remove(n)
         m -= drop
+        if k == 0:
+            link = "none"
+        elif all(exact[n] for n in ph.drop):
+            link = "drop"
+        elif all(exact[n] for n in attached):
+            link = "fixed"
+        else:
+            link = "dry"
         if ph.kind == "burn" and ph.engines:
             engs = [veh.engines[n] for n in ph.engines]
             eq = combine_engines(engs)
             mdot = sum(e.mdot for e in engs)
             t_depl = min(remaining[e.name] / e.mdot for e in engs)
         else:
-            eq, mdot, t_depl = None, 0.0, math.inf
+            engs, eq, mdot, t_depl = [], None, 0.0, math.inf
         if ph.duration is not None:
             dur, fixed = float(ph.duration), True
             lo = hi = dur
@@ -124,11 +147,11 @@ def plan_phases(mission):
             hi = min(hi, t_depl)
             lo = max(lo, min(1.0, 0.1 * hi))
             dur, fixed = max(lo, 0.95 * hi), False
-        if eq is not None:
-            for e in engs:
-                remaining[e.name] -= e.mdot * dur
+        for e in engs:
+            remaining[e.name] = max(remaining[e.name] - e.mdot * dur, 0.0)
+            exact[e.name] = exact[e.name] and fixed
         plans.append(PhasePlan(ph.name, _phase_id(ph.name), ph.kind, eq, mdot, drop, m, dur, fixed, lo, hi,
-                               t, t_fixed))
+                               t, t_fixed, link, drop_dry))
         m -= mdot * dur
         t += dur
         t_fixed = t_fixed and fixed
@@ -162,7 +185,7 @@ def scales(mission, plans=None):
     drops = [p.drop_mass for p in plans if p.drop_mass > 0.0]
     return {
         "r": mission.planet.radius,
-        "v": _pow10(speed, "floor"),
+        "v": 0.1 * _pow10(speed, "round"),             # 1e3 m/s for LEO and GTO
         "w": _pow10(0.5 * math.pi / t_total, "ceil"),
         "t": _pow10(t_total / len(plans), "floor"),
         "objective": -_pow10(final_mass_estimate(mission), "round"),
@@ -318,7 +341,8 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
                         ref=sc["r"], defect_ref=sc["r"])
         phase.add_state("v", shape=(3,), units="m/s", rate_source="v_dot", targets=["v"], fix_initial=first,
                         ref=sc["v"], defect_ref=sc["v"])
-        phase.add_state("m", units="kg", rate_source="m_dot", targets=["m"], fix_initial=first,
+        phase.add_state("m", units="kg", rate_source="m_dot", targets=["m"],
+                        fix_initial=first or plan.mass_link == "fixed",
                         ref=plan.m_start, defect_ref=plan.m_start, lower=0.1 * mission.vehicle.payload_mass,
                         upper=1.5 * plan.m_start)
         phase.add_state("u", shape=(3,), units=None, rate_source="u_dot", targets=["u"], fix_initial=False,
@@ -363,7 +387,9 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
     for a, b in zip(plans[:-1], plans[1:]):
         for var, ref in (("r", sc["r"]), ("v", sc["v"]), ("u", 1.0)):
             traj.add_linkage_constraint(a.pid, b.pid, var, var, ref=ref)
-        traj.add_linkage_constraint(a.pid, b.pid, "m", "m", equals=b.drop_mass, ref=sc["drop"])
+        if b.mass_link in ("drop", "dry"):
+            traj.add_linkage_constraint(a.pid, b.pid, "m", "m", ref=sc["drop"],
+                                        equals=b.drop_mass if b.mass_link == "drop" else b.drop_dry)
         if not b.t_fixed:
             traj.add_linkage_constraint(a.pid, b.pid, "time", "time", ref=sc["t"])
 
@@ -391,6 +417,10 @@ TRAJECTORY_IPOPT = {
 }
 
 
+#: IPOPT's initial barrier parameter for a warm-started solve.
+WARM_MU_INIT = 1e-6
+
+
 def _make_driver(mission):
     opt = mission.optimizer
     name = opt.name.lower()
@@ -399,7 +429,8 @@ def _make_driver(mission):
         settings.update({"max_iter": int(opt.max_iter), "tol": float(opt.tol), "print_level": int(opt.print_level),
                          "acceptable_constr_viol_tol": float(opt.tol)})
         settings.update(opt.options)
-        drv = make_driver("ipopt", opt_settings=settings)
+        hessian = settings.pop("hessian", "limited-memory")     # a driver option, not an IPOPT one
+        drv = make_driver("ipopt", opt_settings=settings, hessian=hessian)
         drv.options["print_results"] = opt.print_level > 0
         return drv
     if name == "slsqp":
@@ -571,6 +602,11 @@ def set_initial_guess(prob, mission, guess=None):
         phase.set_control_val("w", vals["w"], time_vals=tt)
     if meta is not None:
         meta["guess"] = "automatic" if guess is None else "warm"
+    drv = prob.driver
+    if guess is not None and hasattr(drv, "ipopt_iterations") and "mu_init" not in mission.optimizer.options:
+        # near the optimum already: a small initial barrier keeps IPOPT there (Delta III 5 segments, same
+        # grid: 79 iterations instead of 249 with the default mu_init = 0.1)
+        drv.opt_settings["mu_init"] = WARM_MU_INIT
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -732,8 +768,8 @@ def simulate_solution(mission, sol, *, aero_factory=None, rtol=1e-9, atol=None):
     plans = plan_phases(mission)
     wind = wind_profile(mission)
     ts = sol.timeseries
-    r0, v0, u0 = launch_state(mission)
-    y = np.concatenate([r0, v0, [mission.vehicle.gross_mass], u0])
+    r0, v0, _ = launch_state(mission)
+    y = np.concatenate([r0, v0, [mission.vehicle.gross_mass], np.asarray(ts["u"])[0]])
     per_phase = []
     nfev = 0
     if atol is None:
@@ -742,7 +778,7 @@ def simulate_solution(mission, sol, *, aero_factory=None, rtol=1e-9, atol=None):
         s = _phase_series(ts, plan.name, plan)
         if k > 0:
             y = y.copy()
-            y[6] -= plan.drop_mass
+            y[6] -= sol.phases[k - 1].m_end - sol.phases[k].m_start   # the drop of the solution
         t = s["time"]
         if t.size >= 4:
             w_of_t = CubicSpline(t, s["w"], axis=0)
@@ -796,6 +832,20 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
     say = progress or (lambda msg: None)
     grids = list(grids) if grids is not None else [mission.grid.num_segments] + list(mission.grid.refine)
     t_start = _time.perf_counter()
+    dv_ideal, dv_needed = ideal_delta_v(mission)
+    if dv_ideal < dv_needed:
+        # not even an ideal burn of all the propellant reaches the orbital speed: no NLP to solve
+        say(f"ideal delta-v {dv_ideal:.0f} m/s < {dv_needed:.0f} m/s needed: insufficient performance")
+        prob = build_problem(mission, num_segments=grids[0], setup=True,
+                             name=f"{name}_{grids[0]}" if name else None, aero_factory=aero_factory)
+        prob.run_model()
+        msg = (f"insufficient performance: ideal delta-v {dv_ideal:.1f} m/s is below the {dv_needed:.1f} m/s "
+               f"needed (orbital speed minus the launch site's rotation); not optimised")
+        sol = extract_solution(prob, mission, converged=False, nlp_iterations=0,
+                               wall_time=_time.perf_counter() - t_start, message=msg)
+        sol.infeasibility["where"] = "initial guess (no optimisation)"
+        prob.cleanup()
+        return sol
     history = []
     sol = None
     prev = guess

@@ -1,0 +1,168 @@
+"""Trajectory builder and solver: bookkeeping, scaling, guess, Delta III validation, warm start, failure report."""
+import copy
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mdo_ascent import trajectory as T
+from mdo_ascent.components.orbit import elements_from_rv
+from mdo_ascent.mission import load_mission
+from mdo_ascent.solution import Solution
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+DELTA3_FINAL_MASS = 7529.712          # kg, GPOPS-II / Betts (problems/delta3_gto.toml)
+
+
+def delta3():
+    m = load_mission(PROBLEMS / "delta3_gto.toml")
+    # the benchmark leaves the initial thrust direction free (no vertical lift-off condition)
+    m.constraints.vertical_liftoff = False
+    return m
+
+
+@pytest.fixture(scope="module")
+def d3_solution():
+    m = delta3()
+    return m, T.solve(m, grids=[5], name="t_traj_d3")
+
+
+# ---------------------------------------------------------------------------------------- no optimisation
+def test_delta3_bookkeeping():
+    m = delta3()
+    plans = T.plan_phases(m)
+    assert [p.mass_link for p in plans] == ["none", "drop", "drop", "drop"]
+    assert plans[0].m_start == pytest.approx(301454.0)
+    # dropped: six spent solids, three spent solids, the burnt-out stage 1 (no propellant left)
+    assert [p.drop_mass for p in plans[1:]] == pytest.approx([6 * 2280.0, 3 * 2280.0, 8830.0], rel=1e-9)
+    assert plans[3].m_start == pytest.approx(4164.0 + 19300.0, rel=1e-9)
+    assert [p.t_fixed for p in plans] == [True, True, True, True]
+    assert not plans[3].fixed and plans[3].dur_max == pytest.approx(700.0, rel=1e-9)
+
+
+def test_seed_bookkeeping_fixes_the_mass_after_staging():
+    m = load_mission(PROBLEMS / "seed_two_stage.toml")
+    plans = T.plan_phases(m)
+    # stage 1 has a free duration, so its leftover is unknown; the mass after the drop is known exactly
+    assert [p.mass_link for p in plans] == ["none", "fixed", "drop"]
+    assert plans[1].m_start == pytest.approx(4500.0 + 3500.0 + 40000.0)
+    assert [p.t_fixed for p in plans] == [True, False, False]
+
+
+def test_scales_derived_from_the_mission_match_the_measured_refs():
+    sc = T.scales(delta3())
+    assert sc["r"] == 6378145.0
+    assert sc["v"] == 1e3 and sc["w"] == 1e-2 and sc["t"] == 100.0
+    assert sc["objective"] == -1e4 and sc["drop"] == 1e3
+
+
+def test_automatic_guess_stays_above_ground_and_ends_on_the_target_orbit():
+    for name in ("delta3_gto.toml", "seed_two_stage.toml"):
+        m = load_mission(PROBLEMS / name)
+        g = T.automatic_guess(m)
+        rad = np.sqrt(np.sum(g["r"] ** 2, axis=1))
+        assert rad.min() >= m.planet.radius + min(0.0, m.launch.altitude) - 1e-6
+        r0, v0, u0 = T.launch_state(m)
+        assert np.allclose(g["r"][0], r0) and np.allclose(g["v"][0], v0) and np.allclose(g["u"][0], u0)
+        assert np.allclose(np.sqrt(np.sum(g["u"] ** 2, axis=1)), 1.0)
+        el = elements_from_rv(g["r"][-1], g["v"][-1], mu=m.planet.mu)
+        tg = m.target
+        if tg.kind == "circular":
+            assert el["r_mag"] - m.planet.radius == pytest.approx(tg.altitude, abs=1.0)
+            assert el["e"] < 1e-9
+        else:
+            assert el["a"] == pytest.approx(tg.a, rel=1e-9) and el["e"] == pytest.approx(tg.e, rel=1e-9)
+            assert el["raan"] == pytest.approx(tg.raan, abs=1e-9)
+        assert el["i"] == pytest.approx(tg.i, abs=1e-9)
+        assert g["m"][0] == m.vehicle.gross_mass
+
+
+def test_build_problem_constraints_and_guess():
+    m = delta3()
+    prob = T.build_problem(m, num_segments=3, name="t_traj_build")
+    prob.final_setup()
+    cons = prob.driver._cons
+    names = list(cons)
+    assert any("h_vec" in n for n in names) and any("e_vec" in n for n in names)
+    e_con = next(n for n in names if "e_vec" in n)
+    assert cons[e_con]["size"] == 2                       # two components: h . e = 0 fixes the third
+    assert sum("linkages" in n for n in names) == 3 * 4   # r, v, u, m at each of three boundaries
+    assert any("u_norm" in n for n in names)
+    prob.run_model()
+    r0, v0, _ = T.launch_state(m)
+    assert np.allclose(prob.get_val("traj.phase1.timeseries.r")[0], r0)
+    assert np.allclose(prob.get_val("traj.phase1.timeseries.v")[0], v0)
+    assert prob.get_val("traj.phase1.timeseries.m")[0] == pytest.approx(301454.0)
+    assert prob.get_val("traj.phase4.timeseries.h").min() > -1.0
+
+
+def test_other_transcriptions_build():
+    for kind in ("gauss-lobatto", "birkhoff"):
+        m = delta3()
+        m.grid.transcription = kind
+        prob = T.build_problem(m, num_segments=2, name=f"t_traj_{kind}")
+        prob.run_model()
+        assert np.isfinite(prob.get_val("traj.phase4.timeseries.m")).all()
+
+
+def test_vertical_liftoff_adds_the_initial_direction():
+    m = load_mission(PROBLEMS / "seed_two_stage.toml")
+    prob = T.build_problem(m, num_segments=2, name="t_traj_vertical")
+    prob.final_setup()
+    assert any(n.startswith("traj.stage1.u[initial]") for n in prob.driver._cons)
+
+
+# ---------------------------------------------------------------------------------------------- Delta III
+def test_delta3_final_mass_on_a_coarse_grid(d3_solution):
+    m, sol = d3_solution
+    assert isinstance(sol, Solution) and sol.converged, sol.message
+    assert sol.final_mass == pytest.approx(DELTA3_FINAL_MASS, rel=1e-3)
+    assert sol.final_time == pytest.approx(924.14, abs=1.0)
+    t = sol.terminal
+    assert t["a_km"] == pytest.approx(24361.14, rel=1e-6) and t["e"] == pytest.approx(0.7308, abs=1e-6)
+    assert t["i_deg"] == pytest.approx(28.5, abs=1e-5) and t["raan_deg"] == pytest.approx(269.8, abs=1e-5)
+    assert t["argp_deg"] == pytest.approx(130.5, abs=1e-5)
+    assert [p.name for p in sol.phases] == ["phase1", "phase2", "phase3", "phase4"]
+    for a, b in zip(sol.phases[:-1], sol.phases[1:]):
+        assert a.t_end == pytest.approx(b.t_start)
+    assert sol.phases[0].m_start - sol.phases[0].m_end == pytest.approx(75.2 * (6 * 628500 / (9.80665 *
+                                                                                  283.3336350218602) + 1083100 / (9.80665 * 301.6877640001453)), rel=1e-6)
+    for key in ("time", "phase", "r", "v", "m", "u", "w", "h", "mach", "alpha", "q", "thrust", "v_rel"):
+        assert key in sol.timeseries
+        assert len(sol.timeseries[key]) == len(sol.timeseries["time"])
+    assert sol.timeseries["r"].shape[1] == 3
+    assert sol.timeseries["h"].min() > -1.0
+    assert sol.infeasibility is None
+    assert sol.extra["grid_history"][0]["num_segments"] == 5
+
+
+def test_delta3_explicit_simulation_agrees(d3_solution):
+    m, sol = d3_solution
+    err = sol.simulate_terminal_error
+    assert set(err) >= {"position_m", "velocity_m_s", "mass_kg"}
+    # 5 Radau segments over 663 s in phase 4: the collocated and integrated states agree to a few km
+    assert err["position_m"] < 20e3 and err["velocity_m_s"] < 20.0 and err["mass_kg"] < 1.0
+
+
+def test_warm_start_from_a_solution_converges_fast(d3_solution):
+    m, sol = d3_solution
+    prob = T.build_problem(m, num_segments=5, name="t_traj_warm")
+    T.set_initial_guess(prob, m, sol)
+    ok, iters, msg, _ = T.run_problem(prob)
+    warm = T.extract_solution(prob, m, converged=ok, nlp_iterations=iters, message=msg)
+    assert ok, msg
+    assert iters < 0.5 * sol.extra["grid_history"][0]["iterations"]
+    assert warm.final_mass == pytest.approx(sol.final_mass, abs=0.05)
+
+
+def test_a_vehicle_that_cannot_fly_the_mission_gets_a_clear_report():
+    m = delta3()
+    m.name = "delta3_overloaded"
+    m.vehicle.payload_mass = 60000.0          # ideal delta-v below the orbital speed
+    sol = T.solve(m, name="t_traj_heavy")
+    assert not sol.converged
+    inf = sol.infeasibility
+    assert inf["verdict"] == "insufficient performance"
+    assert inf["max_violation"] > 0.0 and inf["worst_constraint"]
+    assert inf["ideal_delta_v_m_s"] < inf["orbit_speed_m_s"]
