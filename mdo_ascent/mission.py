@@ -181,6 +181,63 @@ class Optimizer:
 
 
 @dataclass
+class AeroSurrogateOptions:
+    """Initial aerodynamic response surfaces (seed Sec. VI.A): a Latin hypercube of the data source."""
+    source: str = "analytic"            # "analytic" (seed eqs. 13-14) | "file" (a CSV of samples, `file`)
+    file: Optional[str] = None          # CSV mach,alpha_deg,CD,CL (source = "file": the tabulated runs)
+    initial_samples: int = 50           # LHS points
+    mach_min: float = 0.0               # -, sample box
+    mach_max: float = 3.0
+    alpha_min: float = 0.0              # rad
+    alpha_max: float = 10.0 * C.DEG     # rad
+    seed: int = 0                       # LHS and Kriging-fit seed (reproducible design)
+    tune: bool = True                   # choose the kernel per coefficient by the max |SCVR| (seed eq. 11)
+    poly: str = "constant"              # kernel when tune = false
+    corr: str = "squar_exp"
+
+
+@dataclass
+class WindSurrogateOptions:
+    """The wind model when physics.wind is on: 1-D Kriging surfaces (seed Sec. VI.B) or the table."""
+    model: str = "kriging"              # "kriging" | "table"
+    tune: bool = True
+
+
+@dataclass
+class Surrogates:
+    aero: AeroSurrogateOptions = field(default_factory=AeroSurrogateOptions)
+    wind: WindSurrogateOptions = field(default_factory=WindSurrogateOptions)
+
+
+@dataclass
+class AdaptiveOptions:
+    """EIF(-q, s') adaptive aero sampling along the optimal path (seed Sec. IV, VI.D)."""
+    budget: int = 20                    # expensive samples added in all
+    batch: int = 1                      # samples added per outer iteration
+    eif_tol: float = 1e-6               # stop when the path's max EIF (normalised, see adaptive.py) is below
+    min_distance: float = 0.01          # reject candidates closer than this to a sample (box-scaled units)
+    retune: bool = False                # re-choose the kernels by SCVR after every refit
+
+
+@dataclass
+class FidelityLevel:
+    """One rung of the fidelity ladder (seed Sec. V): the physics and which constraints are imposed.
+
+    Constraints not named here (axial acceleration, burnout alpha, ...) come from [constraints] at every
+    level; ``q_alpha`` and ``stability`` switch constraints.max_q_alpha and constraints.stability on."""
+    name: str
+    gravity: str = "spherical"
+    atmosphere: str = "exponential"
+    wind: bool = False
+    thrust_at_altitude: bool = False
+    aero: str = "kriging"               # "kriging" (the surrogates) | "analytic" | "constant"
+    q_alpha: bool = False
+    stability: bool = False
+    adaptive: bool = False              # EIF adaptive aero sampling ([adaptive]) after the first optimum
+    num_segments: Optional[int] = None  # None: grid.num_segments
+
+
+@dataclass
 class Mission:
     name: str
     launch: LaunchSite
@@ -197,6 +254,9 @@ class Mission:
     constraints: Constraints = field(default_factory=Constraints)
     grid: Grid = field(default_factory=Grid)
     optimizer: Optimizer = field(default_factory=Optimizer)
+    surrogates: Surrogates = field(default_factory=Surrogates)
+    adaptive: AdaptiveOptions = field(default_factory=AdaptiveOptions)
+    ladder: list = field(default_factory=list)     # [FidelityLevel], low to high fidelity
     source: Optional[str] = None        # path of the file it was loaded from
 
     @property
@@ -563,8 +623,44 @@ _OPTIMIZER_KEYS = (
     _f("tol", "tol", "a convergence tolerance", lo=0, hi=1, lo_open=True),
     _i("print_level", "print_level", "a print level", lo=0, hi=12),
 )
+_AERO_SURROGATE_KEYS = (
+    _c("source", "source", "the aero data source", ("analytic", "file")),
+    _s("file", "file", "a CSV path (mach, alpha_deg, CD, CL)"),
+    _i("initial_samples", "initial_samples", "a number of Latin-hypercube samples", lo=2, hi=100000),
+    _f("mach_min", "mach_min", "a Mach number", lo=0, hi=100),
+    _f("mach_max", "mach_max", "a Mach number", lo=0, hi=100, lo_open=True),
+    _f("alpha_min_deg", "alpha_min", "an angle of attack in deg", _DEG, -180, 180),
+    _f("alpha_max_deg", "alpha_max", "an angle of attack in deg", _DEG, -180, 180),
+    _i("seed", "seed", "an integer random seed", lo=0, hi=2 ** 32 - 1),
+    _b("tune", "tune", "true or false (kernel choice by the max |SCVR|)"),
+    _c("poly", "poly", "the Kriging regression", ("constant", "linear", "quadratic")),
+    _c("corr", "corr", "the Kriging correlation", ("squar_exp", "matern52", "matern32")),
+)
+_WIND_SURROGATE_KEYS = (
+    _c("model", "model", "the wind model", ("kriging", "table")),
+    _b("tune", "tune", "true or false (kernel choice by the max |SCVR|)"),
+)
+_ADAPTIVE_KEYS = (
+    _i("budget", "budget", "a number of adaptive samples", lo=0, hi=100000),
+    _i("batch", "batch", "a number of samples per iteration", lo=1, hi=1000),
+    _f("eif_tol", "eif_tol", "an EIF tolerance", lo=0),
+    _f("min_distance", "min_distance", "a distance in sample-box units", lo=0, hi=1),
+    _b("retune", "retune", "true or false (re-choose the kernels after each refit)"),
+)
+_LEVEL_KEYS = (
+    _s("name", "name", "a level name (text)", required=True),
+    _c("gravity", "gravity", "the gravity model", ("spherical", "j2")),
+    _c("atmosphere", "atmosphere", "the atmosphere model", ("exponential", "msis")),
+    _b("wind", "wind", "true or false (wind profile on/off)"),
+    _b("thrust_at_altitude", "thrust_at_altitude", "true or false (seed eq. 10 on/off)"),
+    _c("aero", "aero", "the aerodynamics model", ("kriging", "analytic", "constant")),
+    _b("q_alpha", "q_alpha", "true or false (constraints.max_q_alpha_kPa_deg on/off)"),
+    _b("stability", "stability", "true or false (constraints.stability on/off)"),
+    _b("adaptive", "adaptive", "true or false (EIF adaptive aero sampling)"),
+    _i("num_segments", "num_segments", "a number of segments per phase", lo=1, hi=1000),
+)
 _TOP_KEYS = ("mission", "planet", "physics", "atmosphere", "msis", "wind", "launch", "target",
-             "vehicle", "phases", "constraints", "grid", "optimizer")
+             "vehicle", "phases", "constraints", "grid", "optimizer", "surrogates", "adaptive", "ladder")
 
 
 def _join(path, key):
@@ -699,10 +795,14 @@ def mission_from_dict(d: dict, source: Optional[str] = None) -> Mission:
     constraints = _read_constraints(ctx, _subtable(ctx, d, "constraints"), phases)
     grid = _read_grid(ctx, _subtable(ctx, d, "grid"), names)
     optimizer = _read_optimizer(ctx, _subtable(ctx, d, "optimizer"))
+    surrogates = _read_surrogates(ctx, _subtable(ctx, d, "surrogates"), source)
+    adaptive = AdaptiveOptions(**_table(ctx, _subtable(ctx, d, "adaptive"), "adaptive", _ADAPTIVE_KEYS))
+    ladder = _read_ladder(ctx, d)
 
     mission = Mission(launch=launch, target=target, vehicle=vehicle, phases=phases, planet=planet,
                       physics=physics, atmosphere=atmosphere, msis=msis, wind=wind,
-                      constraints=constraints, grid=grid, optimizer=optimizer, source=source, **head)
+                      constraints=constraints, grid=grid, optimizer=optimizer, surrogates=surrogates,
+                      adaptive=adaptive, ladder=ladder, source=source, **head)
     _check_sequence(ctx, mission)
     _schedule(mission, ctx, resolve=True)
     return mission
@@ -916,6 +1016,50 @@ def _read_grid(ctx, d, names):
     return grid
 
 
+def _read_surrogates(ctx, d, source):
+    if not isinstance(d, dict):
+        ctx.fail("surrogates", d, "a table [surrogates]")
+    for key in d:
+        if key not in ("aero", "wind"):
+            ctx.unknown("surrogates", key, ["aero", "wind"])
+    for key in d:
+        if not isinstance(d[key], dict):
+            ctx.fail(f"surrogates.{key}", d[key], f"a table [surrogates.{key}]")
+    out = _table(ctx, d.get("aero", {}), "surrogates.aero", _AERO_SURROGATE_KEYS)
+    aero = AeroSurrogateOptions(**out)
+    if aero.source == "file":
+        if not aero.file:
+            ctx.missing("surrogates.aero.file", "a CSV path (mach, alpha_deg, CD, CL) for source = \"file\"")
+        f = aero.file
+        if not os.path.isabs(f) and source:
+            f = os.path.join(os.path.dirname(os.path.abspath(source)), f)
+        if not os.path.isfile(f):
+            ctx.fail("surrogates.aero.file", aero.file, f"an existing CSV file (looked for {f})")
+        aero.file = f
+    if aero.mach_min >= aero.mach_max:
+        ctx.fail("surrogates.aero.mach_min", aero.mach_min, "a Mach number < surrogates.aero.mach_max")
+    if aero.alpha_min >= aero.alpha_max:
+        ctx.fail("surrogates.aero.alpha_min_deg", aero.alpha_min / _DEG,
+                 "an angle < surrogates.aero.alpha_max_deg")
+    wind = WindSurrogateOptions(**_table(ctx, d.get("wind", {}), "surrogates.wind", _WIND_SURROGATE_KEYS))
+    return Surrogates(aero=aero, wind=wind)
+
+
+def _read_ladder(ctx, d):
+    levels, seen = [], set()
+    for j, raw in enumerate(_array_of_tables(ctx, d, "ladder", expected="an array of tables [[ladder]]")):
+        path = f"ladder[{j}]"
+        lv = FidelityLevel(**_table(ctx, raw, path, _LEVEL_KEYS))
+        if lv.name in seen:
+            ctx.fail(path + ".name", lv.name, "a unique level name (already used by an earlier level)")
+        seen.add(lv.name)
+        if lv.adaptive and lv.aero != "kriging":
+            ctx.fail(path + ".adaptive", True, f"false, or aero = \"kriging\" (adaptive sampling refines "
+                     f"the Kriging surfaces; level {lv.name!r} has aero = {lv.aero!r})")
+        levels.append(lv)
+    return levels
+
+
 def _read_optimizer(ctx, d):
     out = _table(ctx, d, "optimizer", _OPTIMIZER_KEYS, extra=("options",))
     if "options" in d:
@@ -984,6 +1128,10 @@ def mission_to_dict(mission: Mission) -> dict:
         "constraints": constraints,
         "grid": grid,
         "optimizer": optimizer,
+        "surrogates": {"aero": _dump(mission.surrogates.aero, _AERO_SURROGATE_KEYS),
+                       "wind": _dump(mission.surrogates.wind, _WIND_SURROGATE_KEYS)},
+        "adaptive": _dump(mission.adaptive, _ADAPTIVE_KEYS),
+        "ladder": [_dump(lv, _LEVEL_KEYS) for lv in mission.ladder],
     }
 
 
