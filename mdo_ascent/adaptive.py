@@ -1,0 +1,596 @@
+"""EIF adaptive aero sampling and the fidelity ladder (seed Secs. IV, V, VI).
+
+Three layers, each usable alone:
+
+* **Surrogates of a mission** (seed Sec. VI.A-B): `aero_source` (the "expensive" data source of
+  ``[surrogates.aero]``: seed eqs. 13-14 or a CSV of runs), `initial_surrogate` (an `AeroSurrogate` on a
+  seeded Latin hypercube of ``initial_samples`` points over the mission's sample box, 50 over
+  0 < M < 3, 0 < alpha < 10 deg in the seed), `wind_model` (`KrigingWindProfile` of the sounding, or the
+  spline table) and `kriging_aero_factory` (the ``aero_factory`` of `trajectory.build_problem`).
+* **The EIF outer loop** (seed Sec. IV, eq. 12): `path_eif_along` evaluates EIF(-q, s') of C_D and C_L
+  along an optimal path (each node's Mach, alpha and q; the path densified linearly in time within each
+  phase, so the maximum is that of a 1-D function of time: no GA), `select_samples` picks the next
+  sample(s) at the largest local maxima, rejecting points closer than ``min_distance`` to a sample, and
+  `adaptive_sampling` runs optimise -> EIF -> sample -> refit -> re-optimise on the SAME `om.Problem`:
+  the `AeroSurrogate` is refit in place (`KrigingAeroComp` reads it at its next compute) and the driver
+  restarts from the current optimum. It stops when the budget is spent, the largest EIF is below
+  ``eif_tol`` or no admissible candidate is left; every iteration's samples, surrogate quality and
+  optimum are kept (`EIFIteration`).
+* **The ladder** (seed Sec. V): `run_ladder` solves the ``[[ladder]]`` levels in order, each on a new
+  problem warm started from the previous level's optimum (`trajectory.set_initial_guess`), the last one
+  with adaptive sampling, and returns a `LadderResult` whose ``solution.extra`` carries ``levels`` and
+  ``eif_history`` (passed to summary.json by results.py).
+
+Which EIF picks the sample (decision)
+-------------------------------------
+One expensive analysis (a CFD run) gives C_D and C_L at once, so one (M, alpha) is chosen for both.
+Both arguments of EIF are made dimensionless: f = -q/q_max (`eif.path_eif`) and s'_k divided by the
+spread (standard deviation) of coefficient k's samples, so EIF_k = EIF(-q/q_max, s'_k / std(C_k samples))
+and the two coefficients are comparable. The selection criterion is their sum,
+``combined = EIF_CD + EIF_CL``; ``eif_tol`` applies to its maximum.
+
+Truth
+-----
+When the source is the analytic one (seed eqs. 13-14), every iteration also records the surrogate's
+error against the exact functions along the path (RMS and q-weighted), which a real CFD source could
+not give; `bench/adaptive.py` compares final masses against the optimum with the exact functions.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import constants as C
+from . import trajectory as T
+from .eif import path_eif
+from .surrogates import (AeroSurrogate, AnalyticAeroSource, KrigingAeroComp, KrigingWindProfile,
+                         TableAeroSource, loo_scvr)
+
+COEFFICIENTS = ("CD", "CL")
+
+
+# ======================================================================================================
+# Surrogates of a mission
+# ======================================================================================================
+
+def aero_source(mission):
+    """The expensive aero data source of ``mission.surrogates.aero`` (counts its evaluations)."""
+    opt = mission.surrogates.aero
+    if opt.source == "analytic":
+        return AnalyticAeroSource()
+    if opt.source == "file":
+        return TableAeroSource(opt.file)
+    raise ValueError(f"surrogates.aero.source must be 'analytic' or 'file', got {opt.source!r}")
+
+
+def aero_bounds(mission):
+    """The sample box ((M_lo, M_hi), (alpha_lo, alpha_hi)) of ``[surrogates.aero]`` (alpha in rad)."""
+    o = mission.surrogates.aero
+    return ((o.mach_min, o.mach_max), (o.alpha_min, o.alpha_max))
+
+
+def initial_surrogate(mission, source=None, *, n=None, seed=None, tune=None, **kwargs):
+    """The initial `AeroSurrogate`: ``n`` (default ``initial_samples``) seeded LHS points of ``source``
+    (default `aero_source`) over the mission's sample box; a 'file' source uses its tabulated points.
+
+    ``tune`` (default ``[surrogates.aero] tune``) chooses the kernels by the max |SCVR|; without tuning
+    the ``poly``/``corr`` of the mission are used. Extra keyword arguments go to `AeroSurrogate`."""
+    o = mission.surrogates.aero
+    source = source if source is not None else aero_source(mission)
+    tune = o.tune if tune is None else bool(tune)
+    kw = dict(bounds=aero_bounds(mission), tune=tune, poly=o.poly, corr=o.corr,
+              seed=o.seed if seed is None else seed)
+    kw.update(kwargs)
+    if isinstance(source, TableAeroSource):
+        x = source.points()
+        cd, cl = source.evaluate(x[:, 0], x[:, 1])
+        return AeroSurrogate(x[:, 0], x[:, 1], cd, cl, **kw)
+    return AeroSurrogate.from_source(source, n=o.initial_samples if n is None else int(n), **kw)
+
+
+def kriging_aero_factory(surrogate):
+    """``aero_factory(num_nodes)`` for `trajectory.build_problem`: a `KrigingAeroComp` on the shared,
+    in-place retrainable ``surrogate``."""
+    def factory(num_nodes):
+        return KrigingAeroComp(num_nodes=num_nodes, surrogate=surrogate)
+    factory.surrogate = surrogate
+    return factory
+
+
+def wind_model(mission, tune=None):
+    """The wind profile of a mission with wind: `KrigingWindProfile` of the sounding (``[wind] file`` or
+    the shipped one) when ``[surrogates.wind] model = "kriging"`` (seed Sec. VI.B), else the spline table
+    (`trajectory.wind_profile`)."""
+    o = mission.surrogates.wind
+    tune = o.tune if tune is None else bool(tune)
+    conv = mission.wind.direction_convention
+    if o.model == "table":
+        return T.wind_profile(dataclasses.replace(mission, physics=dataclasses.replace(mission.physics,
+                                                                                        wind=True)))
+    if mission.wind.file:
+        return KrigingWindProfile.from_csv(mission.wind.file, convention=conv, tune=tune)
+    return KrigingWindProfile.representative(convention=conv, tune=tune)
+
+
+# ======================================================================================================
+# Levels and problems
+# ======================================================================================================
+
+def level_mission(mission, level):
+    """The mission at one `mission.FidelityLevel`: its physics, and constraints.max_q_alpha and
+    constraints.stability only when the level asks for them (the other constraints unchanged)."""
+    phys = dataclasses.replace(mission.physics, gravity=level.gravity, atmosphere=level.atmosphere,
+                               wind=level.wind, thrust_at_altitude=level.thrust_at_altitude, aero=level.aero)
+    cons = dataclasses.replace(mission.constraints,
+                               max_q_alpha=mission.constraints.max_q_alpha if level.q_alpha else None,
+                               stability=list(mission.constraints.stability) if level.stability else [])
+    return dataclasses.replace(mission, physics=phys, constraints=cons)
+
+
+def build_level_problem(mission, *, num_segments=None, aero_factory=None, wind=None, guess=None, name=None):
+    """A set-up problem of `trajectory.build_problem` with ``wind`` (a WindProfile) in place of the
+    mission's table profile, holding ``guess`` (a Solution: warm start) or the automatic guess.
+
+    The wind is put into every phase's ODE options between build and setup (`trajectory.build_problem`
+    has no wind argument yet)."""
+    prob = T.build_problem(mission, num_segments=num_segments, setup=False, name=name,
+                           aero_factory=aero_factory)
+    if wind is not None and mission.physics.wind:
+        for ph in _phases_before_setup(prob):
+            ph.options["ode_init_kwargs"]["wind_profile"] = wind
+    prob.setup(check=False)
+    T.set_initial_guess(prob, mission, guess)
+    return prob
+
+
+def _phases_before_setup(prob):
+    """The Dymos phases of a problem built with setup=False (static subsystems: not set up yet)."""
+    info = prob.model._static_subsystems_allprocs.get(T.TRAJ)
+    if info is None:
+        raise RuntimeError("build_level_problem: no trajectory in the problem")
+    return list(info.system._phases.values())
+
+
+def stability_applied(prob):
+    """Whether the set-up problem holds a `StabilityComp` (the W <= 1 constraint of seed eq. 4)."""
+    from .components.stability import StabilityComp
+    return any(isinstance(s, StabilityComp) for s in prob.model.system_iter(recurse=True))
+
+
+# ======================================================================================================
+# EIF along the path
+# ======================================================================================================
+
+@dataclass
+class EIFPath:
+    """EIF(-q, s') along a flight path, at the nodes and on the densified path (``dense_*``)."""
+    time: np.ndarray
+    phase: np.ndarray
+    mach: np.ndarray
+    alpha: np.ndarray           # rad
+    q: np.ndarray               # Pa
+    std: dict                   # coefficient -> s' at the nodes
+    eif: dict                   # coefficient -> EIF at the nodes
+    dense_time: np.ndarray
+    dense_phase: np.ndarray
+    dense_mach: np.ndarray
+    dense_alpha: np.ndarray
+    dense_q: np.ndarray
+    dense_eif: dict             # coefficient -> EIF; plus "combined"
+    scale: dict                 # coefficient -> normalisation of s' (std of the samples)
+
+    def max_eif(self):
+        return {k: float(np.max(v)) for k, v in self.dense_eif.items()}
+
+
+def _unique_time(t, *arrays):
+    keep = np.concatenate([[True], np.diff(t) > 1e-9 * max(1.0, abs(t[-1]))])
+    return (t[keep],) + tuple(a[keep] for a in arrays)
+
+
+def _densify(ts, n_sub):
+    """(time, phase, mach, alpha, q) interpolated linearly in time, n_sub points per node interval, phase
+    by phase (never across a phase boundary)."""
+    t_all, ph_all = np.asarray(ts["time"], float), np.asarray(ts["phase"]).astype(str)
+    out = {k: [] for k in ("time", "phase", "mach", "alpha", "q")}
+    for name in dict.fromkeys(ph_all):
+        sel = ph_all == name
+        t, m, a, q = _unique_time(t_all[sel], *(np.asarray(ts[k], float).ravel()[sel] for k in
+                                                ("mach", "alpha", "q")))
+        if t.size < 2:
+            td = t
+        else:
+            frac = np.linspace(0.0, 1.0, n_sub + 1)[:-1]
+            td = np.concatenate([(t[:-1, None] + frac[None, :] * np.diff(t)[:, None]).ravel(), t[-1:]])
+        out["time"].append(td)
+        out["phase"].append(np.full(td.size, name, dtype=object))
+        for k, y in (("mach", m), ("alpha", a), ("q", q)):
+            out[k].append(np.interp(td, t, y) if t.size > 1 else y)
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def coefficient_scales(surrogate):
+    """Normalisation of each coefficient's s' in the EIF: the std of its samples."""
+    return {k: float(max(np.std(surrogate.y[k]), 1e-12)) for k in COEFFICIENTS}
+
+
+def path_eif_along(solution, surrogate, *, n_sub=8, scale=None):
+    """EIF(-q, s') of C_D and C_L (seed eq. 12 with f = -q/q_max, `eif.path_eif`) along the path of
+    ``solution`` (a Solution or its timeseries), using each node's (M, alpha) and the surrogate's s'.
+
+    The dense path interpolates M, alpha and q linearly in time between the nodes of each phase
+    (``n_sub`` points per interval). ``scale`` (default `coefficient_scales`) normalises s' of each
+    coefficient (module docstring): ``std`` holds the raw s', ``eif`` and ``dense_eif`` the EIF of the
+    normalised s'."""
+    ts = solution.timeseries if hasattr(solution, "timeseries") else solution
+    t = np.asarray(ts["time"], float)
+    mach, alpha, q = (np.asarray(ts[k], float).ravel() for k in ("mach", "alpha", "q"))
+    dense = _densify(ts, n_sub)
+    scale = coefficient_scales(surrogate) if scale is None else scale
+    qmax = float(np.max(dense["q"]))
+    pred = surrogate.predict(mach, alpha)
+    pred_d = surrogate.predict(dense["mach"], dense["alpha"])
+    std = {k: pred[k + "_std"][0] for k in COEFFICIENTS}
+    eif_nodes = {k: _eif(q, std[k] / scale[k], qmax) for k in COEFFICIENTS}
+    eif_dense = {k: _eif(dense["q"], pred_d[k + "_std"][0] / scale[k], qmax) for k in COEFFICIENTS}
+    eif_dense["combined"] = sum(eif_dense[k] for k in COEFFICIENTS)
+    return EIFPath(t, np.asarray(ts["phase"]), mach, alpha, q, std, eif_nodes, dense["time"], dense["phase"],
+                   dense["mach"], dense["alpha"], dense["q"], eif_dense, dict(scale))
+
+
+def _eif(q, s, qmax):
+    """path_eif with a given q_max (the dense path's), so nodes and dense points share one f_min."""
+    q = np.asarray(q, float)
+    return path_eif(np.append(q, qmax), np.append(s, 1.0))[:-1]
+
+
+def _box_scale(surrogate):
+    b = surrogate.bounds
+    return b[:, 1] - b[:, 0]
+
+
+def _distances(x, samples, scale):
+    d = (x[:, None, :] - samples[None, :, :]) / scale
+    return np.sqrt(np.sum(d * d, axis=-1))
+
+
+def select_samples(path, surrogate, batch=1, min_distance=0.01):
+    """The next sample points: the ``batch`` largest local maxima (in time) of the combined EIF along the
+    dense path, each farther than ``min_distance`` (in units of the sample box) from every sample and from
+    the points already chosen. Returns (points (k, 2) of (M, alpha rad), indices into the dense path,
+    number of maxima rejected as too close)."""
+    e = path.dense_eif["combined"]
+    x = np.column_stack([path.dense_mach, path.dense_alpha])
+    # local maxima along each phase's time axis (plateaus: first point)
+    same_l = np.concatenate([[False], path.dense_phase[1:] == path.dense_phase[:-1]])
+    same_r = np.concatenate([path.dense_phase[:-1] == path.dense_phase[1:], [False]])
+    left = np.where(same_l, np.concatenate([[-np.inf], e[:-1]]), -np.inf)
+    right = np.where(same_r, np.concatenate([e[1:], [-np.inf]]), -np.inf)
+    peaks = np.flatnonzero((e > left) & (e >= right) & (e > 0.0))
+    order = peaks[np.argsort(-e[peaks], kind="stable")]
+    scale = _box_scale(surrogate)
+    chosen, idx, rejected = [], [], 0
+    for i in order:
+        if len(chosen) >= batch:
+            break
+        ref = np.vstack([surrogate.x] + ([np.array(chosen)] if chosen else []))
+        if np.min(_distances(x[i:i + 1], ref, scale)) < max(min_distance, 1e-9):
+            rejected += 1
+            continue
+        chosen.append(x[i])
+        idx.append(int(i))
+    return np.array(chosen).reshape(-1, 2), np.array(idx, dtype=int), rejected
+
+
+# ======================================================================================================
+# Surrogate quality
+# ======================================================================================================
+
+def surrogate_quality(surrogate, path=None, truth=None):
+    """max |SCVR| per coefficient (closed-form LOO, seed eq. 11), and with ``truth`` (a callable
+    (mach, alpha) -> (CD, CL), e.g. the analytic source's functions) the errors along ``path`` (an
+    EIFPath): RMS over the nodes and q-weighted RMS sqrt(sum q^2 dC^2 / sum q^2)."""
+    out = {"n_samples": int(surrogate.n_samples)}
+    for k in COEFFICIENTS:
+        try:
+            out[f"max_abs_scvr_{k}"] = float(np.max(np.abs(loo_scvr(surrogate.models[k]))))
+        except Exception:                   # pragma: no cover - quality is a report, never a failure
+            out[f"max_abs_scvr_{k}"] = None
+    if path is not None:
+        for k in COEFFICIENTS:
+            out[f"path_max_std_{k}"] = float(np.max(path.std[k]))
+        if truth is not None:
+            pred = surrogate.predict(path.mach, path.alpha)
+            exact = dict(zip(COEFFICIENTS, truth(path.mach, path.alpha)))
+            w = path.q ** 2
+            for k in COEFFICIENTS:
+                err = pred[k][0] - exact[k]
+                out[f"path_rms_error_{k}"] = float(np.sqrt(np.mean(err * err)))
+                out[f"path_q_rms_error_{k}"] = float(np.sqrt(np.sum(w * err * err) / max(np.sum(w), 1e-300)))
+    return out
+
+
+def analytic_truth(mach, alpha):
+    """Seed eqs. 13-14 (the exact functions behind `AnalyticAeroSource`)."""
+    from .components.aero import seed_cd, seed_cl
+    return seed_cd(mach, alpha), seed_cl(mach, alpha)
+
+
+def _truth_of(source):
+    return analytic_truth if isinstance(source, AnalyticAeroSource) else None
+
+
+# ======================================================================================================
+# The adaptive loop on one problem
+# ======================================================================================================
+
+@dataclass
+class EIFIteration:
+    """One outer iteration: the optimum it started from, the EIF there, the samples it added."""
+    iteration: int
+    n_samples: int                      # samples in the surrogate when the EIF was evaluated
+    final_mass_kg: float                # optimum the EIF was evaluated on
+    converged: bool
+    nlp_iterations: int
+    wall_time_s: float
+    eif_max: dict                       # CD, CL, combined
+    new_samples: list                   # [{mach, alpha_deg, CD, CL, time_s, eif_CD, eif_CL}]
+    rejected: int
+    quality: dict
+    stop: str = ""                      # why the loop stopped after this iteration ("" if it did not)
+    path: EIFPath = field(default=None, repr=False)
+    solution: object = field(default=None, repr=False)
+
+    def record(self):
+        """JSON-ready dict (no arrays)."""
+        return {"iteration": self.iteration, "n_samples": self.n_samples, "final_mass_kg": self.final_mass_kg,
+                "converged": self.converged, "nlp_iterations": self.nlp_iterations,
+                "wall_time_s": self.wall_time_s, "eif_max": self.eif_max, "new_samples": self.new_samples,
+                "rejected_candidates": self.rejected, "quality": self.quality, "stop": self.stop}
+
+
+def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, options=None, progress=None,
+                      max_cycles=None):
+    """The EIF outer loop on an already set-up (and, if ``solution`` is given, already solved) problem.
+
+    Each cycle: EIF along the current optimum -> ``select_samples`` -> evaluate ``source`` there ->
+    add to ``surrogate`` and refit IN PLACE -> re-run the driver of the SAME problem from the current
+    point -> extract the new optimum. Stops when ``options.budget`` samples have been added, the largest
+    combined EIF is below ``options.eif_tol``, no admissible candidate is left, or after ``max_cycles``.
+
+    Returns (final Solution, [EIFIteration]); the last iteration evaluates the EIF of the final optimum
+    and adds no sample (its ``stop`` says why the loop ended).
+    """
+    say = progress or (lambda msg: None)
+    opt = options or mission.adaptive
+    truth = _truth_of(source)
+    # IPOPT leaves a duration at its upper bound plus a rounding hair: let the restart push it back inside
+    prob.driver.options["invalid_desvar_behavior"] = "ignore"
+    if solution is None:
+        ok, it, msg, secs = T.run_problem(prob)
+        solution = T.extract_solution(prob, mission, converged=ok, nlp_iterations=it, wall_time=secs,
+                                      message=msg)
+    history = []
+    added = 0
+    cycle = 0
+    while True:
+        path = path_eif_along(solution, surrogate)
+        emax = path.max_eif()
+        quality = surrogate_quality(surrogate, path, truth)
+        rec = EIFIteration(cycle, surrogate.n_samples, float(solution.final_mass), bool(solution.converged),
+                           int(solution.nlp_iterations), float(solution.wall_time), emax, [], 0, quality,
+                           path=path, solution=solution)
+        history.append(rec)
+        remaining = int(opt.budget) - added
+        if remaining <= 0:
+            rec.stop = "budget spent"
+        elif emax["combined"] < float(opt.eif_tol):
+            rec.stop = f"max EIF {emax['combined']:.3g} below eif_tol {float(opt.eif_tol):.3g}"
+        elif max_cycles is not None and cycle >= max_cycles:
+            rec.stop = "max_cycles reached"
+        if rec.stop:
+            say(f"adaptive: stop ({rec.stop}) with {surrogate.n_samples} samples")
+            break
+        pts, idx, rej = select_samples(path, surrogate, min(int(opt.batch), remaining), float(opt.min_distance))
+        rec.rejected = rej
+        if pts.shape[0] == 0:
+            rec.stop = "no admissible candidate (all maxima too close to samples)"
+            say(f"adaptive: stop ({rec.stop})")
+            break
+        cd, cl = surrogate.sample(source, pts[:, 0], pts[:, 1], retune=bool(opt.retune))
+        added += pts.shape[0]
+        for j, i in enumerate(idx):
+            rec.new_samples.append({"mach": float(pts[j, 0]), "alpha_deg": float(pts[j, 1] / C.DEG),
+                                    "CD": float(cd[j]), "CL": float(cl[j]), "time_s": float(path.dense_time[i]),
+                                    "phase": str(path.dense_phase[i]),
+                                    "eif_CD": float(path.dense_eif["CD"][i]),
+                                    "eif_CL": float(path.dense_eif["CL"][i])})
+        say(f"adaptive {cycle + 1}: +{pts.shape[0]} sample(s) at " + ", ".join(
+            f"(M {p[0]:.3f}, alpha {p[1] / C.DEG:.2f} deg)" for p in pts)
+            + f", max EIF CD {emax['CD']:.3g}, CL {emax['CL']:.3g}; re-optimising")
+        ok, it, msg, secs = T.run_problem(prob)            # same problem, from the current optimum
+        solution = T.extract_solution(prob, mission, converged=ok, nlp_iterations=it, wall_time=secs,
+                                      message=msg)
+        say(f"adaptive {cycle + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, "
+            f"{secs:.1f} s, final mass {solution.final_mass:.3f} kg")
+        cycle += 1
+    return solution, history
+
+
+# ======================================================================================================
+# The ladder
+# ======================================================================================================
+
+@dataclass
+class LevelResult:
+    level: object                       # mission.FidelityLevel
+    solution: object                    # Solution
+    n_aero_samples: int
+    guess: str                          # "automatic" | "warm: <level name>"
+    stability_requested: bool
+    stability_applied: bool
+    eif_history: list = field(default_factory=list)     # [EIFIteration] (adaptive levels)
+    initial_eif: EIFPath = field(default=None, repr=False)   # EIF of the optimum on the initial surfaces
+    setup_time_s: float = 0.0
+    nlp_iterations_total: int = 0
+    wall_time_s: float = 0.0
+
+    def record(self):
+        sol = self.solution
+        lv = self.level
+        out = {"name": lv.name, "final_mass_kg": sol.final_mass, "converged": sol.converged,
+               "nlp_iterations": self.nlp_iterations_total, "wall_time_s": self.wall_time_s,
+               "n_aero_samples": self.n_aero_samples, "guess": self.guess,
+               "physics": {"gravity": lv.gravity, "atmosphere": lv.atmosphere, "wind": lv.wind,
+                           "thrust_at_altitude": lv.thrust_at_altitude, "aero": lv.aero},
+               "q_alpha": lv.q_alpha, "stability_requested": self.stability_requested,
+               "stability_applied": self.stability_applied, "adaptive": lv.adaptive,
+               "final_time_s": sol.final_time, "message": sol.message}
+        if self.stability_requested and not self.stability_applied:
+            out["note"] = "stability constraint W <= 1 requested but not in the trajectory yet; q*alpha only"
+        return out
+
+
+@dataclass
+class LadderResult:
+    levels: list                        # [LevelResult]
+    surrogate: object                   # AeroSurrogate, after adaptive sampling
+    initial_surrogate: object           # a copy of the surrogate before any adaptive sample
+    source: object
+    wind: object                        # WindProfile used by the wind levels (or None)
+    wall_time_s: float = 0.0
+
+    @property
+    def solution(self):
+        """The last level's Solution, with extra['levels'] and extra['eif_history']."""
+        return self.levels[-1].solution
+
+    @property
+    def eif_history(self):
+        return [it for lv in self.levels for it in lv.eif_history]
+
+
+def select_levels(mission, levels=None):
+    """The ladder levels to run: all (None), or a list of 1-based indices or names."""
+    ladder = list(mission.ladder)
+    if not ladder:
+        raise ValueError("the mission defines no [[ladder]] levels")
+    if levels is None:
+        return ladder
+    out = []
+    for key in levels:
+        if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
+            if not 1 <= key <= len(ladder):
+                raise ValueError(f"level {key} out of range 1..{len(ladder)}")
+            out.append(ladder[key - 1])
+        else:
+            match = [lv for lv in ladder if lv.name == str(key)]
+            if not match:
+                raise ValueError(f"no ladder level {key!r}; levels are {[lv.name for lv in ladder]}")
+            out.append(match[0])
+    return out
+
+
+def blas_threads(n=1):
+    """Context manager limiting the BLAS threads (threadpoolctl; a no-op without it). The Kriging
+    predictor's many small triangular solves ran 8x slower with OpenBLAS threads on 2 loaded cores."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:                                   # pragma: no cover
+        import contextlib
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=n, user_api="blas")
+
+
+def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
+               guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, threads=1):
+    """See `_run_ladder` (this wrapper limits the BLAS threads to ``threads``, None: unchanged)."""
+    if threads is None:
+        return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
+                           wind=wind, guess=guess, progress=progress, name=name,
+                           adaptive_options=adaptive_options, max_cycles=max_cycles)
+    with blas_threads(threads):
+        return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
+                           wind=wind, guess=guess, progress=progress, name=name,
+                           adaptive_options=adaptive_options, max_cycles=max_cycles)
+
+
+def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
+                guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None):
+    """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
+    level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
+
+    levels: subset (1-based indices or names; default all). num_segments: overrides every level's grid.
+    surrogate / source / wind: reuse given objects (default: `initial_surrogate`, `aero_source`,
+    `wind_model` of the mission, built once and shared by all levels). guess: warm start of the first
+    level (default automatic). Returns a `LadderResult`; its ``solution.extra`` holds ``levels`` and
+    ``eif_history`` (JSON-ready records), its ``solution.figure_data`` the objects plots.py draws.
+    """
+    say = progress or (lambda msg: None)
+    t_start = _time.perf_counter()
+    chosen = select_levels(mission, levels)
+    source = source if source is not None else aero_source(mission)
+    if surrogate is None and any(lv.aero == "kriging" for lv in chosen):
+        t0 = _time.perf_counter()
+        surrogate = initial_surrogate(mission, source)
+        say(f"aero surfaces: {surrogate.n_samples} LHS samples, {surrogate.settings['CD']['poly']}/"
+            f"{surrogate.settings['CD']['corr']} (CD), {surrogate.settings['CL']['poly']}/"
+            f"{surrogate.settings['CL']['corr']} (CL), {_time.perf_counter() - t0:.1f} s")
+    initial = copy.deepcopy(surrogate) if surrogate is not None else None
+    if wind is None and any(lv.wind for lv in chosen):
+        t0 = _time.perf_counter()
+        wind = wind_model(mission)
+        say(f"wind surfaces: {type(wind).__name__}, {_time.perf_counter() - t0:.1f} s")
+    results = []
+    prev, prev_name = guess, "given" if guess is not None else None
+    base = name or f"ladder_{T._phase_id(mission.name).lower()}_{int(_time.time() * 1e3) % 100000}"
+    for k, lv in enumerate(chosen):
+        lm = level_mission(mission, lv)
+        nseg = num_segments or lv.num_segments or mission.grid.num_segments
+        factory = kriging_aero_factory(surrogate) if lv.aero == "kriging" else None
+        t0 = _time.perf_counter()
+        prob = build_level_problem(lm, num_segments=nseg, aero_factory=factory, wind=wind if lv.wind else None,
+                                   guess=prev, name=f"{base}_{k + 1}")
+        t_setup = _time.perf_counter() - t0
+        applied = stability_applied(prob)
+        gtxt = "automatic" if prev is None else f"warm: {prev_name}"
+        say(f"level {k + 1}/{len(chosen)} '{lv.name}': {nseg} segments, {gtxt} guess"
+            + (" (stability W <= 1 requested, not in the trajectory yet: q*alpha only)"
+               if lv.stability and lm.constraints.stability and not applied else ""))
+        ok, it, msg, secs = T.run_problem(prob)
+        sol = T.extract_solution(prob, lm, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
+        say(f"level {k + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
+            f"final mass {sol.final_mass:.3f} kg ({msg})")
+        res = LevelResult(lv, sol, surrogate.n_samples if surrogate is not None and factory else 0, gtxt,
+                          bool(lv.stability and lm.constraints.stability), applied, setup_time_s=t_setup)
+        if initial is not None:
+            res.initial_eif = path_eif_along(sol, initial)
+        total_it = it
+        if lv.adaptive:
+            sol, hist = adaptive_sampling(prob, lm, surrogate, source, solution=sol,
+                                          options=adaptive_options or mission.adaptive, progress=say,
+                                          max_cycles=max_cycles)
+            res.eif_history = hist
+            total_it += sum(h.nlp_iterations for h in hist[1:])
+            res.solution = sol
+            res.n_aero_samples = surrogate.n_samples
+        prob.cleanup()
+        res.nlp_iterations_total = total_it
+        res.wall_time_s = _time.perf_counter() - t0
+        sol.nlp_iterations = total_it
+        results.append(res)
+        if sol.converged or prev is None or not getattr(prev, "converged", True):
+            prev, prev_name = sol, lv.name
+    out = LadderResult(results, surrogate, initial, source, wind, _time.perf_counter() - t_start)
+    final = out.solution
+    final.extra["levels"] = [r.record() for r in results]
+    final.extra["eif_history"] = [h.record() for r in results for h in r.eif_history]
+    final.extra["ladder_wall_time_s"] = out.wall_time_s
+    final.extra["aero_samples_evaluated"] = int(getattr(source, "n_evaluations", 0))
+    final.figure_data = out        # not a dataclass field: plots.py draws the ladder figures from it
+    return out

@@ -1,0 +1,194 @@
+"""EIF adaptive sampling and the fidelity ladder (mdo_ascent.adaptive).
+
+Fast tests use synthetic paths and small surrogates (no optimisation), or a 2-segment seed problem with a
+few IPOPT iterations (the mechanics of the outer loop do not need a converged optimum). The ladder
+convergence / warm-start test runs real optimisations on a coarse grid.
+"""
+import copy
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from mdo_ascent import adaptive as A
+from mdo_ascent import constants as C
+from mdo_ascent.eif import expected_improvement
+from mdo_ascent.mission import FidelityLevel, MissionError, load_mission, mission_from_dict, mission_to_dict
+from mdo_ascent.surrogates import AeroSurrogate, AnalyticAeroSource
+
+SEED = Path(__file__).resolve().parents[1] / "problems" / "seed_two_stage.toml"
+
+
+@pytest.fixture(scope="module")
+def mission():
+    return load_mission(SEED)
+
+
+@pytest.fixture
+def small_surrogate():
+    src = AnalyticAeroSource()
+    return AeroSurrogate.from_source(src, n=16, tune=False, poly="constant", corr="squar_exp", n_start=1), src
+
+
+def _path(n=41):
+    """A synthetic ascent path: two phases, Mach 0 -> 6, alpha bump, q bump peaking mid stage 1."""
+    t = np.linspace(0.0, 200.0, n)
+    mach = 6.0 * (t / 200.0) ** 1.5
+    alpha = np.radians(2.0 + 12.0 * np.exp(-((t - 60.0) / 25.0) ** 2))
+    q = 3.0e4 * np.exp(-((t - 70.0) / 30.0) ** 2)
+    phase = np.where(t <= 100.0, "stage1", "stage2").astype(object)
+    return {"time": t, "phase": phase, "mach": mach, "alpha": alpha, "q": q}
+
+
+# ------------------------------------------------------------------------------------------------
+# mission sections
+# ------------------------------------------------------------------------------------------------
+
+def test_seed_mission_ladder_and_surrogate_sections(mission):
+    names = [lv.name for lv in mission.ladder]
+    assert len(names) == 5
+    l1, l2, l3, l4, l5 = mission.ladder
+    assert (l1.gravity, l1.atmosphere, l1.wind, l1.thrust_at_altitude) == ("spherical", "exponential", False, False)
+    assert l2.wind and not l1.wind and l3.atmosphere == "msis" and l2.atmosphere == "exponential"
+    assert l4.gravity == "j2" and l4.thrust_at_altitude and l4.q_alpha and l4.stability and not l4.adaptive
+    assert l5.adaptive and all(lv.aero == "kriging" for lv in mission.ladder)
+    a = mission.surrogates.aero
+    assert (a.initial_samples, a.mach_min, a.mach_max) == (50, 0.0, 3.0)
+    assert a.alpha_max == pytest.approx(10.0 * C.DEG, rel=1e-15)
+    assert mission.adaptive.budget == 20 and mission.surrogates.wind.model == "kriging"
+
+
+def test_level_mission_switches_constraints(mission):
+    l1, l4 = mission.ladder[0], mission.ladder[3]
+    m1, m4 = A.level_mission(mission, l1), A.level_mission(mission, l4)
+    assert m1.constraints.max_q_alpha is None and m1.constraints.stability == []
+    assert m4.constraints.max_q_alpha == mission.constraints.max_q_alpha
+    assert len(m4.constraints.stability) == 1
+    assert m1.constraints.max_axial_accel == mission.constraints.max_axial_accel        # always on
+    assert (m4.physics.gravity, m4.physics.atmosphere, m4.physics.aero) == ("j2", "msis", "kriging")
+    assert mission.physics.gravity == "spherical"                                        # not mutated
+
+
+def test_bad_ladder_and_adaptive_keys(mission):
+    d = mission_to_dict(mission)
+    bad = copy.deepcopy(d)
+    bad["ladder"][4]["aero"] = "analytic"
+    with pytest.raises(MissionError, match=r"ladder\[4\]\.adaptive"):
+        mission_from_dict(bad)
+    bad = copy.deepcopy(d)
+    bad["ladder"][1]["name"] = bad["ladder"][0]["name"]
+    with pytest.raises(MissionError, match=r"ladder\[1\]\.name"):
+        mission_from_dict(bad)
+    bad = copy.deepcopy(d)
+    bad["adaptive"]["budgett"] = 3
+    with pytest.raises(MissionError, match="did you mean 'budget'"):
+        mission_from_dict(bad)
+    bad = copy.deepcopy(d)
+    bad["surrogates"]["aero"]["mach_min"] = 5.0
+    with pytest.raises(MissionError, match="surrogates.aero.mach_min"):
+        mission_from_dict(bad)
+    with pytest.raises(ValueError, match="no ladder level"):
+        A.select_levels(mission, ["nope"])
+    assert [lv.name for lv in A.select_levels(mission, [1, mission.ladder[2].name])] == \
+        [mission.ladder[0].name, mission.ladder[2].name]
+
+
+def test_initial_design_reproducible(mission):
+    m = dataclasses.replace(mission, surrogates=copy.deepcopy(mission.surrogates))
+    m.surrogates.aero.initial_samples = 12
+    s1 = A.initial_surrogate(m, tune=False, n_start=1)
+    s2 = A.initial_surrogate(m, tune=False, n_start=1)
+    assert s1.n_samples == 12 and np.array_equal(s1.x, s2.x)
+    assert np.all(s1.x[:, 0] >= 0.0) and np.all(s1.x[:, 0] <= 3.0)
+    assert np.all(s1.x[:, 1] >= 0.0) and np.all(s1.x[:, 1] <= 10.0 * C.DEG)
+    m.surrogates.aero.seed = 7
+    assert not np.array_equal(A.initial_surrogate(m, tune=False, n_start=1).x, s1.x)
+
+
+# ------------------------------------------------------------------------------------------------
+# EIF along the path and the choice of samples
+# ------------------------------------------------------------------------------------------------
+
+def test_path_eif_is_eq12_with_normalised_q_and_s(small_surrogate):
+    s, _ = small_surrogate
+    ts = _path()
+    path = A.path_eif_along(ts, s)
+    qmax = np.max(path.dense_q)
+    pred = s.predict(ts["mach"], ts["alpha"])
+    for k in ("CD", "CL"):
+        sig = np.std(s.y[k])
+        ref = expected_improvement(-ts["q"] / qmax, pred[k + "_std"][0] / sig, -1.0)
+        assert_allclose(path.eif[k], ref, rtol=1e-12, atol=1e-300)
+        assert_allclose(path.std[k], pred[k + "_std"][0], rtol=1e-14)
+    # the dense path passes through the nodes and stays within each phase
+    assert_allclose(np.interp(ts["time"], path.dense_time, path.dense_mach), ts["mach"], rtol=1e-12)
+    assert set(path.dense_phase) == {"stage1", "stage2"}
+    assert_allclose(path.dense_eif["combined"], path.dense_eif["CD"] + path.dense_eif["CL"], rtol=1e-14)
+
+
+def test_select_samples_takes_the_maximum_and_rejects_close_points(small_surrogate):
+    s, _ = small_surrogate
+    path = A.path_eif_along(_path(), s)
+    pts, idx, rej = A.select_samples(path, s, batch=1, min_distance=0.01)
+    assert pts.shape == (1, 2) and rej == 0
+    assert idx[0] == int(np.argmax(path.dense_eif["combined"]))
+    assert_allclose(pts[0], [path.dense_mach[idx[0]], path.dense_alpha[idx[0]]])
+    # once that point is a sample, it is rejected and the next maximum is taken
+    s.add_samples(pts[:, 0], pts[:, 1], *AnalyticAeroSource().evaluate(pts[:, 0], pts[:, 1]), refit=False)
+    path_same = dataclasses.replace(path)              # same EIF values, the sample now present
+    pts2, idx2, rej2 = A.select_samples(path_same, s, batch=1, min_distance=0.01)
+    assert rej2 >= 1 and idx2[0] != idx[0]
+    # a batch: distinct local maxima, mutually farther apart than min_distance
+    pts3, idx3, _ = A.select_samples(path, s, batch=3, min_distance=0.05)
+    assert len(set(idx3.tolist())) == len(idx3)
+    d = A._distances(pts3, pts3, A._box_scale(s)) + np.eye(len(pts3))
+    assert np.all(d >= 0.05)
+
+
+def test_surrogate_quality_records(small_surrogate):
+    s, _ = small_surrogate
+    path = A.path_eif_along(_path(), s)
+    q = A.surrogate_quality(s, path, A.analytic_truth)
+    assert q["n_samples"] == 16
+    for k in ("CD", "CL"):
+        assert q[f"max_abs_scvr_{k}"] > 0.0 and q[f"path_rms_error_{k}"] > 0.0
+        assert q[f"path_max_std_{k}"] == pytest.approx(np.max(path.std[k]))
+
+
+# ------------------------------------------------------------------------------------------------
+# One adaptive iteration on a real (coarse, unconverged) problem
+# ------------------------------------------------------------------------------------------------
+
+def test_one_adaptive_iteration_samples_the_eif_maximum_on_the_same_problem(mission):
+    from mdo_ascent import trajectory as T
+    m = dataclasses.replace(mission, optimizer=dataclasses.replace(mission.optimizer, max_iter=3),
+                            adaptive=dataclasses.replace(mission.adaptive, budget=1, batch=1))
+    lm = A.level_mission(m, mission.ladder[0])
+    src = AnalyticAeroSource()
+    s = AeroSurrogate.from_source(src, n=20, tune=False, n_start=1)
+    factory = A.kriging_aero_factory(s)
+    prob = A.build_level_problem(lm, num_segments=2, aero_factory=factory, name="adaptive_one_iter")
+    comp = [c for c in prob.model.system_iter(recurse=True, typ=A.KrigingAeroComp)]
+    assert comp and all(c.options["surrogate"] is s for c in comp)
+    s0 = copy.deepcopy(s)
+    with A.blas_threads(1):
+        sol, hist = A.adaptive_sampling(prob, lm, s, src)
+    assert len(hist) == 2 and hist[-1].stop == "budget spent"
+    first = hist[0]
+    (new,) = first.new_samples
+    i = int(np.argmax(first.path.dense_eif["combined"]))
+    assert new["mach"] == pytest.approx(first.path.dense_mach[i], rel=1e-12)
+    assert new["alpha_deg"] == pytest.approx(first.path.dense_alpha[i] / C.DEG, rel=1e-12)
+    assert s.n_samples == 21 and src.n_evaluations == 21
+    # s' there dropped (it is now a sample) for both coefficients
+    x = ([new["mach"]], [new["alpha_deg"] * C.DEG])
+    for k in ("CD", "CL"):
+        before, after = s0.predict(*x)[k + "_std"][0][0], s.predict(*x)[k + "_std"][0][0]
+        assert before > 0.0 and after < 1e-3 * before
+    # the loop re-ran the SAME problem (the component reads the refitted surrogate)
+    assert hist[1].solution is sol and sol is not first.solution
+    assert prob.driver.iter_count > 0
+    prob.cleanup()
