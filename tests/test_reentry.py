@@ -1,0 +1,134 @@
+"""Reentry: the ECI glide ODE against the Dymos spherical implementation of Betts' shuttle, the mission
+files, the infeasibility report, and (slow) both of Betts' published optima on a coarse grid."""
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import openmdao.api as om
+import pytest
+
+from mdo_ascent import reentry
+from mdo_ascent.mission import MissionError, load_reentry_mission, reentry_mission_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+SHUTTLE = ROOT / "problems" / "shuttle_reentry.toml"
+HEAT_LIMITED = ROOT / "problems" / "shuttle_reentry_heat_limited.toml"
+# Betts, Practical Methods for Optimal Control (2nd ed.), sec. 6.1
+BETTS = {"free": (2008.59, 34.1412), "heat_limited": (2198.67, 30.6255)}
+
+
+def _spherical(r, v):
+    rm = np.sqrt(np.sum(r * r, axis=1))
+    vm = np.sqrt(np.sum(v * v, axis=1))
+    up = r / rm[:, None]
+    lat, lon = np.arcsin(up[:, 2]), np.arctan2(r[:, 1], r[:, 0])
+    east = np.stack([-np.sin(lon), np.cos(lon), 0 * lon], axis=1)
+    north = np.cross(up, east)
+    return {"rm": rm, "v": vm, "gamma": np.arcsin(np.sum(up * v, axis=1) / vm), "lat": lat, "lon": lon,
+            "psi": np.arctan2(np.sum(v * east, axis=1), np.sum(v * north, axis=1))}
+
+
+def test_ode_matches_dymos_spherical_shuttle():
+    """The ECI state rates, mapped to Betts' spherical states, equal the Dymos example's (non-rotating)."""
+    from dymos.examples.shuttle_reentry.shuttle_ode import ShuttleODE
+    m = load_reentry_mission(SHUTTLE)
+    g = reentry.automatic_guess(m, n=7)
+    nn = 7
+    p = om.Problem(name="test_reentry_ode_eci", reports=False)
+    p.model.add_subsystem("o", reentry.ReentryODE(num_nodes=nn, mission=m), promotes=["*"])
+    p.setup()
+    for k in ("r", "v", "alpha", "bank"):
+        p.set_val(k, g[k])
+    p.set_val("m", np.full(nn, m.vehicle.mass))
+    p.run_model()
+    r, v, a = g["r"], g["v"], p.get_val("v_dot")
+    s0 = _spherical(r, v)
+    dt = 1e-3                                   # rates of the spherical states by a tiny Euler step
+    s1 = _spherical(r + v * dt, v + a * dt)
+    q = om.Problem(name="test_reentry_ode_dymos", reports=False)
+    q.model.add_subsystem("o", ShuttleODE(num_nodes=nn), promotes=["*"])
+    q.setup()
+    q.set_val("h", s0["rm"] - m.planet.radius, units="m")
+    q.set_val("v", s0["v"], units="m/s")
+    for ours, theirs in (("gamma", "gamma"), ("lat", "theta"), ("psi", "psi")):
+        q.set_val(theirs, s0[ours])
+    q.set_val("alpha", g["alpha"], units="rad")
+    q.set_val("beta", g["bank"])
+    q.run_model()
+    np.testing.assert_allclose(np.sum(a * v, axis=1) / s0["v"], q.get_val("vdot", units="m/s**2"), rtol=1e-10)
+    for ours, theirs in (("gamma", "gammadot"), ("lat", "thetadot"), ("psi", "psidot"), ("lon", "phidot")):
+        np.testing.assert_allclose((s1[ours] - s0[ours]) / dt, q.get_val(theirs), rtol=2e-4, atol=1e-9)
+    np.testing.assert_allclose(p.get_val("heat_flux", units="Btu/ft**2/s"), q.get_val("q"), rtol=1e-10)
+    np.testing.assert_allclose(p.get_val("crossrange"), s0["lat"], atol=1e-14)
+    np.testing.assert_allclose(p.get_val("fpa_rel"), s0["gamma"], atol=1e-12)
+
+
+def test_mission_files_load_in_si():
+    m = load_reentry_mission(SHUTTLE)
+    assert m.type == "reentry" and m.objective.kind == "crossrange"
+    assert m.entry.altitude == pytest.approx(260000 * 0.3048, rel=1e-15)
+    assert m.entry.speed == pytest.approx(25600 * 0.3048, rel=1e-15)
+    assert m.terminal.flight_path_angle == pytest.approx(math.radians(-5.0))
+    assert m.vehicle.mass == pytest.approx(203000 * 4.4482216152605 / (32.174 * 0.3048), rel=1e-8)
+    assert m.constraints.max_heat_flux is None
+    h = load_reentry_mission(HEAT_LIMITED)
+    assert h.name == "shuttle_reentry_heat_limited"
+    assert h.constraints.max_heat_flux / reentry._W_PER_BTU_FT2_S == pytest.approx(70.0)
+    assert h.entry == m.entry and h.vehicle == m.vehicle
+
+
+def _shuttle_dict():
+    import tomllib
+    with open(SHUTTLE, "rb") as f:
+        return tomllib.load(f)
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda d: d["vehicle"].pop("cl_coeffs"), r"vehicle\.cl_coeffs: missing"),
+    (lambda d: d["entry"].update(altitude_m=1.0), r"entry\.altitude_ft: give altitude_m or altitude_ft, not both"),
+    (lambda d: d["objective"].update(kind="range"), r"objective\.kind"),
+    (lambda d: d["controls"].update(bank_min_deg=5.0), r"controls\.bank_min_deg"),
+    (lambda d: d["heating"].pop("qr_coeff") and d.setdefault("constraints", {}).update(max_q_kPa=1.0)
+     or d["constraints"].update(max_heat_flux_kW_m2=100.0), r"heating\.qr_coeff: missing"),
+])
+def test_bad_reentry_files(edit, match):
+    d = _shuttle_dict()
+    edit(d)
+    with pytest.raises(MissionError, match=match):
+        reentry_mission_from_dict(d, source="x.toml")
+
+
+def test_unreachable_terminal_condition_report():
+    """A glide cannot end faster than it entered: a clear report, no NLP run."""
+    m = load_reentry_mission(SHUTTLE)
+    m = dataclasses.replace(m, terminal=dataclasses.replace(m.terminal, speed=9000.0))
+    sol = reentry.solve(m)
+    assert not sol.converged and sol.nlp_iterations == 0
+    rep = sol.infeasibility
+    assert rep["verdict"] == "insufficient performance"
+    assert "glide only loses energy" in rep["reason"] and "speed 9000.0 m/s" in rep["reason"]
+
+
+def _check_betts(path, key, tol):
+    m = load_reentry_mission(path)
+    sol = reentry.solve(m, grids=[20])
+    assert sol.converged, sol.message
+    t_ref, cr_ref = BETTS[key]
+    assert sol.final_time == pytest.approx(t_ref, rel=tol)
+    assert sol.extra["crossrange_deg"] == pytest.approx(cr_ref, rel=tol)
+    assert sol.terminal["altitude_km"] == pytest.approx(24.384, abs=1e-4)
+    assert sol.terminal["speed_m_s"] == pytest.approx(762.0, abs=1e-3)
+    assert sol.terminal["fpa_deg"] == pytest.approx(-5.0, abs=1e-5)
+    return sol
+
+
+@pytest.mark.slow
+def test_betts_max_crossrange_coarse():
+    _check_betts(SHUTTLE, "free", 5e-3)
+
+
+@pytest.mark.slow
+def test_betts_heat_limited_coarse():
+    sol = _check_betts(HEAT_LIMITED, "heat_limited", 5e-3)
+    assert sol.extra["max_heat_flux"]["BTU/ft**2/s"] <= 70.0 * (1 + 1e-5)
