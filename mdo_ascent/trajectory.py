@@ -405,14 +405,17 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
 
 
 #: IPOPT settings of the trajectory (mission.optimizer.options override them). With L-BFGS the optimum is
-#: found early and the dual infeasibility then stalls for hundreds of iterations (measured-notes); the
-#: 'acceptable' exit is therefore: feasible to constr_viol_tol, complementary, and the objective changing
-#: by less than 1e-7 (relative) over 15 consecutive iterations, whatever the dual infeasibility.
+#: found early and the dual infeasibility then stalls, noisy, for hundreds of iterations (measured-notes);
+#: the 'acceptable' exit is therefore: the driver-scaled constraints satisfied to 10 tol (1e-5: 65 m in
+#: radius, 6e-4 deg in inclination), complementarity 1e-4, and the objective changing by less than 1e-6
+#: (relative; 0.01 kg on 1e4 kg) over 10 consecutive iterations, whatever the dual infeasibility.
+#: Measured: the seed two-stage vehicle (10 segments) stops after 358 iterations at 9921.985 kg with
+#: 185.0000 km, e 2e-14, where the default criteria ran 500 iterations without stopping.
 TRAJECTORY_IPOPT = {
     "acceptable_tol": 1e10,
     "acceptable_dual_inf_tol": 1e10,
-    "acceptable_obj_change_tol": 1e-7,
-    "acceptable_iter": 15,
+    "acceptable_obj_change_tol": 1e-6,
+    "acceptable_iter": 10,
     "acceptable_compl_inf_tol": 1e-4,
 }
 
@@ -427,7 +430,7 @@ def _make_driver(mission):
     if name == "ipopt":
         settings = dict(TRAJECTORY_IPOPT)
         settings.update({"max_iter": int(opt.max_iter), "tol": float(opt.tol), "print_level": int(opt.print_level),
-                         "acceptable_constr_viol_tol": float(opt.tol)})
+                         "acceptable_constr_viol_tol": 10.0 * float(opt.tol)})
         settings.update(opt.options)
         hessian = settings.pop("hessian", "limited-memory")     # a driver option, not an IPOPT one
         drv = make_driver("ipopt", opt_settings=settings, hessian=hessian)

@@ -166,3 +166,20 @@ def test_a_vehicle_that_cannot_fly_the_mission_gets_a_clear_report():
     assert inf["verdict"] == "insufficient performance"
     assert inf["max_violation"] > 0.0 and inf["worst_constraint"]
     assert inf["ideal_delta_v_m_s"] < inf["orbit_speed_m_s"]
+
+
+# ------------------------------------------------------------------------------------- seed two-stage
+def test_seed_two_stage_reaches_the_185_km_polar_orbit():
+    m = load_mission(PROBLEMS / "seed_two_stage.toml")
+    sol = T.solve(m, grids=[10], name="t_traj_seed", simulate=False)
+    assert sol.converged, sol.message
+    t = sol.terminal
+    assert t["altitude_km"] == pytest.approx(185.0, abs=0.1)
+    assert t["i_deg"] == pytest.approx(90.0, abs=0.01)
+    assert t["e"] < 1e-4
+    ts = sol.timeseries
+    assert ts["q_alpha"].max() <= m.constraints.max_q_alpha * (1 + 1e-4)
+    assert ts["a_axial"].max() <= m.constraints.max_axial_accel * (1 + 1e-4)
+    stage1 = ts["phase"] == "stage1"
+    assert ts["alpha"][stage1][-1] <= m.constraints.burnout_alpha_max["stage1"] + 1e-4
+    assert sol.phases[1].m_start == pytest.approx(48000.0)       # stage 1 dropped with what it did not burn
