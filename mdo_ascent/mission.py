@@ -159,6 +159,7 @@ class Constraints:
     burnout_alpha_max: dict = field(default_factory=dict)  # phase name -> rad
     w_zero_at_burnout: bool = False
     min_altitude: Optional[float] = 0.0         # m, path constraint h >= this (None: off)
+    vertical_liftoff: bool = True               # u(t0) along the local vertical (seed II.C)
     stability: list = field(default_factory=list)          # [Stability]
 
 
@@ -597,6 +598,7 @@ _CONSTRAINT_KEYS = (
     _f("max_heat_flux_kW_m2", "max_heat_flux", "a stagnation heat-flux limit in kW/m^2", 1e3,
        lo=0, lo_open=True),
     _b("w_zero_at_burnout", "w_zero_at_burnout", "true or false (control rate zero at burnouts)"),
+    _b("vertical_liftoff", "vertical_liftoff", "true or false (initial thrust direction along the local vertical)"),
 )
 _MIN_ALT = _f("min_altitude_m", "min_altitude", "a minimum altitude in m, or \"off\"", lo=-1e4,
               hi=1e6)
