@@ -464,6 +464,8 @@ class LadderResult:
     source: object
     wind: object                        # WindProfile used by the wind levels (or None)
     wall_time_s: float = 0.0
+    mission: object = None              # the mission (for the atmosphere figure)
+    truth: object = None                # exact aero functions (analytic source) for the surface figures
 
     @property
     def solution(self):
@@ -586,7 +588,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         results.append(res)
         if sol.converged or prev is None or not getattr(prev, "converged", True):
             prev, prev_name = sol, lv.name
-    out = LadderResult(results, surrogate, initial, source, wind, _time.perf_counter() - t_start)
+    out = LadderResult(results, surrogate, initial, source, wind, _time.perf_counter() - t_start,
+                       mission=mission, truth=_truth_of(source))
     final = out.solution
     final.extra["levels"] = [r.record() for r in results]
     final.extra["eif_history"] = [h.record() for r in results for h in r.eif_history]

@@ -101,6 +101,44 @@ def format_summary(summary, out_dir):
     return "\n".join(lines)
 
 
+def format_levels(summary):
+    """One line per fidelity level of a ladder run (summary.json ``levels``), or "" without a ladder."""
+    levels = summary.get("levels") or []
+    if not levels:
+        return ""
+    lines = [f"{'level':52s} {'final mass kg':>14s} {'conv':>5s} {'NLP it':>7s} {'wall s':>8s} {'aero':>5s}"]
+    for lv in levels:
+        lines.append(f"{str(lv.get('name'))[:52]:52s} {_num(lv.get('final_mass_kg'), '14.3f')} "
+                     f"{'yes' if lv.get('converged') else 'NO':>5s} {lv.get('nlp_iterations', 0):7d} "
+                     f"{_num(lv.get('wall_time_s'), '8.1f')} {lv.get('n_aero_samples', 0):5d}"
+                     + (f"   ({lv['note']})" if lv.get("note") else ""))
+    hist = summary.get("eif_history") or []
+    added = sum(len(h.get("new_samples") or []) for h in hist)
+    if hist:
+        lines.append(f"EIF adaptive sampling: {added} samples in {max(len(hist) - 1, 0)} iterations; "
+                     f"stop: {hist[-1].get('stop') or '-'}")
+    return "\n".join(lines)
+
+
+def parse_levels(text):
+    """--levels: 'all' (None), 'none' (no ladder: the mission's [physics] once), or a comma-separated
+    list of 1-based level numbers and/or level names."""
+    text = (text or "all").strip()
+    if text.lower() == "all":
+        return None
+    if text.lower() == "none":
+        return []
+    out = []
+    for item in text.split(","):
+        item = item.strip()
+        if not item:
+            continue
+        out.append(int(item) if item.isdigit() else item)
+    if not out:
+        raise argparse.ArgumentTypeError(f"expected level numbers or names, got {text!r}")
+    return out
+
+
 def format_infeasibility(report):
     """The 'cannot fly this mission' report."""
     lines = [f"verdict: {report.get('verdict')}",
@@ -152,10 +190,25 @@ def cmd_run(args):
     from . import trajectory            # after the mission check: a bad file fails fast
     out_dir = Path(args.out) if args.out else default_out_dir(mission.name)
 
+    levels = getattr(args, "levels", None)
+    ladder = bool(getattr(mission, "ladder", None)) and levels != []
     print(f"mdo-ascent: {mission.name}: optimizer {mission.optimizer.name}, "
-          f"{mission.grid.num_segments} segments per phase", flush=True)
+          f"{mission.grid.num_segments} segments per phase"
+          + (f", fidelity ladder ({'all' if levels is None else len(levels)} of {len(mission.ladder)} levels)"
+             if ladder else ""), flush=True)
     try:
-        solution = trajectory.solve(mission, progress=None if args.quiet else print_progress)
+        if ladder:
+            from . import adaptive
+            try:
+                adaptive.select_levels(mission, levels)
+            except ValueError as err:
+                _err(f"error: --levels: {_one_line(err)}")
+                return EXIT_BAD_INPUT
+            say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", flush=True))
+            solution = adaptive.run_ladder(mission, levels=levels, num_segments=args.segments,
+                                           progress=say).solution
+        else:
+            solution = trajectory.solve(mission, progress=None if args.quiet else print_progress)
     except Exception:  # noqa: BLE001 - report and exit 1, as a command should
         traceback.print_exc()
         _err("the optimisation raised an error; no results written")
@@ -166,7 +219,10 @@ def cmd_run(args):
     except Exception as err:  # noqa: BLE001
         _err(f"error: cannot write the results to {out_dir}: {type(err).__name__}: {_one_line(err)}")
         return EXIT_FAILED
-    print(format_summary(read_summary(out), out))
+    summary = read_summary(out)
+    print(format_summary(summary, out))
+    if format_levels(summary):
+        print(format_levels(summary))
     if solution.converged:
         return EXIT_OK
     report = solution.infeasibility or {}
@@ -197,6 +253,9 @@ def build_parser():
     run.add_argument("--segments", type=_positive_int, metavar="N",
                      help="segments in every phase (replaces the mission's per-phase segments and "
                           "mesh-refinement sequence)")
+    run.add_argument("--levels", type=parse_levels, default=None, metavar="LIST",
+                     help="fidelity-ladder levels to run, e.g. '1,2,5' or level names (default: all "
+                          "[[ladder]] levels of the mission; 'none': solve the mission's [physics] once)")
     run.add_argument("--no-n2", action="store_true", help="do not write the n2.html diagram")
     run.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress lines")
     run.set_defaults(func=cmd_run)

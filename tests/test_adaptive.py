@@ -192,3 +192,61 @@ def test_one_adaptive_iteration_samples_the_eif_maximum_on_the_same_problem(miss
     assert hist[1].solution is sol and sol is not first.solution
     assert prob.driver.iter_count > 0
     prob.cleanup()
+
+
+# ------------------------------------------------------------------------------------------------
+# The ladder
+# ------------------------------------------------------------------------------------------------
+
+def _two_level_mission(mission, max_iter, nseg):
+    """Level a: level 1 of the seed ladder; level b: + J2 and thrust at altitude (same surfaces)."""
+    a = dataclasses.replace(mission.ladder[0], name="a")
+    b = dataclasses.replace(a, name="b", gravity="j2", thrust_at_altitude=True)
+    opts = dict(mission.optimizer.options, acceptable_obj_change_tol=1e-5, acceptable_iter=10)
+    return dataclasses.replace(mission, ladder=[a, b], grid=dataclasses.replace(mission.grid, num_segments=nseg),
+                               optimizer=dataclasses.replace(mission.optimizer, max_iter=max_iter, options=opts))
+
+
+def test_ladder_records_and_warm_start_fast(mission):
+    """Mechanics on a 2-segment grid with a few iterations: records, shared surrogate, warm start."""
+    from mdo_ascent import trajectory as T
+    m = _two_level_mission(mission, max_iter=4, nseg=2)
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    res = A.run_ladder(m, surrogate=s, name="ladder_fast")
+    recs = res.solution.extra["levels"]
+    assert [r["name"] for r in recs] == ["a", "b"]
+    for r in recs:
+        assert set(r) >= {"final_mass_kg", "converged", "nlp_iterations", "wall_time_s", "n_aero_samples"}
+        assert r["n_aero_samples"] == 20 and r["nlp_iterations"] >= 1
+    assert recs[0]["guess"] == "automatic" and recs[1]["guess"] == "warm: a"
+    assert res.solution.extra["eif_history"] == [] and res.solution.figure_data is res
+    assert all(lv.initial_eif is not None for lv in res.levels)
+    # the warm start puts level a's optimum into level b's problem (same grid: same node values)
+    sol_a = res.levels[0].solution
+    lm = A.level_mission(m, m.ladder[1])
+    prob = A.build_level_problem(lm, num_segments=2, aero_factory=A.kriging_aero_factory(s), guess=sol_a,
+                                 name="ladder_fast_check")
+    for plan in T.plan_phases(lm):
+        ph = prob.model._get_subsystem(f"{T.TRAJ}.phases.{plan.pid}")
+        v = ph.get_val("states:v")
+        sel = np.asarray(sol_a.timeseries["phase"]) == plan.name
+        ts_v = np.asarray(sol_a.timeseries["v"])[sel]
+        assert_allclose(v[-1], ts_v[-1], rtol=1e-9)
+        assert_allclose(v[0], ts_v[0], rtol=1e-9)
+    prob.cleanup()
+
+
+@pytest.mark.slow
+def test_ladder_two_levels_converges_and_beats_cold(mission):
+    """A 2-level ladder on a coarse (6-segment) grid: both levels converge, and level b warm started from
+    level a needs fewer NLP iterations than level b cold from the automatic guess."""
+    m = _two_level_mission(mission, max_iter=500, nseg=6)
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=50, tune=False, n_start=1)
+    res = A.run_ladder(m, surrogate=s, name="ladder_slow")
+    a, b = res.solution.extra["levels"]
+    assert a["converged"] and b["converged"], (a, b)
+    cold = A.run_ladder(m, levels=["b"], surrogate=s, name="ladder_slow_cold")
+    (c,) = cold.solution.extra["levels"]
+    assert c["converged"]
+    assert b["nlp_iterations"] < c["nlp_iterations"]
+    assert b["final_mass_kg"] == pytest.approx(c["final_mass_kg"], rel=1e-3)

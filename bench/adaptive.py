@@ -1,0 +1,180 @@
+"""Benchmark of the seed's multi-fidelity claims (seed Secs. V-VI) on the seed two-stage case.
+
+    /work/venv/bin/python bench/adaptive.py [--segments N] [--batch B] [--budget N] [--no-cold] [--quick]
+                                            [--figures DIR] [--json FILE]
+
+Runs, on one grid (``--segments`` per phase, default 6):
+
+1. the whole ladder (levels 1-5 of problems/seed_two_stage.toml; level 5 = 50 LHS + 20 EIF samples);
+2. level-5 physics with the exact aero functions (seed eqs. 13-14: "truth"), warm started from level 4;
+3. level-5 physics on a 70-sample LHS surface (same seed), warm started from level 4;
+   (level 4 has the physics of level 5 on the initial 50-LHS surface: it is the "50 LHS" answer);
+4. level 5 cold: level-5 physics (50 LHS + 20 EIF) from the automatic guess (``--no-cold`` skips it).
+
+and prints two tables: the final-mass error of each surface against the truth (target of the seed:
+EIF error at most one third of the 70-LHS error), and the ladder's wall time and NLP iterations against
+the cold level 5 (target: no slower, and converging where cold may not). ``--quick`` uses untuned
+kernels and a 3-sample budget (a smoke run). BLAS is limited to one thread (see adaptive.blas_threads).
+"""
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")     # before NumPy: the Kriging solves are tiny
+
+import argparse                                         # noqa: E402
+import copy                                             # noqa: E402
+import dataclasses                                      # noqa: E402
+import json                                             # noqa: E402
+import time                                             # noqa: E402
+from pathlib import Path                                # noqa: E402
+
+from mdo_ascent import adaptive as A                    # noqa: E402
+from mdo_ascent import trajectory as T                  # noqa: E402
+from mdo_ascent.mission import load_mission             # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SEED = ROOT / "problems" / "seed_two_stage.toml"
+
+
+def say(msg):
+    print(f"  {msg}", flush=True)
+
+
+def solve_level(mission, level, *, nseg, surrogate=None, guess=None, wind=None, name):
+    """One level's physics on one problem; returns (Solution, seconds incl. build)."""
+    lm = A.level_mission(mission, level)
+    factory = A.kriging_aero_factory(surrogate) if level.aero == "kriging" else None
+    t0 = time.perf_counter()
+    prob = A.build_level_problem(lm, num_segments=nseg, aero_factory=factory, wind=wind if level.wind else None,
+                                 guess=guess, name=name)
+    ok, it, msg, secs = T.run_problem(prob)
+    sol = T.extract_solution(prob, lm, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
+    prob.cleanup()
+    return sol, time.perf_counter() - t0
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--segments", type=int, default=6)
+    ap.add_argument("--budget", type=int, default=None, help="adaptive budget (default: mission, 20)")
+    ap.add_argument("--batch", type=int, default=None, help="samples per adaptive iteration (default: mission)")
+    ap.add_argument("--max-iter", type=int, default=None, help="IPOPT max_iter (default: mission)")
+    ap.add_argument("--ipopt", default=None, help="JSON of IPOPT options added to the mission's optimizer.options")
+    ap.add_argument("--no-cold", action="store_true", help="skip the cold level-5 solve")
+    ap.add_argument("--quick", action="store_true", help="untuned kernels, budget 3 (smoke run)")
+    ap.add_argument("--figures", default=None, help="also draw the ladder figures into this directory")
+    ap.add_argument("--json", default=None, help="write the figures as JSON here")
+    args = ap.parse_args(argv)
+
+    mission = load_mission(SEED)
+    if args.quick:
+        mission.surrogates.aero.tune = False
+        mission.surrogates.wind.tune = False
+        mission.adaptive.budget = 3
+    if args.budget is not None:
+        mission.adaptive.budget = args.budget
+    if args.batch is not None:
+        mission.adaptive.batch = args.batch
+    if args.max_iter is not None:
+        mission.optimizer.max_iter = args.max_iter
+    if args.ipopt:
+        mission.optimizer.options.update(json.loads(args.ipopt))
+    print(f"seed case, {args.segments} segments per phase, optimizer {mission.optimizer.name} max_iter "
+          f"{mission.optimizer.max_iter} options {mission.optimizer.options}, budget {mission.adaptive.budget} "
+          f"batch {mission.adaptive.batch}", flush=True)
+    nseg = args.segments
+    levels = mission.ladder
+    top = levels[-1]
+    phys5 = dataclasses.replace(top, adaptive=False)
+    truth_level = dataclasses.replace(phys5, name="truth", aero="analytic")
+    out = {"segments": nseg, "budget": mission.adaptive.budget, "batch": mission.adaptive.batch,
+           "optimizer_options": dict(mission.optimizer.options), "max_iter": mission.optimizer.max_iter}
+
+    with A.blas_threads(1):
+        t0 = time.perf_counter()
+        source = A.aero_source(mission)
+        surr50 = A.initial_surrogate(mission, source)
+        t_surr = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        wind = A.wind_model(mission)
+        t_wind = time.perf_counter() - t0
+        print(f"surfaces: aero {t_surr:.1f} s ({surr50.settings}), wind {t_wind:.1f} s", flush=True)
+
+        print("== ladder, levels 1-5", flush=True)
+        ladder = A.run_ladder(mission, num_segments=nseg, surrogate=copy.deepcopy(surr50), source=source,
+                              wind=wind, progress=say, name="bench_ladder")
+        recs = ladder.solution.extra["levels"]
+        lv4 = ladder.levels[-2].solution
+        m_eif, m_50 = ladder.solution.final_mass, lv4.final_mass
+        n_eval = sum(len(h["new_samples"]) for h in ladder.solution.extra["eif_history"])
+
+        print("== truth: level-5 physics, exact aero (eqs. 13-14), warm from level 4", flush=True)
+        truth, t_truth = solve_level(mission, truth_level, nseg=nseg, guess=lv4, wind=wind, name="bench_truth")
+        say(f"truth: {'converged' if truth.converged else 'NOT converged'}, {truth.nlp_iterations} it, "
+            f"{t_truth:.1f} s, {truth.final_mass:.3f} kg")
+
+        print("== 70 LHS: level-5 physics on a 70-sample LHS surface, warm from level 4", flush=True)
+        surr70 = A.initial_surrogate(mission, A.aero_source(mission),
+                                     n=mission.surrogates.aero.initial_samples + mission.adaptive.budget)
+        s70, t70 = solve_level(mission, phys5, nseg=nseg, surrogate=surr70, guess=lv4, wind=wind,
+                               name="bench_lhs70")
+        say(f"70 LHS: {'converged' if s70.converged else 'NOT converged'}, {s70.nlp_iterations} it, "
+            f"{t70:.1f} s, {s70.final_mass:.3f} kg")
+
+        cold = None
+        if not args.no_cold:
+            print("== cold: level-5 physics + EIF from the automatic guess", flush=True)
+            cold = A.run_ladder(mission, levels=[len(levels)], num_segments=nseg, surrogate=copy.deepcopy(surr50),
+                                source=A.aero_source(mission), wind=wind, progress=say, name="bench_cold")
+
+    m_true = truth.final_mass
+    n0 = surr50.n_samples
+    rows = [(f"{n0} LHS + {n_eval} EIF (ladder level 5)", m_eif, ladder.solution.converged),
+            (f"{surr70.n_samples} LHS", s70.final_mass, s70.converged),
+            (f"{n0} LHS (ladder level 4)", m_50, lv4.converged)]
+    print()
+    print(f"Final mass vs the exact-aero optimum ({m_true:.3f} kg, {'converged' if truth.converged else 'NOT converged'})"
+          f", level-5 physics, {nseg} segments per phase")
+    print(f"| {'aero surfaces':34s} | {'final mass kg':>13s} | {'error kg':>9s} | conv |")
+    print(f"|{'-' * 36}|{'-' * 15}|{'-' * 11}|------|")
+    for label, m, ok in rows:
+        print(f"| {label:34s} | {m:13.3f} | {m - m_true:+9.3f} | {'yes' if ok else 'NO':4s} |")
+    e_eif, e_70 = abs(m_eif - m_true), abs(s70.final_mass - m_true)
+    ratio = e_eif / e_70 if e_70 > 0 else float("inf")
+    print(f"EIF error / 70-LHS error = {ratio:.3f} (target <= 1/3: {'met' if ratio <= 1 / 3 else 'NOT met'})")
+    out["mass"] = {"truth": m_true, "truth_converged": truth.converged, "eif": m_eif, "lhs70": s70.final_mass,
+                   "lhs50": m_50, "error_ratio_eif_over_lhs70": ratio, "eif_samples": n_eval}
+
+    print()
+    print("Ladder vs cold level 5")
+    print(f"| {'run':34s} | {'wall s':>8s} | {'NLP it':>7s} | {'final mass kg':>13s} | conv |")
+    print(f"|{'-' * 36}|{'-' * 10}|{'-' * 9}|{'-' * 15}|------|")
+    lad_it = sum(r["nlp_iterations"] for r in recs)
+    for r in recs:
+        print(f"|   {r['name'][:32]:32s} | {r['wall_time_s']:8.1f} | {r['nlp_iterations']:7d} | "
+              f"{r['final_mass_kg']:13.3f} | {'yes' if r['converged'] else 'NO':4s} |")
+    print(f"| {'ladder, levels 1-5':34s} | {ladder.wall_time_s:8.1f} | {lad_it:7d} | "
+          f"{ladder.solution.final_mass:13.3f} | {'yes' if ladder.solution.converged else 'NO':4s} |")
+    out["ladder"] = {"wall_time_s": ladder.wall_time_s, "nlp_iterations": lad_it, "levels": recs,
+                     "converged": ladder.solution.converged}
+    if cold is not None:
+        (c,) = cold.solution.extra["levels"]
+        print(f"| {'cold level 5 (automatic guess)':34s} | {cold.wall_time_s:8.1f} | {c['nlp_iterations']:7d} | "
+              f"{c['final_mass_kg']:13.3f} | {'yes' if c['converged'] else 'NO':4s} |")
+        print(f"ladder / cold wall time = {ladder.wall_time_s / cold.wall_time_s:.2f}, "
+              f"NLP iterations = {lad_it / max(c['nlp_iterations'], 1):.2f} (target: wall time <= 1)")
+        out["cold"] = {"wall_time_s": cold.wall_time_s, "nlp_iterations": c["nlp_iterations"],
+                       "converged": c["converged"], "final_mass_kg": c["final_mass_kg"]}
+    print(f"(surface fits outside these times: aero {t_surr:.1f} s, wind {t_wind:.1f} s; the ladder's time "
+          "includes neither, the cold run neither)")
+    out["eif_history"] = ladder.solution.extra["eif_history"]
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1, default=float))
+    if args.figures:
+        from mdo_ascent.plots import plot_all
+        for p in plot_all(ladder.solution, args.figures):
+            print("figure", p)
+    return out
+
+
+if __name__ == "__main__":
+    main()
