@@ -747,8 +747,11 @@ def _array_of_tables(ctx, d, path, required=False, expected="an array of tables"
     return value
 
 
-def load_mission(path) -> Mission:
-    """Read, validate and resolve a TOML mission file (MissionError naming the key on a bad value)."""
+def load_mission(path):
+    """Read, validate and resolve a TOML mission file (MissionError naming the key on a bad value).
+
+    Returns a `Mission` (ascent), or a `ReentryMission` when ``[mission] type = "reentry"``.
+    """
     path = os.fspath(path)
     try:
         with open(path, "rb") as fh:
@@ -759,6 +762,9 @@ def load_mission(path) -> Mission:
         raise MissionError(f"{path}: cannot read the mission file ({exc})") from None
     except _toml.TOMLDecodeError as exc:
         raise MissionError(f"{path}: not valid TOML: {exc}") from None
+    head = data.get("mission") if isinstance(data, dict) else None
+    if isinstance(head, dict) and head.get("type") == "reentry":
+        return reentry_mission_from_dict(data, source=path)     # docs/reentry.md
     return mission_from_dict(data, source=path)
 
 
