@@ -511,7 +511,16 @@ def blas_threads(n=1):
 
 def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, threads=1):
-    """See `_run_ladder` (this wrapper limits the BLAS threads to ``threads``, None: unchanged)."""
+    """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
+    level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
+
+    levels: subset (1-based indices or names; default all). num_segments: overrides every level's grid.
+    surrogate / source / wind: reuse given objects (default: `initial_surrogate`, `aero_source`,
+    `wind_model` of the mission, built once and shared by all levels). guess: warm start of the first
+    level (default automatic). threads: BLAS threads during the run (`blas_threads`; None: unchanged).
+    max_cycles: cap on the adaptive iterations. Returns a `LadderResult`; its ``solution.extra`` holds ``levels`` and
+    ``eif_history`` (JSON-ready records), its ``solution.figure_data`` the objects plots.py draws.
+    """
     if threads is None:
         return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
                            wind=wind, guess=guess, progress=progress, name=name,
@@ -524,15 +533,7 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
 
 def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                 guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None):
-    """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
-    level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
-
-    levels: subset (1-based indices or names; default all). num_segments: overrides every level's grid.
-    surrogate / source / wind: reuse given objects (default: `initial_surrogate`, `aero_source`,
-    `wind_model` of the mission, built once and shared by all levels). guess: warm start of the first
-    level (default automatic). Returns a `LadderResult`; its ``solution.extra`` holds ``levels`` and
-    ``eif_history`` (JSON-ready records), its ``solution.figure_data`` the objects plots.py draws.
-    """
+    """`run_ladder` without the BLAS thread limit."""
     say = progress or (lambda msg: None)
     t_start = _time.perf_counter()
     chosen = select_levels(mission, levels)

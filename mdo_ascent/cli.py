@@ -1,5 +1,9 @@
 """The ``mdo-ascent`` command (also ``python -m mdo_ascent``): a thin layer over mission, trajectory, results.
 
+A mission with ``[[ladder]]`` levels runs the fidelity ladder (``adaptive.run_ladder``: each level warm
+started from the previous one, EIF adaptive sampling at the adaptive levels) unless ``--levels none``;
+``--levels 1,2`` picks levels. summary.json then has ``levels`` and ``eif_history``.
+
 Exit codes of ``mdo-ascent run``:
 
 * 0: the optimisation converged;
@@ -259,7 +263,8 @@ def build_parser():
     run.add_argument("--no-n2", action="store_true", help="do not write the n2.html diagram")
     run.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress lines")
     run.set_defaults(func=cmd_run)
-    # later: sub.add_parser("launch-window", ...).set_defaults(func=cmd_launch_window)
+    from .launch_window import add_parser as _add_launch_window
+    _add_launch_window(sub)          # mdo-ascent launch-window (launch_window.cmd_launch_window)
     return parser
 
 

@@ -202,7 +202,8 @@ def _two_level_mission(mission, max_iter, nseg):
     """Level a: level 1 of the seed ladder; level b: + J2 and thrust at altitude (same surfaces)."""
     a = dataclasses.replace(mission.ladder[0], name="a")
     b = dataclasses.replace(a, name="b", gravity="j2", thrust_at_altitude=True)
-    opts = dict(mission.optimizer.options, acceptable_obj_change_tol=1e-5, acceptable_iter=10)
+    opts = dict(mission.optimizer.options, acceptable_obj_change_tol=1e-5, acceptable_iter=10,
+                acceptable_constr_viol_tol=1e-4)
     return dataclasses.replace(mission, ladder=[a, b], grid=dataclasses.replace(mission.grid, num_segments=nseg),
                                optimizer=dataclasses.replace(mission.optimizer, max_iter=max_iter, options=opts))
 
@@ -241,7 +242,8 @@ def test_ladder_two_levels_converges_and_beats_cold(mission):
     """A 2-level ladder on a coarse (6-segment) grid: both levels converge, and level b warm started from
     level a needs fewer NLP iterations than level b cold from the automatic guess."""
     m = _two_level_mission(mission, max_iter=500, nseg=6)
-    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=50, tune=False, n_start=1)
+    with A.blas_threads(1):
+        s = A.initial_surrogate(m)                      # the seed's 50 LHS, kernels tuned by SCVR (~20 s)
     res = A.run_ladder(m, surrogate=s, name="ladder_slow")
     a, b = res.solution.extra["levels"]
     assert a["converged"] and b["converged"], (a, b)
@@ -250,3 +252,20 @@ def test_ladder_two_levels_converges_and_beats_cold(mission):
     assert c["converged"]
     assert b["nlp_iterations"] < c["nlp_iterations"]
     assert b["final_mass_kg"] == pytest.approx(c["final_mass_kg"], rel=1e-3)
+
+
+def test_cli_levels_option_and_table():
+    from mdo_ascent import cli
+    assert cli.parse_levels("all") is None and cli.parse_levels("none") == []
+    assert cli.parse_levels("1, 2,5") == [1, 2, 5] and cli.parse_levels("2 + wind,4") == ["2 + wind", 4]
+    args = cli.build_parser().parse_args(["run", "m.toml", "--levels", "1,3"])
+    assert args.levels == [1, 3]
+    text = cli.format_levels({"levels": [
+        {"name": "1 spherical", "final_mass_kg": 8751.4, "converged": True, "nlp_iterations": 96,
+         "wall_time_s": 30.0, "n_aero_samples": 50},
+        {"name": "4 + J2", "final_mass_kg": 8700.0, "converged": False, "nlp_iterations": 300,
+         "wall_time_s": 90.0, "n_aero_samples": 50, "note": "stability not applied"}],
+        "eif_history": [{"new_samples": [{}, {}]}, {"new_samples": [], "stop": "budget spent"}]})
+    assert "8751.400" in text and "NO" in text and "stability not applied" in text
+    assert "2 samples in 1 iterations; stop: budget spent" in text
+    assert cli.format_levels({}) == ""
