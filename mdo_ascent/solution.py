@@ -33,3 +33,6 @@ class Solution:
     #  "max_violation": float, "worst_constraint": str, "details": [...]}
     infeasibility: Optional[dict] = None
     extra: dict = field(default_factory=dict)          # anything else worth keeping (grid history, ...)
+    # Live objects the figures of a fidelity-ladder run are drawn from (adaptive.run_ladder); not written
+    # to summary.json. None for a single solve.
+    figure_data: Optional[dict] = None
