@@ -1167,6 +1167,7 @@ _FT, _FT_S, _FT2, _SLUG, _SLUG_FT3, _FT3_S2, _BTU = (
     _uc(u) for u in ("ft", "ft/s", "ft**2", "slug", "slug/ft**3", "ft**3/s**2", "Btu/ft**2/s"))
 
 REENTRY_OBJECTIVES = ("crossrange", "downrange", "latitude", "heat_load")
+REENTRY_STATES = ("spherical", "eci")    # [model] states: the reentry ODE's state variables
 REENTRY_PHASE = "entry"             # the one phase of a reentry (name used by [grid] segments)
 
 
@@ -1264,6 +1265,7 @@ class ReentryMission:
     grid: Grid = field(default_factory=Grid)
     optimizer: Optimizer = field(default_factory=Optimizer)
     source: Optional[str] = None
+    states: str = "spherical"           # [model] states: "spherical" (h, lon, lat, v, gamma, psi) | "eci" (r, v)
 
     @property
     def phase_names(self) -> list:
@@ -1335,8 +1337,10 @@ _ENTRY_GUESS_KEYS = (
     _f("crossrange_deg", "crossrange", "a guessed final crossrange in deg", _DEG, -90, 90),
     _f("downrange_deg", "downrange", "a guessed final downrange in deg", _DEG, 0, 360, lo_open=True),
 )
+_RE_MODEL_KEYS = (_c("states", "states", "the reentry state variables", REENTRY_STATES),)
 _RE_TOP_KEYS = ("mission", "planet", "physics", "atmosphere", "msis", "entry", "terminal", "vehicle",
-                "heating", "controls", "objective", "constraints", "time", "guess", "grid", "optimizer")
+                "heating", "controls", "objective", "constraints", "time", "guess", "grid", "optimizer",
+                "model")
 
 
 def _read_coeffs(ctx, path, value, required):
@@ -1493,10 +1497,11 @@ def reentry_mission_from_dict(d: dict, source: Optional[str] = None) -> ReentryM
     guess = EntryGuess(**out)
     grid = _read_grid(ctx, _subtable(ctx, d, "grid"), [REENTRY_PHASE])
     optimizer = _read_optimizer(ctx, _subtable(ctx, d, "optimizer"))
+    model = _table(ctx, _subtable(ctx, d, "model"), "model", _RE_MODEL_KEYS)
     return ReentryMission(entry=entry, terminal=terminal, vehicle=vehicle, heating=heating, planet=planet,
                           physics=physics, atmosphere=atmosphere, msis=msis, controls=controls,
                           objective=objective, constraints=constraints, time=time, guess=guess, grid=grid,
-                          optimizer=optimizer, source=source, **head)
+                          optimizer=optimizer, source=source, **model, **head)
 
 
 def is_reentry_file(path) -> bool:

@@ -31,8 +31,9 @@ from openmdao.utils.units import unit_conversion
 
 from .components.airflow import RelativeAirflowComp
 from .components.atmosphere import ExponentialAtmosphereComp, MSISAtmosphereComp
-from .components.entry import (BankLiftComp, BettsHeatingComp, GlideEOMComp, LoadFactorComp,
-                               PolynomialAeroComp, RangeComp, range_angles)
+from .components.entry import (AirdataComp, BankLiftComp, BettsHeatingComp, GlideEOMComp,
+                               GreatCircleRangeComp, LoadFactorComp, PolynomialAeroComp, RangeComp,
+                               SphericalGlideEOMComp, range_angles)
 from .components.geometry import AltitudeComp
 from .components.gravity import GravityComp
 from .components.wind import WindComp
@@ -46,6 +47,10 @@ PHASE = REENTRY_PHASE
 #: ODE outputs added to the timeseries (states r, v and controls alpha, bank come by themselves).
 TIMESERIES_OUTPUTS = ("h", "airspeed", "fpa_rel", "q", "mach", "rho", "CL", "CD", "heat_flux", "load_factor",
                       "crossrange", "downrange", "lat", "lon", "v_rel")
+
+#: the same for the spherical formulation (states h, lon, lat, v, gamma, psi come by themselves).
+SPHERICAL_TIMESERIES_OUTPUTS = ("q", "mach", "rho", "CL", "CD", "heat_flux", "load_factor", "crossrange",
+                                "downrange")
 
 BTU_FT2_S = "Btu/ft**2/s"
 _W_PER_BTU_FT2_S = unit_conversion(BTU_FT2_S, "W/m**2")[0]
@@ -73,18 +78,8 @@ class ReentryODE(om.Group):
             raise ValueError(f"ReentryODE: physics.gravity must be 'spherical' or 'j2', got {ph.gravity!r}")
         self.add_subsystem("altitude", AltitudeComp(num_nodes=nn, radius=pl.radius),
                            promotes_inputs=["r"], promotes_outputs=["h"])
-        if ph.atmosphere == "exponential":
-            at = ms.atmosphere
-            atmos = ExponentialAtmosphereComp(num_nodes=nn, rho0=at.rho0, p0=at.p0, scale_height=at.scale_height)
-        elif ph.atmosphere == "msis":
-            e, mo = ms.entry, ms.msis
-            atmos = MSISAtmosphereComp(num_nodes=nn, latitude_deg=math.degrees(e.latitude),
-                                       longitude_deg=math.degrees(e.longitude), date=mo.date, f107=mo.f107,
-                                       f107a=mo.f107a, ap=mo.ap)
-        else:
-            raise ValueError(f"ReentryODE: physics.atmosphere must be 'exponential' or 'msis', "
-                             f"got {ph.atmosphere!r}")
-        self.add_subsystem("atmosphere", atmos, promotes_inputs=["h"], promotes_outputs=["rho", "sos"])
+        self.add_subsystem("atmosphere", _atmosphere_comp(ms, nn), promotes_inputs=["h"],
+                           promotes_outputs=["rho", "sos"])
         self.add_subsystem("gravity", GravityComp(num_nodes=nn, model=ph.gravity, mu=pl.mu, radius=pl.radius,
                                                   j2=pl.j2),
                            promotes_inputs=["r"], promotes_outputs=["g"])
@@ -113,6 +108,68 @@ class ReentryODE(om.Group):
         self.add_subsystem("eom", GlideEOMComp(num_nodes=nn, reference_area=veh.reference_area),
                            promotes_inputs=["v", "m", "CD", "CL", "q", "d", "l", "g"],
                            promotes_outputs=["r_dot", "v_dot"])
+
+
+def _atmosphere_comp(ms, nn):
+    ph = ms.physics
+    if ph.atmosphere == "exponential":
+        at = ms.atmosphere
+        return ExponentialAtmosphereComp(num_nodes=nn, rho0=at.rho0, p0=at.p0, scale_height=at.scale_height)
+    if ph.atmosphere == "msis":
+        e, mo = ms.entry, ms.msis
+        return MSISAtmosphereComp(num_nodes=nn, latitude_deg=math.degrees(e.latitude),
+                                  longitude_deg=math.degrees(e.longitude), date=mo.date, f107=mo.f107,
+                                  f107a=mo.f107a, ap=mo.ap)
+    raise ValueError(f"physics.atmosphere must be 'exponential' or 'msis', got {ph.atmosphere!r}")
+
+
+#: states of the spherical formulation: name -> (units, rate source)
+SPHERICAL_STATES = {"h": ("m", "h_dot"), "lon": ("rad", "lon_dot"), "lat": ("rad", "lat_dot"),
+                    "v": ("m/s", "v_dot"), "gamma": ("rad", "gamma_dot"), "psi": ("rad", "psi_dot")}
+
+
+class ReentrySphericalODE(om.Group):
+    """Unpowered 3-DOF entry dynamics in Earth-fixed spherical states (``[model] states = "spherical"``):
+    altitude h, longitude lon, latitude lat, relative speed v, flight-path angle gamma and heading psi
+    (`components.entry.SphericalGlideEOMComp`: Betts' equations, plus Vinh's rotation terms when the planet
+    rotates), alpha and bank as inputs. Spherical (inverse-square) gravity only; no wind, so the airspeed is
+    v. Outputs: rho, sos, q, mach, CL, CD, heat_flux (with a heating model), load_factor, downrange,
+    crossrange and the six state rates h_dot, lon_dot, lat_dot, v_dot, gamma_dot, psi_dot.
+    """
+
+    def initialize(self):
+        self.options.declare("num_nodes", types=int, desc="number of nodes")
+        self.options.declare("mission", types=ReentryMission, desc="the reentry mission (planet, physics, vehicle)")
+
+    def setup(self):
+        nn = self.options["num_nodes"]
+        ms = self.options["mission"]
+        pl, veh, e = ms.planet, ms.vehicle, ms.entry
+        if ms.physics.gravity != "spherical":
+            raise ValueError("ReentrySphericalODE: physics.gravity must be 'spherical' with [model] states = "
+                             f"'spherical' (got {ms.physics.gravity!r}; use states = 'eci' for J2)")
+        self.add_subsystem("atmosphere", _atmosphere_comp(ms, nn), promotes_inputs=["h"],
+                           promotes_outputs=["rho", "sos"])
+        self.add_subsystem("airdata", AirdataComp(num_nodes=nn), promotes_inputs=["rho", "v", "sos"],
+                           promotes_outputs=["q", "mach"])
+        self.add_subsystem("aero", PolynomialAeroComp(num_nodes=nn, cl_coeffs=veh.cl_coeffs, cd_coeffs=veh.cd_coeffs),
+                           promotes_inputs=["alpha"], promotes_outputs=["CL", "CD"])
+        ht = ms.heating
+        if has_heating(ms):
+            self.add_subsystem("heating", BettsHeatingComp(num_nodes=nn, qa_coeffs=ht.qa_coeffs, qr_coeff=ht.qr_coeff,
+                                                           v_exponent=ht.v_exponent, v_ref=ht.v_ref_ft_s),
+                               promotes_inputs=["rho", ("airspeed", "v"), "alpha"], promotes_outputs=["heat_flux"])
+        self.add_subsystem("loads", LoadFactorComp(num_nodes=nn, reference_area=veh.reference_area),
+                           promotes_inputs=["CD", "CL", "q", "m"], promotes_outputs=["load_factor"])
+        self.add_subsystem("range", GreatCircleRangeComp(num_nodes=nn, lat0=e.latitude, lon0=e.longitude,
+                                                         heading0=e.heading),
+                           promotes_inputs=["lat", "lon"], promotes_outputs=["downrange", "crossrange"])
+        self.add_subsystem("eom", SphericalGlideEOMComp(num_nodes=nn, reference_area=veh.reference_area,
+                                                        radius=pl.radius, mu=pl.mu, omega=pl.omega),
+                           promotes_inputs=["h", "v", "gamma", "psi", "lat", "q", "CL", "CD", "bank", "m"],
+                           promotes_outputs=list(SPHERICAL_STATES[k][1] for k in SPHERICAL_STATES))
+        self.set_input_defaults("h", val=np.full(nn, e.altitude), units="m")
+        self.set_input_defaults("v", val=np.full(nn, e.speed), units="m/s")
 
 
 def has_heating(mission):
@@ -145,6 +202,45 @@ def entry_state(mission):
     return r0, v_rel + np.cross([0.0, 0.0, pl.omega], r0)
 
 
+def _rot_z(angle, x):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack([c * x[:, 0] - s * x[:, 1], s * x[:, 0] + c * x[:, 1], x[:, 2]], axis=1)
+
+
+def eci_to_spherical(mission, t, r, v):
+    """Earth-fixed spherical states (h, lon, lat, v, gamma, psi; a dict of (n,) arrays, SI and rad) of ECI
+    positions and velocities (n, 3) at times t (s): the Earth-fixed frame is ECI rotated by -omega t; v, gamma
+    and psi are those of the velocity relative to the surface. Longitude and heading are unwrapped."""
+    pl = mission.planet
+    t, r, v = np.asarray(t, float), np.asarray(r, float), np.asarray(v, float)
+    rel = v - np.cross(np.array([0.0, 0.0, pl.omega]), r)
+    r_ef, v_ef = _rot_z(-pl.omega * t, r), _rot_z(-pl.omega * t, rel)
+    rm = np.sqrt(np.sum(r_ef * r_ef, axis=1))
+    lat = np.arcsin(r_ef[:, 2] / rm)
+    lon = np.unwrap(np.arctan2(r_ef[:, 1], r_ef[:, 0]))
+    east = np.stack([-np.sin(lon), np.cos(lon), 0.0 * lon], axis=1)
+    north = np.stack([-np.sin(lat) * np.cos(lon), -np.sin(lat) * np.sin(lon), np.cos(lat)], axis=1)
+    vm = np.sqrt(np.sum(v_ef * v_ef, axis=1))
+    gamma = np.arcsin(np.sum(v_ef * r_ef, axis=1) / (rm * vm))
+    psi = np.unwrap(np.arctan2(np.sum(v_ef * east, axis=1), np.sum(v_ef * north, axis=1)))
+    return {"h": rm - pl.radius, "lon": lon, "lat": lat, "v": vm, "gamma": gamma, "psi": psi}
+
+
+def spherical_to_eci(mission, t, h, lon, lat, v, gamma, psi):
+    """ECI (r, v) (n, 3) of Earth-fixed spherical states at times t (the inverse of `eci_to_spherical`)."""
+    pl = mission.planet
+    t = np.asarray(t, float)
+    cl, sl, cn, sn = np.cos(lat), np.sin(lat), np.cos(lon), np.sin(lon)
+    up = np.stack([cl * cn, cl * sn, sl], axis=1)
+    east = np.stack([-sn, cn, 0.0 * cn], axis=1)
+    north = np.stack([-sl * cn, -sl * sn, cl], axis=1)
+    v_ef = (np.asarray(v)[:, None] * (np.cos(gamma)[:, None] * (np.sin(psi)[:, None] * east
+                                                                + np.cos(psi)[:, None] * north)
+                                      + np.sin(gamma)[:, None] * up))
+    r = _rot_z(pl.omega * t, (pl.radius + np.asarray(h))[:, None] * up)
+    return r, _rot_z(pl.omega * t, v_ef) + np.cross(np.array([0.0, 0.0, pl.omega]), r)
+
+
 def specific_energy(mission, altitude, speed):
     """Specific mechanical energy v**2/2 - mu/r (J/kg) at an altitude and speed (spherical gravity)."""
     r = mission.planet.radius + altitude
@@ -175,11 +271,38 @@ def unreachable_terminal(mission):
 
 # ----------------------------------------------------------------------------------------------------------
 # scaling and building
+def is_spherical(mission):
+    return getattr(mission, "states", "spherical") == "spherical"
+
+
 def scales(mission):
-    e = mission.entry
+    """Scaling references (SI). ECI: r, v refs and defect refs. Spherical (as Dymos' shuttle example, in
+    SI): altitude ref0/ref the terminal and entry altitudes with a defect ref of 1/300 of the entry altitude
+    (about 1000 ft for the shuttle), speed ref0/ref the terminal and entry speeds, angles 1 rad, duration ref
+    a tenth of the guessed duration, objective ref 0.01 rad."""
+    e, tm = mission.entry, mission.terminal
+    if is_spherical(mission):
+        h_lo = tm.altitude if tm.altitude is not None and tm.altitude < e.altitude else 0.0
+        v_lo = tm.speed if tm.speed is not None and tm.speed < e.speed else 0.0
+        return {"h0": h_lo, "h": e.altitude, "h_defect": e.altitude / 300.0, "v0": v_lo, "v": e.speed,
+                "t": mission.time.duration_guess / 10.0, "objective": 0.01}
     return {"r": mission.planet.radius, "v": 10.0 ** math.floor(math.log10(e.speed)),
             "t": 10.0 ** math.floor(math.log10(mission.time.duration_guess)),
             "r_defect": 1.0e4, "v_defect": 10.0}
+
+
+def _add_spherical_states(phase, mission, sc):
+    """States h, lon, lat, v, gamma, psi: initial values fixed at the entry, the terminal altitude, speed and
+    flight-path angle fixed at the end when given (Dymos fix_final: no boundary constraint needed)."""
+    tm = mission.terminal
+    final = {"h": tm.altitude, "v": tm.speed, "gamma": tm.flight_path_angle}
+    lim = 89.0 * math.pi / 180.0
+    opts = {"h": dict(ref0=sc["h0"], ref=sc["h"], defect_ref=sc["h_defect"], lower=0.0),
+            "v": dict(ref0=sc["v0"], ref=sc["v"], lower=0.05 * min(mission.entry.speed, tm.speed or math.inf)),
+            "gamma": dict(lower=-lim, upper=lim), "lat": dict(lower=-lim, upper=lim), "lon": {}, "psi": {}}
+    for name, (units, rate) in SPHERICAL_STATES.items():
+        phase.add_state(name, units=units, rate_source=rate, targets=[name],
+                        fix_initial=True, fix_final=final.get(name) is not None, **opts[name])
 
 
 def _transcription(grid, nseg):
@@ -194,6 +317,10 @@ def _transcription(grid, nseg):
     raise ValueError(f"grid.transcription must be radau, gauss-lobatto or birkhoff, got {grid.transcription!r}")
 
 
+#: IPOPT options used for ``states = "eci"`` when the file gives none (docs/reentry.md: with IPOPT's L-BFGS
+#: Hessian the ECI formulation never converged; the exact Hessian with a monotone barrier does).
+ECI_IPOPT_OPTIONS = {"hessian": "fd-colored", "mu_strategy": "monotone", "mu_init": 0.01}
+
 _OBJECTIVE_REFS = {"crossrange": -1.0, "downrange": -1.0, "latitude": -1.0}   # rad: maximise
 
 
@@ -201,6 +328,8 @@ def _make_driver(mission):
     opt = mission.optimizer
     if opt.name.lower() == "ipopt":
         settings = {"max_iter": int(opt.max_iter), "tol": float(opt.tol), "print_level": int(opt.print_level)}
+        if not is_spherical(mission) and not opt.options:
+            settings.update(ECI_IPOPT_OPTIONS)     # measured: L-BFGS does not converge in ECI states
         settings.update(opt.options)
         hessian = settings.pop("hessian", None)        # a driver option, not an IPOPT one
         drv = make_driver("ipopt", opt_settings=settings)
@@ -227,16 +356,20 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, driver=T
     pname = name or f"reentry_{mission.name}_{nseg}seg_{int(_time.time() * 1e3) % 100000}"
     prob = om.Problem(name=pname, reports=False)
     traj = prob.model.add_subsystem(TRAJ, dm.Trajectory())
-    phase = dm.Phase(ode_class=ReentryODE, ode_init_kwargs={"mission": mission},
+    spherical = is_spherical(mission)
+    phase = dm.Phase(ode_class=ReentrySphericalODE if spherical else ReentryODE, ode_init_kwargs={"mission": mission},
                      transcription=_transcription(mission.grid, nseg))
     traj.add_phase(PHASE, phase)
     phase.set_time_options(fix_initial=True, initial_val=0.0, units="s", duration_ref=sc["t"],
                            duration_bounds=(mission.time.duration_min, mission.time.duration_max),
-                           targets=["time"])
-    phase.add_state("r", shape=(3,), units="m", rate_source="r_dot", targets=["r"], fix_initial=True,
-                    ref=sc["r"], defect_ref=sc["r_defect"])
-    phase.add_state("v", shape=(3,), units="m/s", rate_source="v_dot", targets=["v"], fix_initial=True,
-                    ref=sc["v"], defect_ref=sc["v_defect"])
+                           targets=[] if spherical else ["time"])
+    if spherical:
+        _add_spherical_states(phase, mission, sc)
+    else:
+        phase.add_state("r", shape=(3,), units="m", rate_source="r_dot", targets=["r"], fix_initial=True,
+                        ref=sc["r"], defect_ref=sc["r_defect"])
+        phase.add_state("v", shape=(3,), units="m/s", rate_source="v_dot", targets=["v"], fix_initial=True,
+                        ref=sc["v"], defect_ref=sc["v_defect"])
     if mission.objective.kind == "heat_load":
         q_ref = 1.0e6 * sc["t"] / 10.0
         phase.add_state("heat_load", units="J/m**2", rate_source="heat_flux", fix_initial=True,
@@ -247,12 +380,13 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, driver=T
                       ref=1.0, continuity=True, rate_continuity=True)
     phase.add_parameter("m", units="kg", val=mission.vehicle.mass, opt=False, targets=["m"], static_target=False)
 
-    if tm.altitude is not None:
-        phase.add_boundary_constraint("h", loc="final", equals=tm.altitude, units="m", ref=1.0e4)
-    if tm.speed is not None:
-        phase.add_boundary_constraint("airspeed", loc="final", equals=tm.speed, units="m/s", ref=1.0e3)
-    if tm.flight_path_angle is not None:
-        phase.add_boundary_constraint("fpa_rel", loc="final", equals=tm.flight_path_angle, units="rad", ref=0.1)
+    if not spherical:          # spherical: the terminal states are fixed (fix_final), see _add_spherical_states
+        if tm.altitude is not None:
+            phase.add_boundary_constraint("h", loc="final", equals=tm.altitude, units="m", ref=1.0e4)
+        if tm.speed is not None:
+            phase.add_boundary_constraint("airspeed", loc="final", equals=tm.speed, units="m/s", ref=1.0e3)
+        if tm.flight_path_angle is not None:
+            phase.add_boundary_constraint("fpa_rel", loc="final", equals=tm.flight_path_angle, units="rad", ref=0.1)
 
     if cons.max_heat_flux is not None:
         lim = cons.max_heat_flux / _W_PER_BTU_FT2_S
@@ -264,7 +398,7 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, driver=T
     if cons.min_altitude is not None:
         phase.add_path_constraint("h", lower=cons.min_altitude, units="m", ref=1.0e4)
 
-    for out in TIMESERIES_OUTPUTS:
+    for out in (SPHERICAL_TIMESERIES_OUTPUTS if spherical else TIMESERIES_OUTPUTS):
         if out == "heat_flux" and not heat:
             continue
         phase.add_timeseries_output(out)
@@ -273,7 +407,8 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, driver=T
     if kind == "heat_load":
         phase.add_objective("heat_load", loc="final", ref=q_ref)
     else:
-        phase.add_objective(kind if kind != "latitude" else "lat", loc="final", ref=_OBJECTIVE_REFS[kind])
+        phase.add_objective(kind if kind != "latitude" else "lat", loc="final",
+                            ref=_OBJECTIVE_REFS[kind] * (sc["objective"] if spherical else 1.0))
 
     if driver:
         prob.driver = _make_driver(mission)
@@ -415,19 +550,46 @@ def simulated_guess(mission, n=201):
     return ts
 
 
+def _set_spherical_states(phase, mission, ts, tt):
+    """The spherical states of a timeseries (its own h, lon, lat, airspeed, fpa_rel, psi, or converted from
+    its ECI r, v), with the entry values at the start and the fixed terminal values at the end."""
+    if "psi" in ts:
+        sph = {"h": ts["h"], "lon": ts["lon"], "lat": ts["lat"], "v": ts["airspeed"], "gamma": ts["fpa_rel"],
+               "psi": ts["psi"]}
+    else:
+        sph = eci_to_spherical(mission, ts["time"], ts["r"], ts["v"])
+    sph = {k: np.array(v, float) for k, v in sph.items()}
+    e, tm = mission.entry, mission.terminal
+    for k, v0 in (("h", e.altitude), ("lon", e.longitude), ("lat", e.latitude), ("v", e.speed),
+                  ("gamma", e.flight_path_angle), ("psi", e.heading)):
+        sph[k] += (v0 - sph[k][0]) if k in ("lon", "psi") else 0.0     # unwrapped angles: shift by 2 pi k
+        sph[k][0] = v0
+    for k, vf in (("h", tm.altitude), ("v", tm.speed), ("gamma", tm.flight_path_angle)):
+        if vf is not None:
+            sph[k][-1] = vf
+    for k, (units, _) in SPHERICAL_STATES.items():
+        phase.set_state_val(k, sph[k], time_vals=tt, units=units)
+
+
 def set_initial_guess(prob, mission, guess=None):
     """Write the automatic guess (`simulated_guess`), or a warm start (a `Solution` or its timeseries dict),
     into a set-up problem."""
-    ts = simulated_guess(mission) if guess is None else (guess.timeseries if isinstance(guess, Solution) else guess)
+    if guess is None:       # measured: the flown glide is the better start in ECI, the interpolation in spherical
+        ts = automatic_guess(mission) if is_spherical(mission) else simulated_guess(mission)
+    else:
+        ts = guess.timeseries if isinstance(guess, Solution) else guess
     phase = _phase(prob)
     t = np.asarray(ts["time"], float)
     dur = float(np.clip(t[-1] - t[0], mission.time.duration_min, mission.time.duration_max))
     tt = (t - t[0]) * (dur / (t[-1] - t[0]))
     phase.set_time_val(initial=0.0, duration=dur, units="s")
-    r, v = np.array(ts["r"], float), np.array(ts["v"], float)
-    r[0], v[0] = entry_state(mission)
-    phase.set_state_val("r", r, time_vals=tt, units="m")
-    phase.set_state_val("v", v, time_vals=tt, units="m/s")
+    if is_spherical(mission):
+        _set_spherical_states(phase, mission, ts, tt)
+    else:
+        r, v = np.array(ts["r"], float), np.array(ts["v"], float)
+        r[0], v[0] = entry_state(mission)
+        phase.set_state_val("r", r, time_vals=tt, units="m")
+        phase.set_state_val("v", v, time_vals=tt, units="m/s")
     if mission.objective.kind == "heat_load":
         hl = np.asarray(ts["heat_load"], float) if "heat_load" in ts else np.zeros_like(tt)
         phase.set_state_val("heat_load", hl, time_vals=tt, units="J/m**2")
@@ -441,7 +603,29 @@ def _get(prob, var, units=None):
     return prob.get_val(f"{TRAJ}.{PHASE}.timeseries.{var}", units=units)
 
 
+def _series_spherical(prob, mission):
+    ts = {"time": _get(prob, "time", "s").ravel()}
+    ts["phase"] = np.array([PHASE] * ts["time"].size, dtype=object)
+    for var, units in (("h", "m"), ("lon", "rad"), ("lat", "rad"), ("psi", "rad"), ("alpha", "rad"), ("bank", "rad"),
+                       ("q", "Pa"), ("mach", None), ("rho", "kg/m**3"), ("CL", None), ("CD", None),
+                       ("load_factor", None), ("crossrange", "rad"), ("downrange", "rad")):
+        ts[var] = _get(prob, var, units).ravel()
+    ts["airspeed"] = _get(prob, "v", "m/s").ravel()
+    ts["fpa_rel"] = _get(prob, "gamma", "rad").ravel()
+    ts["r"], ts["v"] = spherical_to_eci(mission, ts["time"], ts["h"], ts["lon"], ts["lat"], ts["airspeed"],
+                                        ts["fpa_rel"], ts["psi"])
+    ts["v_rel"] = np.cross(np.array([0.0, 0.0, mission.planet.omega]), ts["r"]) - ts["v"]
+    if has_heating(mission):
+        ts["heat_flux"] = _get(prob, "heat_flux", "W/m**2").ravel()
+    if mission.objective.kind == "heat_load":
+        ts["heat_load"] = _get(prob, "heat_load", "J/m**2").ravel()
+    ts["m"] = np.full(ts["time"].size, mission.vehicle.mass)
+    return ts
+
+
 def _series(prob, mission):
+    if is_spherical(mission):
+        return _series_spherical(prob, mission)
     ts = {"time": _get(prob, "time", "s").ravel()}
     ts["phase"] = np.array([PHASE] * ts["time"].size, dtype=object)
     for var, units in (("r", "m"), ("v", "m/s"), ("alpha", "rad"), ("bank", "rad"), ("v_rel", "m/s")):

@@ -1,5 +1,6 @@
-"""Reentry: the ECI glide ODE against the Dymos spherical implementation of Betts' shuttle, the mission
-files, the infeasibility report, and (slow) both of Betts' published optima on a coarse grid."""
+"""Reentry: the ECI glide ODE against the Dymos spherical implementation of Betts' shuttle, the spherical-state
+ODE against the ECI one on a rotating Earth, the mission files, the infeasibility report, both of Betts'
+published optima on a coarse grid (spherical states, seconds), and (slow) the fine grid and the ECI states."""
 import dataclasses
 import math
 from pathlib import Path
@@ -64,6 +65,62 @@ def test_ode_matches_dymos_spherical_shuttle():
     np.testing.assert_allclose(p.get_val("fpa_rel"), s0["gamma"], atol=1e-12)
 
 
+def test_spherical_ode_matches_eci_on_a_rotating_earth():
+    """The spherical-state rates (Vinh's rotation terms included) equal the ECI ODE's, mapped to the spherical
+    states by a central difference along the flow; the derived outputs agree; the state maps are inverse."""
+    m = load_reentry_mission(SHUTTLE)
+    m = dataclasses.replace(m, planet=dataclasses.replace(m.planet, omega=7.292115e-5),
+                            entry=dataclasses.replace(m.entry, latitude=0.4, longitude=0.3, heading=0.8))
+    nn = 7
+    g = reentry.automatic_guess(m, n=nn)
+    p = om.Problem(name="test_reentry_rot_eci", reports=False)
+    p.model.add_subsystem("o", reentry.ReentryODE(num_nodes=nn, mission=m), promotes=["*"])
+    p.setup()
+    for k in ("r", "v", "alpha", "bank", "time"):
+        p.set_val(k, g[k])
+    p.set_val("m", np.full(nn, m.vehicle.mass))
+    p.run_model()
+    a, r, v, t = p.get_val("v_dot"), g["r"], g["v"], g["time"]
+    dt = 1e-3
+    s0 = reentry.eci_to_spherical(m, t, r, v)
+    sp = reentry.eci_to_spherical(m, t + dt, r + v * dt, v + a * dt)
+    sm = reentry.eci_to_spherical(m, t - dt, r - v * dt, v - a * dt)
+    q = om.Problem(name="test_reentry_rot_sph", reports=False)
+    q.model.add_subsystem("o", reentry.ReentrySphericalODE(num_nodes=nn, mission=m), promotes=["*"])
+    q.setup()
+    for k in s0:
+        q.set_val(k, s0[k])
+    for k in ("alpha", "bank"):
+        q.set_val(k, g[k])
+    q.set_val("m", np.full(nn, m.vehicle.mass))
+    q.run_model()
+    for k in s0:
+        rate = q.get_val(f"{k}_dot")
+        np.testing.assert_allclose((sp[k] - sm[k]) / (2 * dt), rate, rtol=1e-7, atol=1e-9 * np.max(np.abs(rate)),
+                                   err_msg=k)
+    for k in ("q", "mach", "heat_flux", "load_factor"):
+        np.testing.assert_allclose(q.get_val(k), p.get_val(k), rtol=1e-11, err_msg=k)
+    for k in ("crossrange", "downrange"):
+        np.testing.assert_allclose(q.get_val(k), p.get_val(k), atol=1e-12, err_msg=k)
+    r2, v2 = reentry.spherical_to_eci(m, t, *(s0[k] for k in ("h", "lon", "lat", "v", "gamma", "psi")))
+    np.testing.assert_allclose(r2, r, atol=1e-7)
+    np.testing.assert_allclose(v2, v, atol=1e-9)
+
+
+def test_model_states_key():
+    assert load_reentry_mission(SHUTTLE).states == "spherical"
+    d = _shuttle_dict()
+    d["model"] = {"states": "eci"}
+    assert reentry_mission_from_dict(d, source="x.toml").states == "eci"
+    d["model"] = {"states": "polar"}
+    with pytest.raises(MissionError, match=r"model\.states"):
+        reentry_mission_from_dict(d, source="x.toml")
+    d["model"] = {"states": "spherical"}
+    d["physics"] = {"gravity": "j2"}
+    with pytest.raises(ValueError, match="gravity"):
+        reentry.build_problem(reentry_mission_from_dict(d, source="x.toml"), num_segments=2)
+
+
 def test_mission_files_load_in_si():
     m = load_reentry_mission(SHUTTLE)
     assert m.type == "reentry" and m.objective.kind == "crossrange"
@@ -110,9 +167,9 @@ def test_unreachable_terminal_condition_report():
     assert "glide only loses energy" in rep["reason"] and "speed 9000.0 m/s" in rep["reason"]
 
 
-def _check_betts(path, key, tol):
-    m = load_reentry_mission(path)
-    sol = reentry.solve(m, grids=[20])
+def _check_betts(path, key, tol, grids=(20,), **changes):
+    m = dataclasses.replace(load_reentry_mission(path), **changes)
+    sol = reentry.solve(m, grids=list(grids))
     assert sol.converged, sol.message
     t_ref, cr_ref = BETTS[key]
     assert sol.final_time == pytest.approx(t_ref, rel=tol)
@@ -123,15 +180,26 @@ def _check_betts(path, key, tol):
     return sol
 
 
-@pytest.mark.slow
 def test_betts_max_crossrange_coarse():
-    _check_betts(SHUTTLE, "free", 5e-3)
+    """Spherical states, L-BFGS, Radau 20 x 3 (measured: ~100 iterations, a few seconds)."""
+    sol = _check_betts(SHUTTLE, "free", 5e-3)
+    assert sol.nlp_iterations < 300
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="measured at 20 segments: converges (267 iterations) to t_f 2363.3 s, "
-                   "33.957 deg with the node-wise heat flux at 70 BTU/ft^2/s, not Betts' 2198.67 s, 30.6255 deg; "
-                   "cause not yet found (under-resolved heating between nodes or another local optimum)")
 def test_betts_heat_limited_coarse():
+    """Spherical states, L-BFGS, Radau 20 x 3 (measured: t_f 2196.6 s, 30.585 deg, ~10 s)."""
     sol = _check_betts(HEAT_LIMITED, "heat_limited", 5e-3)
     assert sol.extra["max_heat_flux"]["BTU/ft**2/s"] <= 70.0 * (1 + 1e-5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path, key", [(SHUTTLE, "free"), (HEAT_LIMITED, "heat_limited")])
+def test_betts_fine_grid(path, key):
+    """Mesh sequence 20 -> 50 -> 100 segments: within 0.05 % of Betts (measured ~10 s and ~25 s)."""
+    _check_betts(path, key, 5e-4, grids=(20, 50, 100))
+
+
+@pytest.mark.slow
+def test_betts_max_crossrange_eci_states():
+    """The ECI formulation (exact Hessian by default; measured 54 iterations, 100-120 s)."""
+    _check_betts(SHUTTLE, "free", 5e-3, states="eci")

@@ -4,9 +4,11 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from openmdao.utils.assert_utils import assert_check_partials
+from openmdao.utils.units import unit_conversion
 
-from mdo_ascent.components.entry import (BankLiftComp, BettsHeatingComp, GlideEOMComp, LoadFactorComp,
-                                         PolynomialAeroComp, RangeComp, bank_lift, range_angles)
+from mdo_ascent.components.entry import (AirdataComp, BankLiftComp, BettsHeatingComp, GlideEOMComp,
+                                         GreatCircleRangeComp, LoadFactorComp, PolynomialAeroComp, RangeComp,
+                                         SphericalGlideEOMComp, bank_lift, great_circle_range, range_angles)
 from mdo_ascent.components.eom import acceleration
 
 # Betts, Practical Methods for Optimal Control (2nd ed.), sec. 6.1: test fixtures
@@ -174,4 +176,101 @@ def test_bad_options():
     p = om.Problem(name="test_entry_bad_heading", reports=False)
     p.model.add_subsystem("c", RangeComp(num_nodes=2, r0=[1.0, 0, 0], heading0=[2.0, 0, 0]))
     with pytest.raises(ValueError, match="heading0"):
+        p.setup()
+
+
+# ---------------------------------------------------------------------------------------------------------
+# spherical-state glide
+def _spherical_inputs(rng, n, awkward=False):
+    vals = {"h": rng.uniform(2e4, 8e4, n), "v": rng.uniform(700.0, 7900.0, n), "gamma": rng.uniform(-0.4, 0.1, n),
+            "psi": rng.uniform(-np.pi, np.pi, n), "lat": rng.uniform(-1.3, 1.3, n), "q": rng.uniform(1e2, 2e4, n),
+            "CL": rng.uniform(-0.2, 1.0, n), "CD": rng.uniform(0.05, 0.9, n), "bank": rng.uniform(-1.6, 1.6, n),
+            "m": rng.uniform(5e4, 1e5, n)}
+    if awkward:
+        vals["lat"][:2] = [1.5, -1.5]           # 4.6 deg from the poles
+        vals["gamma"][2] = -1.5                 # nearly vertical descent
+        vals["psi"][3], vals["bank"][3] = 0.0, 0.0
+        vals["v"][4] = 50.0                     # slow
+    return vals
+
+
+@pytest.mark.parametrize("seed, omega", [(0, 0.0), (1, 7.292115e-5), (2, 7.292115e-5), (3, 1e-3)])
+def test_spherical_glide_partials(seed, omega):
+    vals = _spherical_inputs(np.random.default_rng(seed), NN, awkward=seed == 2)
+    _run(SphericalGlideEOMComp(num_nodes=NN, reference_area=250.0, omega=omega), vals, tol=1e-9)
+
+
+def test_spherical_glide_against_dymos():
+    """omega = 0: Betts' equations as implemented by the Dymos shuttle example (US units, its constants)."""
+    from dymos.examples.shuttle_reentry.flight_dynamics_comp import FlightDynamics
+    rng = np.random.default_rng(8)
+    vals = _spherical_inputs(rng, NN)
+    vals["m"] = np.full(NN, 203000.0 * 4.4482216152605 / (32.174 * 0.3048))      # Dymos' w / g0 in kg
+    S = 2690.0 * 0.3048 ** 2
+    ours = _run(SphericalGlideEOMComp(num_nodes=NN, reference_area=S, radius=20902900.0 * 0.3048,
+                                      mu=0.14076539e17 * 0.3048 ** 3), vals, partials=False)
+    p = om.Problem(name="test_entry_dymos_fd", reports=False)
+    p.model.add_subsystem("f", FlightDynamics(num_nodes=NN), promotes=["*"])
+    p.setup()
+    for k in ("gamma", "psi"):
+        p.set_val(k, vals[k])
+    p.set_val("theta", vals["lat"])
+    p.set_val("beta", vals["bank"])
+    p.set_val("h", vals["h"], units="m")
+    p.set_val("v", vals["v"], units="m/s")
+    to_lbf = unit_conversion("N", "lbf")[0]           # Dymos' 'lb' inputs hold pounds-force
+    p.set_val("lift", vals["q"] * S * vals["CL"] * to_lbf)
+    p.set_val("drag", vals["q"] * S * vals["CD"] * to_lbf)
+    p.run_model()
+    for ours_name, theirs, units in (("h_dot", "hdot", "ft/s"), ("v_dot", "vdot", "ft/s**2"),
+                                     ("gamma_dot", "gammadot", "rad/s"), ("psi_dot", "psidot", "rad/s"),
+                                     ("lat_dot", "thetadot", "rad/s"), ("lon_dot", "phidot", "rad/s")):
+        np.testing.assert_allclose(ours.get_val(ours_name, units=units), p.get_val(theirs), rtol=2e-7,
+                                   err_msg=ours_name)
+
+
+def test_airdata_values_and_partials():
+    rng = np.random.default_rng(9)
+    vals = {"rho": rng.uniform(1e-6, 1.2, NN), "v": rng.uniform(10.0, 8000.0, NN), "sos": rng.uniform(270, 340, NN)}
+    p = _run(AirdataComp(num_nodes=NN), vals, tol=1e-10)
+    np.testing.assert_allclose(p.get_val("q"), 0.5 * vals["rho"] * vals["v"] ** 2, rtol=1e-15)
+    np.testing.assert_allclose(p.get_val("mach"), vals["v"] / vals["sos"], rtol=1e-15)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_great_circle_range(seed):
+    """Partials, and the values equal RangeComp's (ECI position, non-rotating) for the same entry."""
+    rng = np.random.default_rng(seed)
+    lat0, lon0, hd0 = rng.uniform(-1.2, 1.2), rng.uniform(-3, 3), rng.uniform(-3, 3)
+    vals = {"lat": rng.uniform(-1.4, 1.4, NN), "lon": rng.uniform(-3.1, 3.1, NN)}
+    if seed == 0:
+        vals["lat"][0], vals["lon"][0] = lat0, lon0            # at the entry point
+    p = _run(GreatCircleRangeComp(num_nodes=NN, lat0=lat0, lon0=lon0, heading0=hd0), vals, tol=1e-10)
+
+    def unit(la, lo):
+        return np.stack([np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)], axis=-1)
+    east0 = np.array([-np.sin(lon0), np.cos(lon0), 0.0])
+    north0 = np.array([-np.sin(lat0) * np.cos(lon0), -np.sin(lat0) * np.sin(lon0), np.cos(lat0)])
+    r = 7e6 * unit(vals["lat"], vals["lon"])
+    down, cross, _, _ = range_angles(r, np.zeros(NN), 7e6 * unit(lat0, lon0),
+                                     np.sin(hd0) * east0 + np.cos(hd0) * north0, omega=0.0)
+    np.testing.assert_allclose(p.get_val("downrange"), down, atol=1e-13)
+    np.testing.assert_allclose(p.get_val("crossrange"), cross, atol=1e-13)
+    d2, c2 = great_circle_range(vals["lat"], vals["lon"], lat0, lon0, hd0)
+    np.testing.assert_allclose(d2, down, atol=1e-13)
+    # an equatorial entry heading due east: crossrange = latitude, downrange = longitude change
+    d3, c3 = great_circle_range(np.array([0.3]), np.array([0.5]), 0.0, 0.1, 0.5 * np.pi)
+    assert c3[0] == pytest.approx(0.3, abs=1e-15) and d3[0] == pytest.approx(0.4, abs=1e-15)
+
+
+def test_spherical_bad_options():
+    p = om.Problem(name="test_entry_bad_sph_eom", reports=False)
+    p.model.add_subsystem("c", SphericalGlideEOMComp(num_nodes=2))
+    with pytest.raises(ValueError, match="reference_area"):
+        p.setup()
+    with pytest.raises(ValueError, match="radius"):
+        SphericalGlideEOMComp(num_nodes=2, reference_area=1.0, radius=-1.0)
+    p = om.Problem(name="test_entry_bad_gc", reports=False)
+    p.model.add_subsystem("c", GreatCircleRangeComp(num_nodes=2, lat0=2.0))
+    with pytest.raises(ValueError, match="lat0"):
         p.setup()
