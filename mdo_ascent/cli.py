@@ -89,6 +89,8 @@ def format_summary(summary, out_dir):
     """Short human summary of summary.json content."""
     t = summary.get("terminal") or {}
     s = summary.get("simulate_terminal_error") or {}
+    if "crossrange_deg" in summary:                 # a reentry run (mdo_ascent.reentry)
+        return _format_reentry_summary(summary, out_dir)
     lines = [
         f"mission      {summary['mission']}: {'converged' if summary['converged'] else 'NOT converged'}"
         + (f" ({summary['message']})" if summary.get("message") else ""),
@@ -103,6 +105,23 @@ def format_summary(summary, out_dir):
         lines.append("simulate err " + ", ".join(f"{k} {_fmt(v)}" for k, v in s.items()))
     lines.append(f"results in   {out_dir}")
     return "\n".join(lines)
+
+
+def _format_reentry_summary(summary, out_dir):
+    t = summary.get("terminal") or {}
+    qmax = summary.get("max_heat_flux") or {}
+    return "\n".join([
+        f"mission      {summary['mission']}: {'converged' if summary['converged'] else 'NOT converged'}"
+        + (f" ({summary['message']})" if summary.get("message") else ""),
+        f"final time   {_num(summary.get('final_time_s'), '.2f')} s"
+        f"   ({summary.get('nlp_iterations')} NLP iterations, {_num(summary.get('wall_time_s'), '.1f')} s wall)",
+        f"range        crossrange {_num(summary.get('crossrange_deg'), '.4f')} deg"
+        f" ({_num(summary.get('crossrange_km'), '.1f')} km), downrange {_num(summary.get('downrange_km'), '.1f')} km",
+        f"heating      max heat flux {_num(qmax.get('BTU/ft**2/s'), '.3f')} BTU/ft^2/s"
+        f" ({_num(None if qmax.get('W/m**2') is None else qmax['W/m**2'] / 1e3, '.1f')} kW/m^2)",
+        f"terminal     h {_num(t.get('altitude_km'), '.3f')} km, v {_num(t.get('speed_m_s'), '.1f')} m/s,"
+        f" fpa {_num(t.get('fpa_deg'), '.3f')} deg",
+        f"results in   {out_dir}"])
 
 
 def format_levels(summary):
@@ -173,7 +192,10 @@ def _n2_problem(solution, mission, args):
     if problem is not None:
         return problem
     try:
-        from .trajectory import build_problem
+        if getattr(mission, "type", "ascent") == "reentry":
+            from .reentry import build_problem
+        else:
+            from .trajectory import build_problem
         return build_problem(mission, name=f"{default_out_dir(mission.name).name}_n2")
     except Exception as err:  # noqa: BLE001 - the diagram must not cost the run's results
         _err(f"warning: no n2 diagram ({type(err).__name__}: {_one_line(err)})")
@@ -211,6 +233,10 @@ def cmd_run(args):
             say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", flush=True))
             solution = adaptive.run_ladder(mission, levels=levels, num_segments=args.segments,
                                            progress=say).solution
+        elif getattr(mission, "type", "ascent") == "reentry":
+            from . import reentry
+            say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", flush=True))
+            solution = reentry.solve(mission, progress=say)
         else:
             solution = trajectory.solve(mission, progress=None if args.quiet else print_progress)
     except Exception:  # noqa: BLE001 - report and exit 1, as a command should

@@ -203,3 +203,22 @@ def test_betts_fine_grid(path, key):
 def test_betts_max_crossrange_eci_states():
     """The ECI formulation (exact Hessian by default; measured 54 iterations, 100-120 s)."""
     _check_betts(SHUTTLE, "free", 5e-3, states="eci")
+
+
+def test_cli_run_reentry(tmp_path, capsys):
+    """`mdo-ascent run problems/shuttle_reentry.toml` (20 segments, no n2): summary.json carries the reentry
+    figures of merit; the printed summary names them."""
+    import json
+    from mdo_ascent import cli
+    out = tmp_path / "shuttle"
+    rc = cli.main(["run", str(SHUTTLE), "--segments", "20", "--out", str(out), "--no-n2", "--quiet"])
+    assert rc == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["converged"] is True and 0 < s["nlp_iterations"] < 300
+    assert s["final_time_s"] == pytest.approx(BETTS["free"][0], rel=5e-3)
+    assert s["crossrange_deg"] == pytest.approx(BETTS["free"][1], rel=5e-3)
+    assert s["downrange_km"] == pytest.approx(8375.0, rel=5e-3)
+    assert s["max_heat_flux"]["BTU/ft**2/s"] == pytest.approx(167.3, rel=5e-3)
+    assert s["max_heat_flux"]["W/m**2"] == pytest.approx(s["max_heat_flux"]["BTU/ft**2/s"] * reentry._W_PER_BTU_FT2_S)
+    printed = capsys.readouterr().out
+    assert "crossrange 34.14" in printed and "downrange" in printed and "max heat flux 167." in printed
