@@ -1,14 +1,17 @@
-"""Benchmark: Betts' Space Shuttle maximum-crossrange reentry, both published cases, ECI formulation.
+"""Benchmark: Betts' Space Shuttle maximum-crossrange reentry, both published cases.
 
-    /work/venv/bin/python bench/reentry.py [--grids 20 40] [--only free|heat_limited]
+    /work/venv/bin/python bench/reentry.py [--grids 20 50 100] [--only free|heat_limited] [--states spherical|eci]
 
 Solves problems/shuttle_reentry.toml (no heating limit) and shuttle_reentry_heat_limited.toml
 (q <= 70 BTU/ft^2/s) on the mesh sequence given by --grids (each grid warm started from the previous one),
 and prints per grid: NLP iterations, wall time, t_f, crossrange and the relative error against
 J. T. Betts, "Practical Methods for Optimal Control and Estimation Using Nonlinear Programming",
 2nd ed., SIAM 2010, sec. 6.1: t_f = 2008.59 s, 34.1412 deg (free); 2198.67 s, 30.6255 deg (q <= 70).
-The target on the finest grid is 0.05 % on both figures.
+The target on the finest grid is 0.05 % on both figures. ``--states`` picks the formulation (default: the
+file's, spherical); the solver settings are the file's (IPOPT defaults: L-BFGS) or, for eci, the exact
+Hessian (reentry.ECI_IPOPT_OPTIONS).
 """
+import dataclasses
 import argparse
 import sys
 import time
@@ -25,9 +28,11 @@ BETTS = {"free": ("shuttle_reentry.toml", 2008.59, 34.1412),
 TARGET = 5e-4
 
 
-def run_case(key, grids):
+def run_case(key, grids, states=None):
     fname, t_ref, cr_ref = BETTS[key]
     mission = load_reentry_mission(ROOT / "problems" / fname)
+    if states is not None:
+        mission = dataclasses.replace(mission, states=states)
     t0 = time.perf_counter()
     sol = reentry.solve(mission, grids=grids)
     wall = time.perf_counter() - t0
@@ -42,14 +47,15 @@ def run_case(key, grids):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--grids", type=int, nargs="+", default=[20, 40])
+    ap.add_argument("--grids", type=int, nargs="+", default=[20, 50, 100])
     ap.add_argument("--only", choices=tuple(BETTS), default=None)
+    ap.add_argument("--states", choices=("spherical", "eci"), default=None)
     args = ap.parse_args(argv)
     ok = True
     for key in ([args.only] if args.only else list(BETTS)):
-        sol, rows, wall = run_case(key, args.grids)
+        sol, rows, wall = run_case(key, args.grids, args.states)
         _, t_ref, cr_ref = BETTS[key]
-        print(f"{key}: Betts t_f {t_ref} s, crossrange {cr_ref} deg")
+        print(f"{key} ({args.states or 'file'} states, Radau order 3): Betts t_f {t_ref} s, crossrange {cr_ref} deg")
         print(f"  {'seg':>4} {'conv':>5} {'iter':>5} {'time s':>8} {'t_f s':>10} {'cross deg':>10} "
               f"{'err t_f':>9} {'err cr':>9}")
         for r in rows:

@@ -1,7 +1,16 @@
 """Reentry: an unpowered point mass gliding through the atmosphere, angle of attack and bank as controls.
 
 ``build_problem(mission)`` turns a `mission.ReentryMission` (``type = "reentry"``, docs/reentry.md) into an
-`om.Problem` with one Dymos phase:
+`om.Problem` with one Dymos phase, in one of two formulations (``[model] states``):
+
+* ``"spherical"`` (the default): ODE `ReentrySphericalODE`, states h, lon, lat, v, gamma, psi (Betts' /
+  Vinh's equations, `components.entry.SphericalGlideEOMComp`), terminal altitude, speed and flight-path
+  angle fixed as final state values, the interpolated `automatic_guess`; solves Betts' shuttle with IPOPT's
+  limited-memory Hessian in seconds;
+* ``"eci"``: the ODE below, states r, v, terminal boundary constraints, the flown `simulated_guess`; needs
+  the exact Hessian (`ECI_IPOPT_OPTIONS`), about 50x slower; kept for J2 gravity.
+
+ECI formulation:
 
 * ODE `ReentryODE`: the ascent's components where they apply (AltitudeComp, the atmosphere, GravityComp,
   WindComp for the co-rotating air omega x r, RelativeAirflowComp for v_rel, airspeed, q, Mach and the
