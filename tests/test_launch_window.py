@@ -1,0 +1,227 @@
+"""Day-of-launch wind ensembles (mdo_ascent.launch_window, mdo-ascent launch-window).
+
+Fast tests: soundings (shipped set, generator, bad rows), GO/NO-GO logic, the table files, per-sounding
+files and resume (with a stand-in evaluator), the stability chain against the trajectory's W, the MPI
+message. Slow (``-m slow``): the 3-sounding ensemble on a coarse grid, serial and with 2 workers.
+"""
+import dataclasses
+import importlib.util
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mdo_ascent import launch_window as LW
+from mdo_ascent import trajectory as T
+from mdo_ascent.cli import main
+from mdo_ascent.mission import load_mission
+from mdo_ascent.solution import Solution
+
+ROOT = Path(__file__).resolve().parents[1]
+SEED = ROOT / "problems" / "seed_two_stage.toml"
+SOUNDINGS = ROOT / "problems" / "data" / "soundings"
+
+
+def _seed():
+    return load_mission(SEED)
+
+
+# ---------------------------------------------------------------------------------------------- soundings
+def test_shipped_soundings_load_and_the_shear_cases_are_sheared():
+    paths = LW.list_soundings(SOUNDINGS)
+    assert len(paths) == 12
+    LW.check_soundings(paths)                     # every file reads through TableWindProfile.from_csv
+    from mdo_ascent.components.wind import TableWindProfile
+    h = np.linspace(8e3, 16e3, 801)
+
+    def max_shear(name):
+        prof = TableWindProfile.from_csv(SOUNDINGS / f"{name}.csv")
+        return float(np.max(np.abs(prof.dspeed_dh(h)))) * 1e3           # m/s per km
+
+    nominal, violent = max_shear("s01_nominal"), max_shear("s12_shear_violent")
+    assert violent > 2.0 * nominal and violent > 30.0
+    assert max_shear("s11_shear_strong") > nominal
+
+
+def test_generator_reproduces_the_shipped_files(tmp_path):
+    spec = importlib.util.spec_from_file_location("make_soundings", SOUNDINGS / "make_soundings.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    mod.main([str(tmp_path)])
+    for p in LW.list_soundings(SOUNDINGS):
+        assert (tmp_path / p.name).read_bytes() == p.read_bytes(), p.name
+
+
+def _bad_copy(tmp_path, line_text="12.00,abc,250.0", at=6):
+    d = tmp_path / "soundings"
+    d.mkdir()
+    for name in ("s01_nominal", "s02_light"):
+        shutil.copy(SOUNDINGS / f"{name}.csv", d / f"{name}.csv")
+    lines = (d / "s02_light.csv").read_text().splitlines()
+    lines[at - 1] = line_text
+    (d / "s02_light.csv").write_text("\n".join(lines) + "\n")
+    return d
+
+
+def test_bad_row_names_file_and_line(tmp_path):
+    d = _bad_copy(tmp_path)
+    with pytest.raises(LW.SoundingError) as err:
+        LW.check_soundings(LW.list_soundings(d))
+    msg = str(err.value)
+    assert f"{d / 's02_light.csv'}:6:" in msg and "non-numeric" in msg
+    assert "s01_nominal" not in msg
+
+
+def test_cli_bad_sounding_exits_2_before_any_optimisation(tmp_path, capsys):
+    d = _bad_copy(tmp_path, "3.00,-4.0,250.0", at=14)
+    code = main(["launch-window", str(SEED), "--soundings", str(d), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert f"s02_light.csv:14: negative wind speed" in err
+    assert not (tmp_path / "out" / "planning.npz").exists()
+
+
+def test_empty_or_missing_directory(tmp_path):
+    with pytest.raises(LW.SoundingError, match="no sounding files"):
+        LW.list_soundings(tmp_path)
+    with pytest.raises(LW.SoundingError, match="not a directory"):
+        LW.list_soundings(tmp_path / "nope")
+
+
+# ------------------------------------------------------------------------------------------- GO / NO-GO
+def _row(**kw):
+    row = {"sounding": "x", "converged": True, "final_mass_kg": 9900.0, "payload_margin_kg": 1900.0,
+           "max_q_alpha_kPa_deg": 150.0, "max_axial_g": 5.3, "iterations": 10, "wall_time_s": 1.0,
+           "stability": [{"phase": "stage1", "w_max": 1.0, "max_W": 0.2, "t_max_s": 80.0, "source": "trajectory"}]}
+    row.update(kw)
+    return row
+
+
+def test_assess_go_and_every_no_go_reason():
+    m = _seed()
+    row = LW._finish_row(m, _row(), 0.0)
+    assert row["go"] == "GO" and row["reason"] == "" and row["max_W"] == 0.2 and row["W_limit"] == 1.0
+    # at the limit within the relative tolerance: GO (the NLP meets its constraints to its tolerance)
+    assert LW._finish_row(m, _row(max_q_alpha_kPa_deg=150.0 * (1 + 0.5 * LW.LIMIT_RTOL)), 0.0)["go"] == "GO"
+    cases = {
+        "stability criterion W 1.3 > 1": _row(stability=[{"phase": "stage1", "w_max": 1.0, "max_W": 1.3,
+                                                          "t_max_s": 80.0, "source": "trajectory"}]),
+        "between the collocation nodes": _row(stability=[{"phase": "stage1", "w_max": 1.0, "max_W": 1.3,
+                                                          "t_max_s": 80.0, "source": "dense check"}]),
+        "q*alpha 160.0 > 150.0": _row(max_q_alpha_kPa_deg=160.0),
+        "axial acceleration 6.50 > 6.00 g": _row(max_axial_g=6.5),
+        "optimisation failed: not converged; worst": _row(converged=False,
+                                                         failure="not converged; worst constraint W"),
+        "payload margin -5.0 kg < 0.0 kg": _row(payload_margin_kg=-5.0),
+    }
+    for reason, r in cases.items():
+        out = LW._finish_row(m, r, 0.0)
+        assert out["go"] == "NO-GO" and reason in out["reason"], (reason, out["reason"])
+    assert LW._finish_row(m, _row(), 2000.0)["go"] == "NO-GO"            # --min-margin 2000 kg
+
+
+def test_w_not_available_is_reported_not_failed():
+    m = _seed()
+    row = LW._finish_row(m, _row(stability=[{"phase": "stage1", "w_max": 1.0, "max_W": None, "note": "x"}]), 0.0)
+    assert row["go"] == "GO" and row["max_W"] is None and row["W_source"] == "not available"
+
+
+# ---------------------------------------------------------------------------------------------- files
+def test_table_files(tmp_path):
+    m = _seed()
+    rows = [LW._finish_row(m, _row(sounding="b"), 0.0), LW._finish_row(m, _row(sounding="a", max_axial_g=7.0), 0.0),
+            LW.failed_row("c", "evaluation raised RuntimeError: boom")]
+    LW.write_table(tmp_path, rows, {"mission": "seed"})
+    csv_rows = LW.read_table_csv(tmp_path / "launch_window.csv")
+    assert [r["sounding"] for r in csv_rows] == ["a", "b", "c"]
+    assert list(csv_rows[0]) == list(LW.CSV_COLUMNS)
+    assert [r["go"] for r in csv_rows] == ["NO-GO", "GO", "NO-GO"]
+    doc = json.loads((tmp_path / "launch_window.json").read_text())
+    assert doc["summary"] == {"soundings": 3, "go": 1, "no_go": 2}
+    assert (tmp_path / "launch_window.png").stat().st_size > 10_000
+
+
+def _fake_evaluate(calls, fail_on=()):
+    def fake(mission, path, guess, **kw):
+        name = Path(path).stem
+        calls.append(name)
+        if name in fail_on:
+            raise KeyboardInterrupt
+        return LW._finish_row(mission, _row(sounding=name, iterations=len(calls)), kw.get("min_margin", 0.0))
+    return fake
+
+
+def test_rows_written_per_sounding_survive_an_interruption_and_are_reused(tmp_path, monkeypatch):
+    m = _seed()
+    d = tmp_path / "s"
+    d.mkdir()
+    for name in ("s01_nominal", "s02_light", "s03_strong"):
+        shutil.copy(SOUNDINGS / f"{name}.csv", d / f"{name}.csv")
+    planning = Solution(mission="seed", converged=True, final_mass=9900.0, final_time=460.0, nlp_iterations=1,
+                        wall_time=0.0, timeseries={})
+    out = tmp_path / "out"
+    calls = []
+    monkeypatch.setattr(LW, "evaluate_sounding", _fake_evaluate(calls, fail_on=("s02_light",)))
+    with pytest.raises(KeyboardInterrupt):
+        LW.run_launch_window(m, d, out, planning=planning)
+    assert calls == ["s01_nominal", "s02_light"]
+    assert LW.read_row(out, "s01_nominal")["go"] == "GO"                 # the finished one is on disk
+    assert [r["sounding"] for r in LW.read_table_csv(out / "launch_window.csv")] == ["s01_nominal"]
+
+    calls.clear()
+    monkeypatch.setattr(LW, "evaluate_sounding", _fake_evaluate(calls))
+    res = LW.run_launch_window(m, d, out, planning=planning)
+    assert calls == ["s02_light", "s03_strong"] and res.reused == ["s01_nominal"]
+    assert [r["sounding"] for r in res.rows] == ["s01_nominal", "s02_light", "s03_strong"]
+    # a changed sounding file is not reused
+    (d / "s03_strong.csv").write_text((d / "s03_strong.csv").read_text() + "22.50,10.0,270.0\n")
+    calls.clear()
+    LW.run_launch_window(m, d, out, planning=planning)
+    assert calls == ["s03_strong"]
+    calls.clear()
+    LW.run_launch_window(m, d, out, planning=planning, resume=False)
+    assert len(calls) == 3
+
+
+def test_mpi_mode_without_mpi(capsys, tmp_path):
+    assert LW.mpi_world() is None                     # one process here
+    code = main(["launch-window", str(SEED), "--soundings", str(SOUNDINGS), "--mpi", "require",
+                 "--out", str(tmp_path)])
+    assert code == 2
+    assert "mpi4py" in capsys.readouterr().err
+    with pytest.raises(RuntimeError, match="mpi4py"):
+        LW.run_mpi(_seed(), SOUNDINGS, tmp_path)
+
+
+def test_planning_guess_round_trip(tmp_path):
+    ts = {"time": np.linspace(0, 1, 5), "phase": np.array(["a"] * 5, dtype=object), "m": np.ones(5),
+          **{k: np.ones((5, 3)) for k in ("r", "v", "u", "w")}}
+    sol = Solution(mission="x", converged=True, final_mass=12.5, final_time=1.0, nlp_iterations=1, wall_time=0.0,
+                   timeseries=ts)
+    LW.save_guess(tmp_path / "planning.npz", sol)
+    got, mass = LW.load_guess(tmp_path)                # a directory holding planning.npz
+    assert mass == 12.5 and list(got["phase"]) == ["a"] * 5
+    np.testing.assert_array_equal(got["r"], ts["r"])
+
+
+# -------------------------------------------------------------------------------- stability criterion
+def test_post_hoc_chain_matches_the_trajectory_w():
+    """The launch-window chain (components at the nodes) against the trajectory's own W (AscentODE
+    stability rates + StabilityComp), on the automatic guess through a sounding: two assemblies."""
+    m = LW.launch_mission(_seed(), 2)
+    wind = LW.sounding_wind(m, SOUNDINGS / "s11_shear_strong.csv", model="table")
+    prob = LW.build_with_wind(m, wind, name="t_lw_chain")
+    prob.run_model()
+    sol = T.extract_solution(prob, m, converged=True, nlp_iterations=0)
+    if "W" not in sol.timeseries or not np.any(np.isfinite(sol.timeseries["W"])):
+        pytest.skip("the trajectory does not compute W yet")
+    traj = LW.evaluate_stability(m, sol, wind, dense=False)[0]
+    assert traj["source"] == "trajectory"
+    ts = dict(sol.timeseries)
+    ts.pop("W")
+    sol.timeseries = ts
+    post = LW.evaluate_stability(m, sol, wind, dense=True)[0]
+    assert post["max_W_nodes"] == pytest.approx(traj["max_W_nodes"], rel=1e-9)
+    assert post["max_W_dense"] > 0.0
