@@ -5,7 +5,10 @@
 
 Runs, on one grid (``--segments`` per phase, default 6):
 
-1. the whole ladder (levels 1-5 of problems/seed_two_stage.toml; level 5 = 50 LHS + 20 EIF samples);
+1. the whole ladder (levels 1-5 of problems/seed_two_stage.toml; level 5 = 50 LHS + 20 EIF samples):
+   levels 1-3 stop at `adaptive.INTERMEDIATE_IPOPT` (``--no-intermediate``: the mission's settings),
+   level 5 starts its EIF loop on level 4's problem and optimum (``--no-reuse``: re-solves it), and
+   ``--early-segments N`` puts levels 1-3 on N segments;
 2. level-5 physics with the exact aero functions (seed eqs. 13-14: "truth"), warm started from level 4;
 3. level-5 physics on a 70-sample LHS surface (same seed), warm started from level 4;
    (level 4 has the physics of level 5 on the initial 50-LHS surface: it is the "50 LHS" answer);
@@ -60,6 +63,12 @@ def main(argv=None):
     ap.add_argument("--max-iter", type=int, default=None, help="IPOPT max_iter (default: mission)")
     ap.add_argument("--ipopt", default=None, help="JSON of IPOPT options added to the mission's optimizer.options")
     ap.add_argument("--no-cold", action="store_true", help="skip the cold level-5 solve")
+    ap.add_argument("--no-reuse", action="store_true",
+                    help="level 5 builds and re-solves its own problem (run_ladder reuse=False)")
+    ap.add_argument("--no-intermediate", action="store_true",
+                    help="levels 1-3 with the mission's IPOPT options (no adaptive.INTERMEDIATE_IPOPT)")
+    ap.add_argument("--early-segments", type=int, default=None,
+                    help="segments per phase of the levels before the last physics change (mesh sequencing)")
     ap.add_argument("--quick", action="store_true", help="untuned kernels, budget 3 (smoke run)")
     ap.add_argument("--figures", default=None, help="also draw the ladder figures into this directory")
     ap.add_argument("--json", default=None, help="write the figures as JSON here")
@@ -86,7 +95,8 @@ def main(argv=None):
     top = levels[-1]
     phys5 = dataclasses.replace(top, adaptive=False)
     truth_level = dataclasses.replace(phys5, name="truth", aero="analytic")
-    out = {"segments": nseg, "budget": mission.adaptive.budget, "batch": mission.adaptive.batch,
+    out = {"segments": nseg, "reuse": not args.no_reuse, "intermediate": not args.no_intermediate,
+           "early_segments": args.early_segments, "budget": mission.adaptive.budget, "batch": mission.adaptive.batch,
            "optimizer_options": dict(mission.optimizer.options), "max_iter": mission.optimizer.max_iter}
 
     with A.blas_threads(1):
@@ -99,9 +109,13 @@ def main(argv=None):
         t_wind = time.perf_counter() - t0
         print(f"surfaces: aero {t_surr:.1f} s ({surr50.settings}), wind {t_wind:.1f} s", flush=True)
 
-        print("== ladder, levels 1-5", flush=True)
-        ladder = A.run_ladder(mission, num_segments=nseg, surrogate=copy.deepcopy(surr50), source=source,
-                              wind=wind, progress=say, name="bench_ladder")
+        inter = None if args.no_intermediate else A.INTERMEDIATE_IPOPT
+        grids = nseg if args.early_segments is None else [args.early_segments] * (len(levels) - 2) + [nseg] * 2
+        print(f"== ladder, levels 1-5 (segments {grids}, reuse {not args.no_reuse}, intermediate levels' "
+              f"IPOPT options {inter})", flush=True)
+        ladder = A.run_ladder(mission, num_segments=grids, surrogate=copy.deepcopy(surr50), source=source,
+                              wind=wind, progress=say, name="bench_ladder", reuse=not args.no_reuse,
+                              intermediate_options=inter)
         recs = ladder.solution.extra["levels"]
         lv4 = ladder.levels[-2].solution
         m_eif, m_50 = ladder.solution.final_mass, lv4.final_mass

@@ -509,30 +509,93 @@ def blas_threads(n=1):
     return threadpool_limits(limits=n, user_api="blas")
 
 
+def same_nlp(a, b):
+    """Whether two `mission.FidelityLevel` define the same NLP (physics, constraints and grid; the name and
+    the adaptive flag aside): an adaptive level after such a level starts its EIF loop on that level's
+    problem and optimum instead of re-solving it."""
+    keys = ("gravity", "atmosphere", "wind", "thrust_at_altitude", "aero", "q_alpha", "stability",
+            "num_segments")
+    return all(getattr(a, k) == getattr(b, k) for k in keys)
+
+
+def _level_segments(num_segments, k, level, mission):
+    """Segments per phase of the k-th chosen level: ``num_segments`` (an int for every level, or one entry
+    per chosen level, None entries falling through), else the level's own, else the mission grid's."""
+    if num_segments is not None and not isinstance(num_segments, (int, np.integer)):
+        seq = list(num_segments)
+        n = seq[k] if k < len(seq) else None
+    else:
+        n = num_segments
+    return int(n or level.num_segments or mission.grid.num_segments)
+
+
+#: IPOPT options of the intermediate ladder levels (`run_ladder` ``intermediate_options``): their optima only
+#: start the next, different NLP, so they stop at a loose "acceptable" point (objective change 1e-4
+#: relative over 3 iterations, driver-scaled constraints 1e-3). Measured on the seed case (6 segments
+#: per phase): levels 1-3 took 25 + 38 + 15 NLP iterations instead of 87 + 77 + 121 with the final masses
+#: within 28, 0.6 and 0.5 kg of the tight ones, and level 4 needed 102 iterations from that guess
+#: against 106 from the tight one.
+INTERMEDIATE_IPOPT = {"acceptable_obj_change_tol": 1e-4, "acceptable_iter": 3, "acceptable_constr_viol_tol": 1e-3}
+
+
+def _continues(chosen, k, num_segments, mission):
+    """Whether chosen level k + 1 continues on level k's problem (adaptive, `same_nlp`, same grid)."""
+    if k + 1 >= len(chosen):
+        return False
+    nxt = chosen[k + 1]
+    return bool(nxt.adaptive and same_nlp(chosen[k], nxt)
+                and _level_segments(num_segments, k + 1, nxt, mission)
+                == _level_segments(num_segments, k, chosen[k], mission))
+
+
+def _intermediate(chosen, k, num_segments, mission, reuse=True):
+    """Whether level k's optimum only starts a different NLP (the next level), i.e. gets
+    ``intermediate_options`` in `run_ladder`: not the last level, and not continued by the next one."""
+    return k + 1 < len(chosen) and not (reuse and _continues(chosen, k, num_segments, mission))
+
+
 def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
-               guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, threads=1):
+               guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, threads=1,
+               reuse=True, intermediate_options=INTERMEDIATE_IPOPT):
     """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
     level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
 
-    levels: subset (1-based indices or names; default all). num_segments: overrides every level's grid.
+    levels: subset (1-based indices or names; default all). num_segments: overrides the levels' grids, an
+    int for every level or a sequence with one entry per chosen level (mesh sequencing: coarse early
+    levels, each warm start interpolated onto the next grid; None entries keep the level's own grid).
     surrogate / source / wind: reuse given objects (default: `initial_surrogate`, `aero_source`,
     `wind_model` of the mission, built once and shared by all levels). guess: warm start of the first
     level (default automatic). threads: BLAS threads during the run (`blas_threads`; None: unchanged).
-    max_cycles: cap on the adaptive iterations. Returns a `LadderResult`; its ``solution.extra`` holds ``levels`` and
-    ``eif_history`` (JSON-ready records), its ``solution.figure_data`` the objects plots.py draws.
+    max_cycles: cap on the adaptive iterations.
+
+    reuse (default True): an adaptive level whose NLP is that of the level before it (`same_nlp`, same
+    grid), which converged, does not re-solve it: its EIF loop starts on that level's problem and
+    optimum (the first EIF is evaluated there; the optimizer runs only after each batch of samples).
+    With reuse=False every level builds and solves its own problem (the previous behaviour).
+
+    intermediate_options: IPOPT options (added to the mission's) for the levels whose optimum only serves
+    as the next, different NLP's starting point (every level followed by one that is not `same_nlp`
+    with it); default `INTERMEDIATE_IPOPT`, a looser ``acceptable_*`` exit: their optima are continuation
+    steps, reported but only approximately converged. None or {}: the mission's options at every level.
+
+    Returns a `LadderResult`; its ``solution.extra`` holds ``levels`` and ``eif_history`` (JSON-ready
+    records), its ``solution.figure_data`` the objects plots.py draws.
     """
     if threads is None:
         return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
                            wind=wind, guess=guess, progress=progress, name=name,
-                           adaptive_options=adaptive_options, max_cycles=max_cycles)
+                           adaptive_options=adaptive_options, max_cycles=max_cycles, reuse=reuse,
+                           intermediate_options=intermediate_options)
     with blas_threads(threads):
         return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
                            wind=wind, guess=guess, progress=progress, name=name,
-                           adaptive_options=adaptive_options, max_cycles=max_cycles)
+                           adaptive_options=adaptive_options, max_cycles=max_cycles, reuse=reuse,
+                           intermediate_options=intermediate_options)
 
 
 def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
-                guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None):
+                guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, reuse=True,
+                intermediate_options=INTERMEDIATE_IPOPT):
     """`run_ladder` without the BLAS thread limit."""
     say = progress or (lambda msg: None)
     t_start = _time.perf_counter()
@@ -552,23 +615,40 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     results = []
     prev, prev_name = guess, "given" if guess is not None else None
     base = name or f"ladder_{T._phase_id(mission.name).lower()}_{int(_time.time() * 1e3) % 100000}"
+    held = None                 # (problem, level, segments) of the previous level, kept for reuse
     for k, lv in enumerate(chosen):
         lm = level_mission(mission, lv)
-        nseg = num_segments or lv.num_segments or mission.grid.num_segments
+        nseg = _level_segments(num_segments, k, lv, mission)
         factory = kriging_aero_factory(surrogate) if lv.aero == "kriging" else None
         t0 = _time.perf_counter()
-        prob = build_level_problem(lm, num_segments=nseg, aero_factory=factory, wind=wind if lv.wind else None,
-                                   guess=prev, name=f"{base}_{k + 1}")
-        t_setup = _time.perf_counter() - t0
-        applied = stability_applied(prob)
-        gtxt = "automatic" if prev is None else f"warm: {prev_name}"
-        say(f"level {k + 1}/{len(chosen)} '{lv.name}': {nseg} segments, {gtxt} guess"
-            + (" (stability W <= 1 requested, not in the trajectory yet: q*alpha only)"
-               if lv.stability and lm.constraints.stability and not applied else ""))
-        ok, it, msg, secs = T.run_problem(prob)
-        sol = T.extract_solution(prob, lm, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
-        say(f"level {k + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
-            f"final mass {sol.final_mass:.3f} kg ({msg})")
+        continue_on = held is not None
+        if continue_on:
+            prob = held[0]
+            held = None
+            prev_res = results[-1]
+            sol = prev_res.solution
+            it = 0
+            applied = prev_res.stability_applied
+            gtxt = f"optimum of: {prev_res.level.name} (same NLP, not re-solved)"
+            say(f"level {k + 1}/{len(chosen)} '{lv.name}': same NLP as '{prev_res.level.name}', "
+                f"EIF loop from its optimum ({sol.final_mass:.3f} kg)")
+            t_setup = 0.0
+        else:
+            prob = build_level_problem(lm, num_segments=nseg, aero_factory=factory,
+                                       wind=wind if lv.wind else None, guess=prev, name=f"{base}_{k + 1}")
+            t_setup = _time.perf_counter() - t0
+            if intermediate_options and _intermediate(chosen, k, num_segments, mission, reuse) \
+                    and hasattr(prob.driver, "opt_settings"):
+                prob.driver.opt_settings.update(intermediate_options)
+            applied = stability_applied(prob)
+            gtxt = "automatic" if prev is None else f"warm: {prev_name}"
+            say(f"level {k + 1}/{len(chosen)} '{lv.name}': {nseg} segments, {gtxt} guess"
+                + (" (stability W <= 1 requested, not in the trajectory yet: q*alpha only)"
+                   if lv.stability and lm.constraints.stability and not applied else ""))
+            ok, it, msg, secs = T.run_problem(prob)
+            sol = T.extract_solution(prob, lm, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
+            say(f"level {k + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
+                f"final mass {sol.final_mass:.3f} kg ({msg})")
         res = LevelResult(lv, sol, surrogate.n_samples if surrogate is not None and factory else 0, gtxt,
                           bool(lv.stability and lm.constraints.stability), applied, setup_time_s=t_setup)
         if initial is not None:
@@ -580,15 +660,23 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                                           max_cycles=max_cycles)
             res.eif_history = hist
             total_it += sum(h.nlp_iterations for h in hist[1:])
+            if continue_on and sol is hist[0].solution:     # no re-optimisation: never relabel level k-1's
+                sol = copy.copy(sol)
+                sol.extra = dict(sol.extra)
             res.solution = sol
             res.n_aero_samples = surrogate.n_samples
-        prob.cleanup()
+        if reuse and not lv.adaptive and sol.converged and _continues(chosen, k, num_segments, mission):
+            held = (prob, lv, nseg)                  # the next level's EIF loop starts on this problem
+        else:
+            prob.cleanup()
         res.nlp_iterations_total = total_it
         res.wall_time_s = _time.perf_counter() - t0
         sol.nlp_iterations = total_it
         results.append(res)
         if sol.converged or prev is None or not getattr(prev, "converged", True):
             prev, prev_name = sol, lv.name
+    if held is not None:
+        held[0].cleanup()
     out = LadderResult(results, surrogate, initial, source, wind, _time.perf_counter() - t_start,
                        mission=mission, truth=_truth_of(source))
     final = out.solution

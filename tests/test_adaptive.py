@@ -269,3 +269,41 @@ def test_cli_levels_option_and_table():
     assert "8751.400" in text and "NO" in text and "stability not applied" in text
     assert "2 samples in 1 iterations; stop: budget spent" in text
     assert cli.format_levels({}) == ""
+
+
+def test_level_grids_and_nlp_identity(mission):
+    l1, l2, l3, l4, l5 = mission.ladder
+    assert A.same_nlp(l4, l5) and not A.same_nlp(l3, l4)
+    assert not A.same_nlp(l4, dataclasses.replace(l5, num_segments=3))
+    ch = mission.ladder
+    assert [A._level_segments([3, None, 4], k, lv, mission) for k, lv in enumerate(ch)] == \
+        [3, mission.grid.num_segments, 4, mission.grid.num_segments, mission.grid.num_segments]
+    assert A._level_segments(7, 2, l3, mission) == 7
+    # level 5 continues on level 4's problem; levels 1-3 only start the next NLP (intermediate); 4 does not
+    assert [A._continues(ch, k, None, mission) for k in range(5)] == [False, False, False, True, False]
+    assert [A._intermediate(ch, k, None, mission) for k in range(5)] == [True, True, True, False, False]
+    assert A._intermediate(ch, 3, None, mission, reuse=False)
+    assert not A._continues(ch, 3, [6, 6, 6, 6, 3], mission)     # a different grid: a new problem
+
+
+def test_adaptive_level_continues_on_the_previous_problem(mission):
+    """An adaptive level with the previous level's NLP does not re-solve it: its first EIF is evaluated
+    on that optimum, and the optimizer runs only after the batch (2 segments, a few iterations)."""
+    m = _two_level_mission(mission, max_iter=4, nseg=2)
+    a, b = m.ladder
+    c = dataclasses.replace(b, name="c", adaptive=True)
+    m = dataclasses.replace(m, ladder=[a, b, c], adaptive=dataclasses.replace(m.adaptive, budget=1, batch=1),
+                            optimizer=dataclasses.replace(m.optimizer, options=dict(
+                                m.optimizer.options, acceptable_iter=1, acceptable_constr_viol_tol=1e10,
+                                acceptable_obj_change_tol=1e10)))     # "converged" after a few iterations
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    res = A.run_ladder(m, surrogate=s, name="ladder_reuse")
+    rb, rc = res.levels[1], res.levels[2]
+    assert rb.solution.converged, rb.solution.message
+    assert rc.guess.startswith("optimum of: b") and rc.setup_time_s == 0.0
+    first = rc.eif_history[0]
+    assert first.solution is rb.solution and first.final_mass_kg == rb.solution.final_mass
+    assert len(rc.eif_history) == 2 and len(first.new_samples) == 1
+    assert rc.nlp_iterations_total == rc.eif_history[1].nlp_iterations >= 1   # only the re-optimisation
+    assert rb.solution.nlp_iterations == rb.nlp_iterations_total               # level b's record untouched
+    assert rc.solution is not rb.solution and s.n_samples == 21
