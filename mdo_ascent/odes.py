@@ -15,6 +15,17 @@ Data flow (promoted names, see docs/architecture.md):
     ... -> a_axial, a_lateral, q_alpha, heat_flux (LoadsComp);  u -> u_norm (|u|, path constraint)
     r, v -> a, e, i, raan, argp, ta, h_vec, e_vec, r_mag, v_mag, fpa, energy (OrbitalElementsComp,
             only with ``orbit=True``, i.e. in the last phase, for the terminal conditions)
+
+With ``stability_rates=True`` (the phases carrying the wind-shear criterion, seed eq. 4) the rate outputs of
+the upstream components are switched on and `LiftRateComp` is added:
+
+    r, v -> h_dot (AltitudeComp);  h_dot -> sos_dot (atmosphere);  r, h, v, h_dot -> v_air_dot (WindComp)
+    mach, alpha -> CL_mach, CL_alpha (aero);
+    v_rel, v_air_dot, v_dot, u, w, sos, sos_dot, CL_mach, CL_alpha -> mach_dot, alpha_dot, CL_dot
+    (LiftRateComp)
+
+The pulse integral W itself couples the nodes of a phase and lives outside the ODE
+(`trajectory.build_problem` adds a `StabilityComp` per criterion).
 """
 from __future__ import annotations
 
@@ -25,41 +36,18 @@ from .components.aero import AnalyticAeroComp, ConstantAeroComp
 from .components.airflow import RelativeAirflowComp
 from .components.atmosphere import ExponentialAtmosphereComp, MSISAtmosphereComp
 from .components.eom import EOMComp
-from .components.geometry import AltitudeComp
+from .components.geometry import AltitudeComp, VectorNormComp
 from .components.gravity import GravityComp
 from .components.loads import LoadsComp
 from .components.orbit import OrbitalElementsComp
 from .components.propulsion import ThrustComp
+from .components.stability import LiftRateComp
 from .components.wind import WindComp
 from .mission import ExponentialAtmosphere, LaunchSite, MsisOptions, Physics, Planet
 
 _GRAVITY = ("spherical", "j2")
 _ATMOSPHERE = ("exponential", "msis")
 _AERO = ("constant", "analytic", "kriging")
-
-
-class UnitNormComp(om.ExplicitComponent):
-    """|u| = sqrt(u . u) at each node, for the path constraint |u| = 1 of seed sec. II.D.
-
-    (Private to the ODE: no component of `components/` gives the norm of the thrust direction.)
-    """
-
-    def initialize(self):
-        self.options.declare("num_nodes", types=int, desc="number of nodes")
-
-    def setup(self):
-        nn = self.options["num_nodes"]
-        self.add_input("u", shape=(nn, 3), units=None, desc="thrust direction (pseudostate)")
-        self.add_output("u_norm", shape=(nn,), units=None, desc="|u|, constrained to 1")
-        self.declare_partials("u_norm", "u", rows=np.repeat(np.arange(nn), 3), cols=np.arange(3 * nn))
-
-    def compute(self, inputs, outputs):
-        u = inputs["u"]
-        outputs["u_norm"] = np.sqrt(np.sum(u * u, axis=-1))
-
-    def compute_partials(self, inputs, partials):
-        u = inputs["u"]
-        partials["u_norm", "u"] = (u / np.sqrt(np.sum(u * u, axis=-1))[:, None]).ravel()
 
 
 def _check_choice(name, value, choices):
@@ -103,6 +91,10 @@ class AscentODE(om.Group):
                              desc="add OrbitalElementsComp (terminal conditions of the last phase)")
         self.options.declare("loads", types=bool, default=True,
                              desc="add LoadsComp (a_axial, a_lateral, q_alpha, heat_flux)")
+        self.options.declare("stability_rates", types=bool, default=False,
+                             desc="output h_dot, sos_dot, v_air_dot, CL_mach, CL_alpha and add LiftRateComp "
+                                  "(mach_dot, alpha_dot, CL_dot) for the stability criterion, seed eq. 4; the "
+                                  "aero_factory component must then output CL_mach and CL_alpha")
 
     def setup(self):
         o = self.options
@@ -115,14 +107,16 @@ class AscentODE(om.Group):
         if phys.aero == "kriging" and o["aero_factory"] is None:
             raise ValueError("AscentODE: physics.aero == 'kriging' needs option 'aero_factory'")
 
-        self.add_subsystem("geometry", AltitudeComp(num_nodes=nn, radius=planet.radius),
-                           promotes_inputs=["r"], promotes_outputs=["h"])
+        rates = o["stability_rates"]
+        self.add_subsystem("geometry", AltitudeComp(num_nodes=nn, radius=planet.radius, output_rate=rates),
+                           promotes_inputs=["r", "v"] if rates else ["r"],
+                           promotes_outputs=["h", "h_dot"] if rates else ["h"])
 
         if phys.atmosphere == "exponential":
             ea = o["atmosphere"] or ExponentialAtmosphere()
             atmos = ExponentialAtmosphereComp(num_nodes=nn, rho0=ea.rho0, p0=ea.p0,
                                               scale_height=ea.scale_height,
-                                              r_gas=ea.p0 / (ea.rho0 * ea.temperature))
+                                              r_gas=ea.p0 / (ea.rho0 * ea.temperature), output_rate=rates)
         else:
             ms = o["msis"] or MsisOptions()
             site = o["launch"]
@@ -130,17 +124,18 @@ class AscentODE(om.Group):
                 raise ValueError("AscentODE: option 'launch' is needed for physics.atmosphere == 'msis'")
             atmos = MSISAtmosphereComp(num_nodes=nn, latitude_deg=float(np.degrees(site.latitude)),
                                        longitude_deg=float(np.degrees(site.longitude)), date=ms.date,
-                                       f107=ms.f107, f107a=ms.f107a, ap=ms.ap)
-        self.add_subsystem("atmosphere", atmos, promotes_inputs=["h"],
-                           promotes_outputs=["rho", "p", "T", "sos"])
+                                       f107=ms.f107, f107a=ms.f107a, ap=ms.ap, output_rate=rates)
+        self.add_subsystem("atmosphere", atmos, promotes_inputs=["h", "h_dot"] if rates else ["h"],
+                           promotes_outputs=["rho", "p", "T", "sos"] + (["sos_dot"] if rates else []))
 
         self.add_subsystem("gravity", GravityComp(num_nodes=nn, model=phys.gravity, mu=planet.mu,
                                                   radius=planet.radius, j2=planet.j2),
                            promotes_inputs=["r"], promotes_outputs=["g"])
 
         profile = o["wind_profile"] if phys.wind else None
-        self.add_subsystem("wind", WindComp(num_nodes=nn, profile=profile, omega=planet.omega),
-                           promotes_inputs=["r", "h"], promotes_outputs=["v_air"])
+        self.add_subsystem("wind", WindComp(num_nodes=nn, profile=profile, omega=planet.omega, output_rate=rates),
+                           promotes_inputs=["r", "h"] + (["v", "h_dot"] if rates else []),
+                           promotes_outputs=["v_air"] + (["v_air_dot"] if rates else []))
 
         self.add_subsystem("airflow", RelativeAirflowComp(num_nodes=nn),
                            promotes_inputs=["v", "v_air", "u", "rho", "sos"],
@@ -149,10 +144,11 @@ class AscentODE(om.Group):
         if o["aero_factory"] is not None:
             aero = o["aero_factory"](nn)
         elif phys.aero == "constant":
-            aero = ConstantAeroComp(num_nodes=nn, cd=o["cd"])
+            aero = ConstantAeroComp(num_nodes=nn, cd=o["cd"], output_cl_derivatives=rates)
         else:
-            aero = AnalyticAeroComp(num_nodes=nn)
-        self.add_subsystem("aero", aero, promotes_inputs=["mach", "alpha"], promotes_outputs=["CD", "CL"])
+            aero = AnalyticAeroComp(num_nodes=nn, output_cl_derivatives=rates)
+        self.add_subsystem("aero", aero, promotes_inputs=["mach", "alpha"],
+                           promotes_outputs=["CD", "CL"] + (["CL_mach", "CL_alpha"] if rates else []))
 
         eng = o["engine"]
         if eng is None or eng.thrust == 0.0:
@@ -176,7 +172,13 @@ class AscentODE(om.Group):
                                                 "airspeed"],
                                promotes_outputs=["a_axial", "a_lateral", "q_alpha", "heat_flux"])
 
-        self.add_subsystem("u_norm", UnitNormComp(num_nodes=nn), promotes_inputs=["u"],
+        if rates:
+            self.add_subsystem("lift_rate", LiftRateComp(num_nodes=nn),
+                               promotes_inputs=["v_rel", "v_air_dot", "v_dot", "u", "w", "sos", "sos_dot",
+                                                "CL_mach", "CL_alpha"],
+                               promotes_outputs=["mach_dot", "alpha_dot", "CL_dot"])
+
+        self.add_subsystem("u_norm", VectorNormComp(num_nodes=nn), promotes_inputs=["u"],
                            promotes_outputs=["u_norm"])
 
         if o["orbit"]:

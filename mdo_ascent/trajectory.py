@@ -43,6 +43,9 @@ TRAJ = "traj"
 TIMESERIES_OUTPUTS = ("h", "mach", "alpha", "q", "thrust", "mdot", "v_rel", "airspeed", "rho", "p", "CD",
                       "CL", "a_axial", "a_lateral", "q_alpha", "heat_flux", "u_norm")
 
+#: ODE outputs added to the timeseries of a phase carrying a stability criterion (seed eq. 4).
+STABILITY_TIMESERIES_OUTPUTS = ("CL_dot", "alpha_dot", "mach_dot")
+
 _TRANSCRIPTIONS = ("radau", "gauss-lobatto", "birkhoff")
 
 
@@ -280,26 +283,101 @@ def wind_profile(mission):
     return representative_profile(convention=mission.wind.direction_convention)
 
 
-def ode_kwargs(mission, plan, *, orbit=False, aero_factory=None, wind=None):
-    """The AscentODE options of one phase."""
+def ode_kwargs(mission, plan, *, orbit=False, aero_factory=None, wind=None, stability_rates=None):
+    """The AscentODE options of one phase (``stability_rates`` None: on where the phase carries a
+    stability criterion, `stability_criteria`)."""
+    if stability_rates is None:
+        stability_rates = plan.name in stability_criteria(mission)
     return dict(physics=mission.physics, planet=mission.planet, engine=plan.engine,
                 reference_area=float(mission.vehicle.reference_area), cd=float(mission.vehicle.cd),
                 nose_radius=float(mission.vehicle.nose_radius), atmosphere=mission.atmosphere,
                 msis=mission.msis, launch=mission.launch, wind_profile=wind, aero_factory=aero_factory,
-                orbit=orbit)
+                orbit=orbit, stability_rates=bool(stability_rates))
+
+
+def stability_criteria(mission, plans=None):
+    """{mission phase name: [mission.Stability, ...]} of ``mission.constraints.stability`` (seed eq. 4).
+
+    Raises ValueError for a criterion on a phase that does not exist or does not burn (W divides by the
+    thrust)."""
+    out = {}
+    crit = getattr(mission.constraints, "stability", None) or []
+    if not crit:
+        return out
+    kinds = {p.name: (p.kind, p.engine) for p in (plans or plan_phases(mission))}
+    for s in crit:
+        if s.phase not in kinds:
+            raise ValueError(f"constraints.stability: phase {s.phase!r} is not a phase of the mission "
+                             f"({sorted(kinds)})")
+        kind, eng = kinds[s.phase]
+        if kind != "burn" or eng is None or eng.thrust == 0.0:
+            raise ValueError(f"constraints.stability: phase {s.phase!r} is not a burn (W divides by the thrust)")
+        out.setdefault(s.phase, []).append(s)
+    return out
+
+
+def _stability_name(pid, j, count):
+    return f"stability_{pid}" if count == 1 else f"stability_{pid}_{j}"
+
+
+def _add_stability(prob, plans, phases, mission, stab):
+    """One `StabilityComp` per criterion after the trajectory, fed from the phase's timeseries (time, q,
+    CL_dot, thrust: all nodes of the phase), and the constraint W <= w_max at every node. Returns
+    [(system name, mission phase name, Stability)]."""
+    from .components.stability import StabilityComp
+    added = []
+    area = float(mission.vehicle.reference_area)
+    for plan in plans:
+        crit = stab.get(plan.name, [])
+        nn = phases[plan.pid].options["transcription"].grid_data.num_nodes
+        for j, s in enumerate(crit):
+            sname = _stability_name(plan.pid, j, len(crit))
+            prob.model.add_subsystem(sname, StabilityComp(num_nodes=nn, tau=float(s.tau), reference_area=area,
+                                                          delta_max=float(s.delta_max),
+                                                          lcp_over_lg=float(s.lcp_over_lg)))
+            for var in ("time", "q", "CL_dot", "thrust"):
+                prob.model.connect(f"{TRAJ}.{plan.pid}.timeseries.{var}", f"{sname}.{var}")
+            prob.model.add_constraint(f"{sname}.W", upper=float(s.w_max), ref=float(s.w_max))
+            added.append((sname, plan.name, s))
+    return added
 
 
 def _problem_name(mission, nseg):
     return f"{_phase_id(mission.name).lower()}_{nseg}seg_{id(mission) % 10000:04d}_{int(_time.time()*1e3) % 100000}"
 
 
-def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_factory=None, driver=True):
+def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_factory=None, driver=True,
+                  wind=None, sizing=False):
     """The `om.Problem` of `mission`: a Dymos trajectory with one phase per mission phase.
 
     num_segments overrides ``mission.grid.num_segments`` (per-phase values in ``mission.grid.segments``
     still apply, scaled by the same factor). With ``setup`` the problem is set up and holds the automatic
-    initial guess. ``aero_factory(num_nodes)`` replaces the aerodynamics (Kriging surfaces).
+    initial guess. ``aero_factory(num_nodes)`` replaces the aerodynamics (Kriging surfaces); ``wind`` (a
+    `WindProfile`) replaces the mission's wind table when physics.wind is on.
     The problem's ``name`` defaults to one unique per call (OpenMDAO writes ``<name>_out``).
+
+    Stability criteria (``mission.constraints.stability``, seed eq. 4): the phase's ODE computes dC_L/dt
+    (``AscentODE(stability_rates=True)``), a `StabilityComp` named ``stability_<phase>`` (``_<j>`` when a
+    phase has several) after the trajectory takes the phase's timeseries, and ``W <= w_max`` is a
+    constraint at every node of the phase.
+
+    ``sizing=True`` (for an outer vehicle-sizing model; default False) turns the mass and burn-time numbers
+    of the mission into connectable inputs of the model (promoted top-level names; default values from
+    the mission, `sizing_inputs` lists them):
+
+    * ``sizing:liftoff_mass`` (kg): the initial mass of the first phase (Dymos ``input_initial``);
+    * ``sizing:drop_mass:<phase>`` (kg), for every phase whose start drops an engine and whose dropped mass
+      is a constant of the mission ('drop' and 'dry' links of `plan_phases`): the link m_end(a) - m_start(b) = drop becomes
+      the constraint ``mass_drop_<phase>.gap = m_end(a) - m_start(b) - drop = 0``;
+    * ``sizing:initial_mass:<phase>`` (kg), for a phase whose mass after the drop is known ('fixed' link:
+      the upper stages' loaded mass): its initial mass (``input_initial``);
+    * ``sizing:duration:<phase>`` (s), for every fixed-duration burn (a burn time set by its propellant,
+      ``input_duration``); the start times of the phases after it become design variables with time
+      linkage constraints.
+
+    Free-duration burns stay design variables within the mission's bounds. The totals of the objective and
+    constraints with respect to these inputs are exact (analytic), so an outer model (propellant loads ->
+    masses and burn times) can be connected to them.
     """
     grid = mission.grid
     nseg_base = grid.num_segments if num_segments is None else int(num_segments)
@@ -307,13 +385,15 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
     plans = plan_phases(mission)
     sc = scales(mission, plans)
     cons = mission.constraints
-    wind = wind_profile(mission)
+    wind = wind_profile(mission) if wind is None else wind
+    stab = stability_criteria(mission, plans)
 
     prob = om.Problem(name=name or _problem_name(mission, nseg_base), reports=False)
     traj = dm.Trajectory()
     prob.model.add_subsystem(TRAJ, traj)
     r0, v0, u0 = launch_state(mission)
     n = len(plans)
+    phases = {}
 
     for k, plan in enumerate(plans):
         last = k == n - 1
@@ -324,13 +404,20 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
                                                     wind=wind),
                          transcription=_transcription(grid, nseg))
         traj.add_phase(plan.pid, phase)
+        phases[plan.pid] = phase
+        if sizing:
+            # the connected initial values are feed-forward (StateIndependentsComp sets them in its
+            # solve_nonlinear): no Newton solver on the phase, the model's DirectSolver does the derivatives
+            phase.options["auto_solvers"] = False
 
         t_kw = dict(units="s", duration_ref=sc["t"], initial_ref=sc["t"])
-        if plan.t_fixed:
+        if plan.t_fixed and not (sizing and _sized_time(plans, k)):
             t_kw.update(fix_initial=True, initial_val=plan.t_start)
         else:
             t_kw.update(fix_initial=False, initial_bounds=(0.0, 10.0 * sum(p.dur_max for p in plans)))
-        if plan.fixed:
+        if sizing and _sized_duration(plan):
+            t_kw.update(fix_duration=False, input_duration=True)
+        elif plan.fixed:
             t_kw.update(fix_duration=True, duration_val=plan.duration)
         else:
             t_kw.update(fix_duration=False, duration_bounds=(plan.dur_min, plan.dur_max))
@@ -341,8 +428,9 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
                         ref=sc["r"], defect_ref=sc["r"])
         phase.add_state("v", shape=(3,), units="m/s", rate_source="v_dot", targets=["v"], fix_initial=first,
                         ref=sc["v"], defect_ref=sc["v"])
+        m_given = first or plan.mass_link == "fixed"
         phase.add_state("m", units="kg", rate_source="m_dot", targets=["m"],
-                        fix_initial=first or plan.mass_link == "fixed",
+                        fix_initial=m_given and not sizing, input_initial=m_given and sizing,
                         ref=plan.m_start, defect_ref=plan.m_start, lower=0.1 * mission.vehicle.payload_mass,
                         upper=1.5 * plan.m_start)
         phase.add_state("u", shape=(3,), units=None, rate_source="u_dot", targets=["u"], fix_initial=False,
@@ -377,6 +465,9 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
 
         for out in TIMESERIES_OUTPUTS:
             phase.add_timeseries_output(out)
+        if plan.name in stab:
+            for out in STABILITY_TIMESERIES_OUTPUTS:
+                phase.add_timeseries_output(out)
         if last:
             for out in ("a", "e", "i", "raan", "argp", "ta", "r_mag", "v_mag", "fpa"):
                 phase.add_timeseries_output(out)
@@ -388,20 +479,106 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
         for var, ref in (("r", sc["r"]), ("v", sc["v"]), ("u", 1.0)):
             traj.add_linkage_constraint(a.pid, b.pid, var, var, ref=ref)
         if b.mass_link in ("drop", "dry"):
-            traj.add_linkage_constraint(a.pid, b.pid, "m", "m", ref=sc["drop"],
-                                        equals=b.drop_mass if b.mass_link == "drop" else b.drop_dry)
-        if not b.t_fixed:
+            drop = b.drop_mass if b.mass_link == "drop" else b.drop_dry
+            if sizing and _drops_mass(mission, b):
+                _add_sized_drop(prob, a, b, drop, sc)
+            else:
+                traj.add_linkage_constraint(a.pid, b.pid, "m", "m", ref=sc["drop"], equals=drop)
+        if not b.t_fixed or (sizing and _sized_time(plans, plans.index(b))):
+            # (with sizing, a start time after an input duration is a design variable linked by this
+            # constraint: a connected link, Dymos input_initial, gave zero derivatives across the phases)
             traj.add_linkage_constraint(a.pid, b.pid, "time", "time", ref=sc["t"])
+    if sizing:
+        _promote_sizing_inputs(prob, plans, mission)
+
+    stability = _add_stability(prob, plans, phases, mission, stab)
+    # One sparse LU of the assembled model Jacobian per linearisation, then one triangular solve per color:
+    # measured 3-4x faster totals than LinearRunOnce's block Gauss-Seidel sweeps (seed, 4 segments, 40
+    # iterations: 3.2 s instead of 10.0 s of totals).
+    prob.model.options["assembled_jac_type"] = "csc"
+    prob.model.linear_solver = om.DirectSolver(assemble_jac=True)
 
     if driver:
         prob.driver = _make_driver(mission)
+        if stability and "coloring" in getattr(prob.driver, "options", {}):
+            # W rows are dense over the phase (fwd coloring: every column of the phase its own color) and a free
+            # duration is a dense column (rev: every row its own color): only a bidirectional coloring is cheap
+            # (seed, 10 segments: 63 solves instead of 341), which OpenMDAO's coloring computes.
+            prob.driver.options["coloring"] = "openmdao"
 
     if setup:
         prob.setup(check=False)
         set_initial_guess(prob, mission)
     prob._mdo_ascent = {"mission": mission, "plans": plans, "scales": sc, "r0": r0, "v0": v0, "u0": u0,
-                        "aero_factory": aero_factory}
+                        "aero_factory": aero_factory, "wind": wind, "stability": stability, "sizing": bool(sizing)}
     return prob
+
+
+# ----------------------------------------------------------------------------------------------------------
+# sizing hooks
+def _sized_duration(plan):
+    """A fixed-duration burn: its duration is an input with sizing=True."""
+    return plan.fixed and plan.kind == "burn" and plan.mdot > 0.0
+
+
+def _sized_time(plans, k):
+    """Whether the start time of phase k follows an input duration (some earlier phase's is one)."""
+    return any(_sized_duration(p) for p in plans[:k])
+
+
+def _drops_mass(mission, plan):
+    """Whether the mission phase of `plan` drops an engine at its start."""
+    return any(ph.name == plan.name and ph.drop for ph in mission.phases)
+
+
+def sizing_inputs(mission):
+    """{promoted input name: (value, units, description)} of ``build_problem(mission, sizing=True)``."""
+    plans = plan_phases(mission)
+    out = {"sizing:liftoff_mass": (mission.vehicle.gross_mass, "kg", f"initial mass of phase {plans[0].name!r}")}
+    for p in plans[1:]:
+        if p.mass_link in ("drop", "dry") and not _drops_mass(mission, p):
+            continue
+        if p.mass_link == "drop":
+            out[f"sizing:drop_mass:{p.pid}"] = (p.drop_mass, "kg", f"mass dropped at the start of {p.name!r} "
+                                                                   "(dry mass and leftover propellant)")
+        elif p.mass_link == "dry":
+            out[f"sizing:drop_mass:{p.pid}"] = (p.drop_dry, "kg", f"dry mass dropped at the start of {p.name!r}")
+        elif p.mass_link == "fixed":
+            out[f"sizing:initial_mass:{p.pid}"] = (p.m_start, "kg", f"initial mass of {p.name!r} after the drop")
+    for p in plans:
+        if _sized_duration(p):
+            out[f"sizing:duration:{p.pid}"] = (p.duration, "s", f"burn time of {p.name!r}")
+    return out
+
+
+def _add_sized_drop(prob, a, b, drop, sc):
+    """gap = m_end(a) - m_start(b) - drop = 0 with drop the input ``sizing:drop_mass:<b>``."""
+    cname = f"mass_drop_{b.pid}"
+    prob.model.add_subsystem(cname, om.ExecComp("gap = m_end - m_start - drop",
+                                                gap={"units": "kg", "val": 0.0},
+                                                m_end={"units": "kg", "val": a.m_start},
+                                                m_start={"units": "kg", "val": b.m_start},
+                                                drop={"units": "kg", "val": drop},
+                                                has_diag_partials=True),
+                             promotes_inputs=[("drop", f"sizing:drop_mass:{b.pid}")])
+    prob.model.connect(f"{TRAJ}.{a.pid}.timeseries.m", f"{cname}.m_end", src_indices=[-1])
+    prob.model.connect(f"{TRAJ}.{b.pid}.timeseries.m", f"{cname}.m_start", src_indices=[0])
+    prob.model.add_constraint(f"{cname}.gap", equals=0.0, ref=sc["drop"])
+
+
+def _promote_sizing_inputs(prob, plans, mission):
+    """Promote the trajectory's sizing inputs to their top-level names, with the mission's values."""
+    names = sizing_inputs(mission)
+    pairs = [(f"{plans[0].pid}.initial_states:m", "sizing:liftoff_mass")]
+    for p in plans[1:]:
+        if p.mass_link == "fixed":
+            pairs.append((f"{p.pid}.initial_states:m", f"sizing:initial_mass:{p.pid}"))
+    for p in plans:
+        if _sized_duration(p):
+            pairs.append((f"{p.pid}.t_duration", f"sizing:duration:{p.pid}"))
+    prob.model.promotes(TRAJ, inputs=pairs)
+    for key, (val, units, _) in names.items():
+        prob.model.set_input_defaults(key, val=val, units=units)
 
 
 #: IPOPT settings of the trajectory (mission.optimizer.options override them). With L-BFGS the optimum is
@@ -638,6 +815,8 @@ def extract_solution(prob, mission, *, converged=None, nlp_iterations=None, wall
     if not message:
         message = getattr(drv, "ipopt_message", "") or str(getattr(drv.result, "exit_status", ""))
 
+    stab = prob._mdo_ascent.get("stability", []) if hasattr(prob, "_mdo_ascent") else []
+    stab_report = []
     series = {}
     phases = []
     for plan in plans:
@@ -647,6 +826,18 @@ def extract_solution(prob, mission, *, converged=None, nlp_iterations=None, wall
             block[var] = _get(prob, plan.pid, var, units)
         for out in TIMESERIES_OUTPUTS:
             block[out] = _get(prob, plan.pid, out)
+        # stability criterion (seed eq. 4): W (the largest of the phase's criteria), NaN without one
+        block["W"] = np.full(t.size, np.nan)
+        mine = [(sname, s) for sname, ph, s in stab if ph == plan.name]
+        for out in STABILITY_TIMESERIES_OUTPUTS:
+            block[out] = _get(prob, plan.pid, out).ravel() if mine else np.full(t.size, np.nan)
+        for sname, s in mine:
+            W = np.asarray(prob.get_val(f"{sname}.W")).ravel()
+            block["W"] = np.fmax(block["W"], W)
+            k = int(np.argmax(W))
+            stab_report.append({"phase": plan.name, "system": sname, "tau_s": float(s.tau),
+                                "w_max": float(s.w_max), "max_W": float(W[k]), "t_max_W": float(t[k]),
+                                "active": bool(W[k] >= float(s.w_max) * (1.0 - 1e-3))})
         for key in list(block):
             if block[key].ndim == 2 and block[key].shape[1] == 1:
                 block[key] = block[key][:, 0]
@@ -660,6 +851,11 @@ def extract_solution(prob, mission, *, converged=None, nlp_iterations=None, wall
                    final_time=float(timeseries["time"][-1]), nlp_iterations=int(nlp_iterations),
                    wall_time=float(wall_time), message=message, phases=phases,
                    terminal=terminal_summary(mission, r_f, v_f), timeseries=timeseries)
+    if stab_report:
+        sol.extra["stability"] = stab_report
+        sol.extra["max_W"] = {}
+        for rep in stab_report:
+            sol.extra["max_W"][rep["phase"]] = max(rep["max_W"], sol.extra["max_W"].get(rep["phase"], -np.inf))
     if not converged:
         sol.infeasibility = infeasibility_report(prob, mission, sol)
     return sol
@@ -737,11 +933,9 @@ class _ODEEval:
 
     def __init__(self, mission, plan, aero_factory, wind, name):
         p = om.Problem(name=name, reports=False)
-        p.model.add_subsystem("ode", AscentODE(num_nodes=1, loads=False,
-                                               **{k: v for k, v in ode_kwargs(mission, plan, aero_factory=aero_factory,
-                                                                                wind=wind).items()
-                                                  if k != "orbit"}),
-                              promotes=["*"])
+        kw = ode_kwargs(mission, plan, aero_factory=aero_factory, wind=wind, stability_rates=False)
+        kw.pop("orbit")
+        p.model.add_subsystem("ode", AscentODE(num_nodes=1, loads=False, **kw), promotes=["*"])
         p.setup(check=False)
         p.final_setup()
         self.p = p
@@ -758,18 +952,50 @@ class _ODEEval:
                                p.get_val("u_dot")[0]])
 
 
-def simulate_solution(mission, sol, *, aero_factory=None, rtol=1e-9, atol=None):
+def segment_bounds(t):
+    """[(first, last + 1), ...] node-index ranges of the transcription segments of one phase's timeseries.
+
+    Dymos timeseries repeat the shared node of two adjacent segments (Radau, Gauss-Lobatto), so a segment
+    ends where the time repeats; a phase without repeats (Birkhoff) is one segment."""
+    t = np.asarray(t, float)
+    if t.size == 0:
+        return []
+    dup = np.flatnonzero(np.diff(t) <= 1e-12 * max(1.0, float(np.max(np.abs(t)))))
+    starts = np.concatenate([[0], dup + 1])
+    ends = np.concatenate([dup + 1, [t.size]])
+    return [(int(a), int(b)) for a, b in zip(starts, ends) if b > a]
+
+
+def _segment_polynomials(t, x):
+    """Per segment (t0, t1, interpolant): the Lagrange polynomial through the segment's nodes, i.e. the
+    control of the collocation itself (a spline across segments would not be: w is continuous at segment
+    boundaries but its rate is not, and the spline's integral then differs from the collocation's
+    quadrature; seed case, 10 segments: 2 km and 36 m/s at stage-1 burnout instead of 1.2 m and 0.03 m/s)."""
+    from scipy.interpolate import BarycentricInterpolator
+    out = []
+    for a, b in segment_bounds(t):
+        ts, xs = np.asarray(t[a:b], float), np.asarray(x[a:b], float)
+        if b - a == 1 or ts[-1] - ts[0] <= 0.0:
+            continue
+        out.append((ts[0], ts[-1], BarycentricInterpolator(ts, xs, axis=0)))
+    return out
+
+
+def simulate_solution(mission, sol, *, aero_factory=None, wind=None, rtol=1e-9, atol=None):
     """Integrate the optimal controls explicitly (SciPy DOP853) from the launch state through every phase,
     applying the mass drops between phases; compare with the collocated trajectory.
 
+    The control w is interpolated per transcription segment by the Lagrange polynomial through the
+    segment's nodes (`_segment_polynomials`) and each segment is integrated on its own, so the only
+    difference from the collocation is its discretisation error.
+
     Returns a dict: position_m, velocity_m_s, mass_kg (terminal errors), per-phase errors, integrated
-    terminal elements, and the number of right-hand-side evaluations.
+    terminal elements, the number of right-hand-side evaluations and the verdict (`grid_verdict`).
     """
     from scipy.integrate import solve_ivp
-    from scipy.interpolate import CubicSpline
 
     plans = plan_phases(mission)
-    wind = wind_profile(mission)
+    wind = wind_profile(mission) if wind is None else wind
     ts = sol.timeseries
     r0, v0, _ = launch_state(mission)
     y = np.concatenate([r0, v0, [mission.vehicle.gross_mass], np.asarray(ts["u"])[0]])
@@ -778,31 +1004,43 @@ def simulate_solution(mission, sol, *, aero_factory=None, rtol=1e-9, atol=None):
     if atol is None:
         atol = np.array([1e-3] * 3 + [1e-6] * 3 + [1e-6] + [1e-10] * 3)
     for k, plan in enumerate(plans):
-        s = _phase_series(ts, plan.name, plan)
+        sel = np.asarray(ts["phase"]) == plan.name
+        t_all = np.asarray(ts["time"])[sel]
         if k > 0:
             y = y.copy()
             y[6] -= sol.phases[k - 1].m_end - sol.phases[k].m_start   # the drop of the solution
-        t = s["time"]
-        if t.size >= 4:
-            w_of_t = CubicSpline(t, s["w"], axis=0)
-        else:
-            w_of_t = lambda tt, _t=t, _w=s["w"]: np.array([np.interp(tt, _t, _w[:, j]) for j in range(3)])
         f = _ODEEval(mission, plan, aero_factory, wind, name=f"sim_{plan.pid}_{id(sol)}_{k}")
-
-        def rhs(tt, yy, f=f, w_of_t=w_of_t):
-            return f(yy, np.asarray(w_of_t(tt)))
-
-        res = solve_ivp(rhs, (t[0], t[-1]), y, method="DOP853", rtol=rtol, atol=atol)
-        nfev += res.nfev
-        y = res.y[:, -1]
-        ref = np.concatenate([s["r"][-1], s["v"][-1], [s["m"][-1]], s["u"][-1]])
+        for t0, t1, w_of_t in _segment_polynomials(t_all, np.asarray(ts["w"])[sel]):
+            res = solve_ivp(lambda tt, yy, f=f, w_of_t=w_of_t: f(yy, np.asarray(w_of_t(tt))), (t0, t1), y,
+                            method="DOP853", rtol=rtol, atol=atol)
+            nfev += res.nfev
+            y = res.y[:, -1]
+        ref = np.concatenate([np.asarray(ts[key])[sel][-1].ravel() for key in ("r", "v", "m", "u")])
         err = y - ref
         per_phase.append({"phase": plan.name, "position_m": float(np.sqrt(err[0:3] @ err[0:3])),
                           "velocity_m_s": float(np.sqrt(err[3:6] @ err[3:6])), "mass_kg": float(abs(err[6]))})
     last = per_phase[-1]
-    return {"position_m": last["position_m"], "velocity_m_s": last["velocity_m_s"], "mass_kg": last["mass_kg"],
-            "terminal": terminal_summary(mission, y[0:3], y[3:6]), "phases": per_phase, "nfev": int(nfev),
-            "method": "scipy DOP853, chained through the phases from the launch state"}
+    out = {"position_m": last["position_m"], "velocity_m_s": last["velocity_m_s"], "mass_kg": last["mass_kg"],
+           "terminal": terminal_summary(mission, y[0:3], y[3:6]), "phases": per_phase, "nfev": int(nfev),
+           "method": "scipy DOP853 per transcription segment (control: the segment's Lagrange polynomial), "
+                     "chained through the phases from the launch state"}
+    out.update(grid_verdict(mission, out))
+    return out
+
+
+#: Relative terminal error of the explicit simulation below which the grid is called adequate: the position
+#: error over the target radius and the velocity error over the orbital speed (1e-4: 656 m and 0.78 m/s
+#: for a 185 km circular orbit).
+SIMULATION_REL_TOL = 1e-4
+
+
+def grid_verdict(mission, sim, rel_tol=SIMULATION_REL_TOL):
+    """{'adequate': bool, 'threshold_position_m', 'threshold_velocity_m_s', 'rel_tol'}: whether the explicit
+    simulation's terminal errors are below rel_tol times the target radius and speed."""
+    rad, speed = target_radius_speed(mission)
+    tol_r, tol_v = rel_tol * rad, rel_tol * speed
+    ok = bool(sim["position_m"] <= tol_r and sim["velocity_m_s"] <= tol_v)
+    return {"adequate": ok, "threshold_position_m": tol_r, "threshold_velocity_m_s": tol_v, "rel_tol": rel_tol}
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -825,12 +1063,18 @@ def run_problem(prob):
     return (not failed), iters, msg, _time.perf_counter() - t0
 
 
-def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=True, grids=None, name=None):
+def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=True, grids=None, name=None,
+          wind=None):
     """Solve `mission`: build, guess, optimise on each grid of the mesh sequence, simulate, extract.
 
     grids: list of segments per phase (default ``[mission.grid.num_segments] + mission.grid.refine``); each
     grid after the first is warm started from the solution on the previous one. guess: optional warm start
-    (a `Solution` or its timeseries) for the first grid. progress: optional callable(str).
+    (a `Solution` or its timeseries) for the first grid. progress: optional callable(str). wind: a
+    `WindProfile` in place of the mission's table (physics.wind on).
+
+    ``simulate_terminal_error`` holds the explicit simulation's terminal errors and the plain verdict
+    ``adequate`` (position and velocity errors below ``rel_tol`` times the target radius and speed, the
+    thresholds given): whether the grid resolves the trajectory.
     """
     say = progress or (lambda msg: None)
     grids = list(grids) if grids is not None else [mission.grid.num_segments] + list(mission.grid.refine)
@@ -840,7 +1084,7 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
         # not even an ideal burn of all the propellant reaches the orbital speed: no NLP to solve
         say(f"ideal delta-v {dv_ideal:.0f} m/s < {dv_needed:.0f} m/s needed: insufficient performance")
         prob = build_problem(mission, num_segments=grids[0], setup=True,
-                             name=f"{name}_{grids[0]}" if name else None, aero_factory=aero_factory)
+                             name=f"{name}_{grids[0]}" if name else None, aero_factory=aero_factory, wind=wind)
         prob.run_model()
         msg = (f"insufficient performance: ideal delta-v {dv_ideal:.1f} m/s is below the {dv_needed:.1f} m/s "
                f"needed (orbital speed minus the launch site's rotation); not optimised")
@@ -855,7 +1099,8 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
     total_iter = 0
     for j, nseg in enumerate(grids):
         pname = f"{name}_{nseg}" if name else None
-        prob = build_problem(mission, num_segments=nseg, setup=True, name=pname, aero_factory=aero_factory)
+        prob = build_problem(mission, num_segments=nseg, setup=True, name=pname, aero_factory=aero_factory,
+                             wind=wind)
         if prev is not None:
             set_initial_guess(prob, mission, prev)
         say(f"grid {j + 1}/{len(grids)}: {nseg} segments per phase, {'warm' if prev is not None else 'automatic'}"
@@ -877,8 +1122,10 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
     if simulate and sol.converged:
         try:
             say("simulating the optimal controls")
-            sim = simulate_solution(mission, sol, aero_factory=aero_factory)
-            sol.simulate_terminal_error = {k: sim[k] for k in ("position_m", "velocity_m_s", "mass_kg")}
+            sim = simulate_solution(mission, sol, aero_factory=aero_factory, wind=wind)
+            sol.simulate_terminal_error = {k: sim[k] for k in ("position_m", "velocity_m_s", "mass_kg", "adequate",
+                                                               "threshold_position_m", "threshold_velocity_m_s",
+                                                               "rel_tol")}
             sol.extra["simulation"] = sim
         except Exception as err:  # pragma: no cover - a report, not a traceback
             sol.simulate_terminal_error = {"error": f"{type(err).__name__}: {err}"}

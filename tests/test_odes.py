@@ -124,3 +124,50 @@ def test_msis_atmosphere_is_wired():
     p.run_model()
     rho = p.get_val("rho")
     assert np.all(rho > 0.0) and np.all(rho < 1.3)
+
+
+# ------------------------------------------------------------------------------ stability rates (seed eq. 4)
+@pytest.mark.parametrize("k", [0, 2])
+def test_stability_rates_partials(k):
+    p = _prob(f"t_odes_rates_partials_{k}", physics=PHYSICS[k], engine=combine_engines([ENGINE]),
+              wind_profile=representative_profile(), stability_rates=True)
+    _set_states(p, seed=10 + k)
+    p.run_model()
+    data = p.check_partials(method="cs", out_stream=None)
+    assert_check_partials(data, atol=1e-6, rtol=1e-6)
+    for name in ("h_dot", "sos_dot", "v_air_dot", "CL_mach", "CL_alpha", "CL_dot", "alpha_dot", "mach_dot"):
+        assert np.all(np.isfinite(p.get_val(name)))
+
+
+def test_stability_rates_match_the_directional_derivative_of_cl():
+    """CL_dot = dCL/dy . y_dot: central difference of CL(y + s y_dot) in s (wind and analytic aero on)."""
+    phys = PHYSICS[2]
+    p = _prob("t_odes_rates_fd", physics=phys, engine=combine_engines([ENGINE]),
+              wind_profile=representative_profile(), stability_rates=True)
+    r, v, u = _set_states(p, seed=21)
+    m, w = p.get_val("m").copy(), p.get_val("w").copy()
+    p.run_model()
+    rates = {key: p.get_val(f"{key}_dot").copy() for key in ("r", "v", "u")}
+    cl_dot, h_dot = p.get_val("CL_dot").copy(), p.get_val("h_dot").copy()
+    rmag = np.sqrt(np.sum(r * r, axis=1))
+    assert np.allclose(h_dot, np.sum(r * v, axis=1) / rmag, rtol=1e-12)
+    ds = 1e-3
+    cls = []
+    for sgn in (1.0, -1.0):
+        p.set_val("r", r + sgn * ds * rates["r"])
+        p.set_val("v", v + sgn * ds * rates["v"])
+        p.set_val("u", u + sgn * ds * rates["u"])
+        p.set_val("m", m)
+        p.set_val("w", w)
+        p.run_model()
+        cls.append(p.get_val("CL").copy())
+    fd = (cls[0] - cls[1]) / (2.0 * ds)
+    assert np.allclose(cl_dot, fd, rtol=1e-5, atol=1e-9)
+    assert np.max(np.abs(cl_dot)) > 1e-4               # not trivially zero
+
+
+def test_stability_rates_off_by_default():
+    p = _prob("t_odes_rates_off", engine=combine_engines([ENGINE]))
+    p.final_setup()
+    outs = {meta["prom_name"] for _, meta in p.model.list_outputs(out_stream=None, prom_name=True)}
+    assert "CL_dot" not in outs and "h_dot" not in outs and "CL" in outs

@@ -183,3 +183,129 @@ def test_seed_two_stage_reaches_the_185_km_polar_orbit():
     stage1 = ts["phase"] == "stage1"
     assert ts["alpha"][stage1][-1] <= m.constraints.burnout_alpha_max["stage1"] + 1e-4
     assert sol.phases[1].m_start == pytest.approx(48000.0)       # stage 1 dropped with what it did not burn
+
+
+# --------------------------------------------------------------------- stability criterion (seed eq. 4)
+@pytest.fixture(scope="module")
+def seed_coarse():
+    m = load_mission(PROBLEMS / "seed_two_stage.toml")
+    return m, T.solve(m, grids=[5], name="t_traj_seed_stab", simulate=False)
+
+
+def test_stability_criterion_is_a_constraint_of_the_seed_case():
+    m = load_mission(PROBLEMS / "seed_two_stage.toml")
+    assert [s.phase for s in m.constraints.stability] == ["stage1"]
+    prob = T.build_problem(m, num_segments=2, name="t_traj_stab_build")
+    prob.final_setup()
+    con = prob.driver._cons["stability_stage1.W"]
+    nn = prob.get_val("traj.stage1.timeseries.time").size
+    assert con["size"] == nn and con["upper"] == pytest.approx(1.0)
+    prob.run_model()
+    W = prob.get_val("stability_stage1.W")
+    assert np.all(np.isfinite(W)) and np.all(W >= 0.0)
+    # without a criterion the ODE has no lift-rate chain and the model no StabilityComp
+    m.constraints.stability = []
+    prob = T.build_problem(m, num_segments=2, name="t_traj_stab_none")
+    prob.final_setup()
+    assert not any("stability" in n for n in prob.driver._cons)
+
+
+def test_stability_criterion_satisfied_at_the_optimum(seed_coarse):
+    m, sol = seed_coarse
+    assert sol.converged, sol.message
+    assert sol.terminal["altitude_km"] == pytest.approx(185.0, abs=0.1)
+    rep = sol.extra["stability"]
+    assert len(rep) == 1 and rep[0]["phase"] == "stage1"
+    ts = sol.timeseries
+    stage1 = ts["phase"] == "stage1"
+    W = ts["W"]
+    assert np.all(np.isfinite(W[stage1])) and np.all(np.isnan(W[~stage1]))
+    assert np.all(np.isfinite(ts["CL_dot"][stage1]))
+    assert 0.0 < np.max(W[stage1]) <= 1.0 + 1e-6
+    assert sol.extra["max_W"]["stage1"] == pytest.approx(np.max(W[stage1]))
+    assert not rep[0]["active"]          # W ~ 0.01 without wind: far below 1
+
+
+def test_a_small_w_max_makes_the_stability_criterion_active(seed_coarse):
+    m0, sol0 = seed_coarse
+    m = copy.deepcopy(m0)
+    w_max = 0.5 * sol0.extra["max_W"]["stage1"]
+    m.constraints.stability[0].w_max = w_max
+    sol = T.solve(m, grids=[5], name="t_traj_seed_stab_tight", simulate=False, guess=sol0)
+    assert sol.converged, sol.message
+    rep = sol.extra["stability"][0]
+    assert rep["active"] and rep["max_W"] == pytest.approx(w_max, rel=1e-4)
+    assert sol.final_mass < sol0.final_mass          # a binding constraint costs payload
+    assert sol.terminal["altitude_km"] == pytest.approx(185.0, abs=0.1)
+
+
+# ------------------------------------------------------------------------------------------- sizing hooks
+def _sized_problem(m, name, connect=True):
+    import openmdao.api as om
+    prob = T.build_problem(m, num_segments=2, name=name, setup=False, sizing=True)
+    inputs = T.sizing_inputs(m)
+    if connect:
+        ivc = prob.model.add_subsystem("sizer", om.IndepVarComp(), promotes_outputs=["*"])
+        for key, (val, units, _) in inputs.items():
+            ivc.add_output(key.replace("sizing:", "out:"), val=val, units=units)
+            prob.model.connect(key.replace("sizing:", "out:"), key)
+    prob.setup(check=False, force_alloc_complex=True)
+    T.set_initial_guess(prob, m)
+    return prob, inputs
+
+
+def test_sizing_inputs_of_the_two_cases():
+    d3 = T.sizing_inputs(delta3())
+    assert set(d3) == {"sizing:liftoff_mass", "sizing:drop_mass:phase2", "sizing:drop_mass:phase3",
+                       "sizing:drop_mass:phase4", "sizing:duration:phase1", "sizing:duration:phase2",
+                       "sizing:duration:phase3"}
+    assert d3["sizing:drop_mass:phase2"][0] == pytest.approx(6 * 2280.0)
+    assert d3["sizing:duration:phase3"][0] == pytest.approx(110.6, abs=1e-9)
+    seed = T.sizing_inputs(load_mission(PROBLEMS / "seed_two_stage.toml"))
+    # stage 1 burns for a free time: the mass after its drop is the input, not the dropped mass
+    assert set(seed) == {"sizing:liftoff_mass", "sizing:initial_mass:staging"}
+    assert seed["sizing:initial_mass:staging"][0] == pytest.approx(48000.0)
+
+
+def test_sizing_model_matches_the_plain_model_at_the_mission_values():
+    m = delta3()
+    sized, _ = _sized_problem(m, "t_traj_sized_same", connect=False)
+    plain = T.build_problem(m, num_segments=2, name="t_traj_plain_same")
+    for p in (sized, plain):
+        p.run_model()
+    for var in ("m", "time", "r"):
+        assert np.allclose(sized.get_val(f"traj.phase4.timeseries.{var}"),
+                           plain.get_val(f"traj.phase4.timeseries.{var}"), rtol=1e-12)
+    # the sized drop constraint holds where the plain linkage does
+    gap = sized.get_val("mass_drop_phase2.gap")
+    link = plain.get_val("traj.linkages.phase1:m_final|phase2:m_initial")
+    assert gap == pytest.approx(link - 6 * 2280.0, abs=1e-6)
+
+
+def test_sizing_inputs_have_exact_totals():
+    m = delta3()
+    prob, inputs = _sized_problem(m, "t_traj_sized_totals")
+    prob.run_model()
+    # perturb the sizing inputs: the model follows them
+    prob.set_val("out:liftoff_mass", 300000.0, units="kg")
+    prob.set_val("out:duration:phase1", 70.0, units="s")
+    prob.run_model()
+    assert prob.get_val("traj.phase1.timeseries.m")[0] == pytest.approx(300000.0)
+    assert prob.get_val("traj.phase1.timeseries.time")[-1] == pytest.approx(70.0)
+    # the start times after a sized burn are design variables tied by the time linkage constraints
+    assert prob.get_val("traj.linkages.phase1:time_final|phase2:time_initial") == pytest.approx(70.0 - 75.2)
+    assert "traj.phase2.t_initial" in prob.model.get_design_vars()
+    of = ["traj.phase1.timeseries.m", "traj.linkages.phase1:time_final|phase2:time_initial", "mass_drop_phase2.gap",
+          "traj.phases.phase1.collocation_constraint.defects:m",
+          "traj.phases.phase2.collocation_constraint.defects:v", "traj.phases.phase4.collocation_constraint.defects:r"]
+    wrt = [k.replace("sizing:", "out:") for k in inputs]
+    data = prob.check_totals(of=of, wrt=wrt, method="cs", out_stream=None)
+    for key, d in data.items():
+        fwd = d["J_fwd"]
+        assert np.allclose(fwd, d["J_fd"], rtol=1e-6, atol=1e-8), key
+    J = prob.compute_totals(of=of, wrt=wrt)
+    assert J["traj.phase1.timeseries.m", "out:liftoff_mass"][0, 0] == pytest.approx(1.0)
+    assert J["mass_drop_phase2.gap", "out:drop_mass:phase2"][0, 0] == pytest.approx(-1.0)
+    assert J["traj.linkages.phase1:time_final|phase2:time_initial", "out:duration:phase1"][0, 0] == pytest.approx(1.0)
+    assert np.abs(J["traj.phases.phase1.collocation_constraint.defects:m", "out:duration:phase1"]).max() > 0.0
+    assert np.abs(J["traj.phases.phase1.collocation_constraint.defects:m", "out:liftoff_mass"]).max() > 0.0

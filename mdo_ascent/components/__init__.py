@@ -7,7 +7,7 @@ from .airflow import RelativeAirflowComp, relative_airflow
 from .atmosphere import (ExponentialAtmosphereComp, MSISAtmosphereComp, MSISProfile, MSISTable,
                          clear_msis_memo, default_cache_dir, exponential_atmosphere, msis_profile, msis_table)
 from .eom import EOMComp
-from .geometry import AltitudeComp
+from .geometry import AltitudeComp, VectorNormComp
 from .gravity import GravityComp, gravity_accel
 from .loads import LoadsComp, sensed_acceleration, sutton_graves_heat_flux
 from .orbit import OrbitalElementsComp, elements_from_rv, rv_from_elements
@@ -19,7 +19,7 @@ __all__ = [
     "AltitudeComp", "AnalyticAeroComp", "ConstantAeroComp", "EOMComp", "EquivalentEngine",
     "ExponentialAtmosphereComp", "GravityComp", "LiftRateComp", "LoadsComp", "MSISAtmosphereComp",
     "MSISProfile", "MSISTable", "OrbitalElementsComp", "RelativeAirflowComp", "StabilityComp",
-    "TableWindProfile", "ThrustComp", "WindComp", "WindProfile",
+    "TableWindProfile", "ThrustComp", "VectorNormComp", "WindComp", "WindProfile",
     "clear_msis_memo", "combine_engines", "default_cache_dir", "elements_from_rv", "exponential_atmosphere",
     "gravity_accel", "lift_rate", "msis_profile", "msis_table", "pulse_integral", "relative_airflow",
     "representative_profile", "rv_from_elements", "seed_cd", "seed_cd_partials", "seed_cl", "seed_cl_partials",

@@ -178,3 +178,40 @@ class AltitudeComp(om.ExplicitComponent):
 def _check_positive(name, value):
     if not value > 0.0:
         raise ValueError(f"option '{name}' must be positive, got {value!r}")
+
+
+class VectorNormComp(om.ExplicitComponent):
+    """Euclidean norm |x| = sqrt(x . x) of an (nn, 3) vector at each node.
+
+    The ascent ODE uses it for |u|, the norm of the thrust-direction pseudostate, constrained to 1 along the
+    path (seed sec. II.D: "the normalization of the orientation vector u is also treated as a path
+    constraint"). At x = 0 the norm is 0 and its (undefined) partials are set to 0.
+    """
+
+    def initialize(self):
+        self.options.declare("num_nodes", types=int, desc="number of nodes")
+        self.options.declare("vec_name", types=str, default="u", desc="name of the (nn, 3) input vector")
+        self.options.declare("norm_name", types=str, default="u_norm", desc="name of the (nn,) output norm")
+        self.options.declare("units", types=str, default=None, allow_none=True,
+                             desc="units of the vector and of its norm (None: unitless)")
+
+    def setup(self):
+        o = self.options
+        if o["vec_name"] == o["norm_name"]:
+            raise ValueError(f"VectorNormComp options 'vec_name' and 'norm_name' must differ, "
+                             f"got {o['vec_name']!r} for both")
+        nn = o["num_nodes"]
+        self.add_input(o["vec_name"], shape=(nn, 3), units=o["units"], desc="vector at each node")
+        self.add_output(o["norm_name"], shape=(nn,), units=o["units"], desc="Euclidean norm of the vector")
+        rows, cols = block_diag_pattern(nn, 1, 3)
+        self.declare_partials(o["norm_name"], o["vec_name"], rows=rows, cols=cols)
+
+    def compute(self, inputs, outputs):
+        outputs[self.options["norm_name"]] = norm(inputs[self.options["vec_name"]])
+
+    def compute_partials(self, inputs, partials):
+        o = self.options
+        x = inputs[o["vec_name"]]
+        n = norm(x)
+        safe = np.where(np.real(n) > 0.0, n, 1.0)
+        partials[o["norm_name"], o["vec_name"]] = (x / safe[:, None]).ravel()

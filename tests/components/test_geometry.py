@@ -5,8 +5,9 @@ from numpy.testing import assert_allclose
 from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent import constants as C
-from mdo_ascent.components.geometry import (AltitudeComp, altitude, altitude_rate, block_diag_pattern,
-                                            local_frame, local_frame_hessian, local_frame_jacobian)
+from mdo_ascent.components.geometry import (AltitudeComp, VectorNormComp, altitude, altitude_rate,
+                                            block_diag_pattern, local_frame, local_frame_hessian,
+                                            local_frame_jacobian)
 
 
 def _positions(rng, nn, h_lo=0.0, h_hi=30e3, lat_max=np.pi / 2):
@@ -153,3 +154,37 @@ def test_local_frame_hessian_complex_step():
         scale = 1.0 / np.sum(r * r, axis=1)[:, None, None]          # natural size of the Hessian, 1/m^2
         assert_allclose(np.imag(de) / step, h_e[..., k], rtol=1e-9, atol=1e-9 * scale.max())
         assert_allclose(np.imag(dn) / step, h_n[..., k], rtol=1e-9, atol=1e-9 * scale.max())
+
+
+# ------------------------------------------------------------------------------------------ VectorNormComp
+def _norm_problem(name, nn, **opts):
+    p = om.Problem(name=name, reports=False)
+    p.model.add_subsystem("c", VectorNormComp(num_nodes=nn, **opts), promotes=["*"])
+    p.setup(force_alloc_complex=True)
+    return p
+
+
+def test_vector_norm_values_and_partials():
+    rng = np.random.default_rng(7)
+    nn = 6
+    p = _norm_problem("t_geom_norm", nn)
+    for scale in (1.0, 1e-3, 1e4):
+        u = scale * rng.normal(size=(nn, 3))
+        u[0] = [0.0, 0.0, scale]                     # one axis-aligned vector
+        p.set_val("u", u)
+        p.run_model()
+        assert_allclose(p.get_val("u_norm"), np.linalg.norm(u, axis=1), rtol=1e-14)
+        data = p.check_partials(method="cs", out_stream=None)
+        assert_check_partials(data, atol=1e-8, rtol=1e-8)
+
+
+def test_vector_norm_names_units_and_zero_vector():
+    p = _norm_problem("t_geom_norm_named", 3, vec_name="v", norm_name="speed", units="m/s")
+    v = np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 0.0], [1.0, 2.0, 2.0]])
+    p.set_val("v", v, units="km/s")
+    p.run_model()
+    assert_allclose(p.get_val("speed", units="km/s"), [5.0, 0.0, 3.0], rtol=1e-14)
+    J = p.compute_totals(of=["speed"], wrt=["v"])["speed", "v"]
+    assert np.all(np.isfinite(J)) and np.all(J[1] == 0.0)
+    with pytest.raises(ValueError, match="vec_name"):
+        _norm_problem("t_geom_norm_bad", 2, vec_name="x", norm_name="x")
