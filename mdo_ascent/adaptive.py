@@ -133,17 +133,11 @@ def level_mission(mission, level):
 
 
 def build_level_problem(mission, *, num_segments=None, aero_factory=None, wind=None, guess=None, name=None):
-    """A set-up problem of `trajectory.build_problem` with ``wind`` (a WindProfile) in place of the
-    mission's table profile, holding ``guess`` (a Solution: warm start) or the automatic guess.
-
-    The wind is put into every phase's ODE options between build and setup (`trajectory.build_problem`
-    has no wind argument yet)."""
-    prob = T.build_problem(mission, num_segments=num_segments, setup=False, name=name,
-                           aero_factory=aero_factory)
-    if wind is not None and mission.physics.wind:
-        for ph in _phases_before_setup(prob):
-            ph.options["ode_init_kwargs"]["wind_profile"] = wind
-    prob.setup(check=False)
+    """A set-up problem of `trajectory.build_problem` with ``wind`` (a WindProfile, e.g. the Kriging wind
+    surfaces) in place of the mission's table profile, holding ``guess`` (a Solution: warm start) or the
+    automatic guess."""
+    prob = T.build_problem(mission, num_segments=num_segments, setup=True, name=name,
+                           aero_factory=aero_factory, wind=wind if mission.physics.wind else None)
     T.set_initial_guess(prob, mission, guess)
     return prob
 
