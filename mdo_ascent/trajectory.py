@@ -1099,17 +1099,23 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
     total_iter = 0
     for j, nseg in enumerate(grids):
         pname = f"{name}_{nseg}" if name else None
+        t_build = _time.perf_counter()
         prob = build_problem(mission, num_segments=nseg, setup=True, name=pname, aero_factory=aero_factory,
                              wind=wind)
         if prev is not None:
             set_initial_guess(prob, mission, prev)
+        t_build = _time.perf_counter() - t_build
         say(f"grid {j + 1}/{len(grids)}: {nseg} segments per phase, {'warm' if prev is not None else 'automatic'}"
             f" guess")
         ok, iters, msg, secs = run_problem(prob)
         total_iter += iters
         sol = extract_solution(prob, mission, converged=ok, nlp_iterations=iters, wall_time=secs, message=msg)
+        timings = dict(getattr(prob.driver, "timings", None) or {})
         history.append({"num_segments": nseg, "iterations": iters, "seconds": secs, "converged": ok,
-                        "final_mass": sol.final_mass, "message": msg})
+                        "final_mass": sol.final_mass, "message": msg, "build_seconds": t_build,
+                        # driver: 'coloring' (sparsity + coloring), 'solve' (IPOPT incl. model and totals),
+                        # 'model', 'totals'
+                        "driver_timings": {k: float(v) for k, v in timings.items()}})
         say(f"grid {nseg}: {'converged' if ok else 'NOT converged'} in {iters} iterations, {secs:.1f} s, "
             f"final mass {sol.final_mass:.3f} kg ({msg})")
         prob.cleanup()
@@ -1122,7 +1128,9 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
     if simulate and sol.converged:
         try:
             say("simulating the optimal controls")
+            t_sim = _time.perf_counter()
             sim = simulate_solution(mission, sol, aero_factory=aero_factory, wind=wind)
+            sim["seconds"] = _time.perf_counter() - t_sim
             sol.simulate_terminal_error = {k: sim[k] for k in ("position_m", "velocity_m_s", "mass_kg", "adequate",
                                                                "threshold_position_m", "threshold_velocity_m_s",
                                                                "rel_tol")}

@@ -141,8 +141,10 @@ def test_delta3_explicit_simulation_agrees(d3_solution):
     m, sol = d3_solution
     err = sol.simulate_terminal_error
     assert set(err) >= {"position_m", "velocity_m_s", "mass_kg"}
-    # 5 Radau segments over 663 s in phase 4: the collocated and integrated states agree to a few km
-    assert err["position_m"] < 20e3 and err["velocity_m_s"] < 20.0 and err["mass_kg"] < 1.0
+    # 5 Radau segments: with the control interpolated per segment the collocated and integrated states
+    # agree to metres (measured 5.4 m); the spline of w across segments had given a few km
+    assert err["position_m"] < 200.0 and err["velocity_m_s"] < 0.5 and err["mass_kg"] < 1e-3
+    assert err["adequate"] and err["threshold_position_m"] == pytest.approx(1e-4 * 6558018.888)   # 1e-4 r_p
 
 
 def test_warm_start_from_a_solution_converges_fast(d3_solution):
@@ -309,3 +311,38 @@ def test_sizing_inputs_have_exact_totals():
     assert J["traj.linkages.phase1:time_final|phase2:time_initial", "out:duration:phase1"][0, 0] == pytest.approx(1.0)
     assert np.abs(J["traj.phases.phase1.collocation_constraint.defects:m", "out:duration:phase1"]).max() > 0.0
     assert np.abs(J["traj.phases.phase1.collocation_constraint.defects:m", "out:liftoff_mass"]).max() > 0.0
+
+
+# ------------------------------------------------------------------------------ explicit simulation helpers
+def test_segment_bounds_split_at_repeated_nodes():
+    t = np.array([0.0, 1.0, 2.0, 2.0, 3.0, 4.0, 4.0, 5.0])
+    assert T.segment_bounds(t) == [(0, 3), (3, 6), (6, 8)]
+    assert T.segment_bounds(np.linspace(0.0, 1.0, 7)) == [(0, 7)]          # Birkhoff: one segment
+
+
+def test_segment_polynomials_reproduce_a_piecewise_cubic_control():
+    """The control of a collocation is a polynomial per segment with a kink at the boundary: the
+    per-segment Lagrange interpolant is exact, a spline across segments is not."""
+    from scipy.interpolate import CubicSpline
+    nodes = np.array([0.0, 0.155, 0.645, 1.0])                             # Radau-like, order 3
+    t = np.concatenate([nodes, 1.0 + nodes])
+    f = lambda x: np.where(x <= 1.0, x ** 3, 1.0 + 3.0 * (x - 1.0) - 2.0 * (x - 1.0) ** 2)
+    w = np.stack([f(t), -f(t), 2.0 * f(t)], axis=1)
+    polys = T._segment_polynomials(t, w)
+    assert len(polys) == 2
+    for x in (0.3, 0.9, 1.2, 1.8):
+        P = next(p for lo, hi, p in polys if lo <= x <= hi)
+        assert np.allclose(P(x), [f(x), -f(x), 2.0 * f(x)], rtol=1e-12, atol=1e-12)
+    keep = T.segment_bounds(t)
+    tt = np.concatenate([t[a:b] if j == 0 else t[a + 1:b] for j, (a, b) in enumerate(keep)])
+    ww = np.concatenate([w[a:b] if j == 0 else w[a + 1:b] for j, (a, b) in enumerate(keep)])
+    assert abs(CubicSpline(tt, ww[:, 0])(1.2) - f(1.2)) > 1e-3           # the spline misses the kink
+
+
+def test_grid_verdict_thresholds():
+    m = load_mission(PROBLEMS / "seed_two_stage.toml")
+    rad, speed = T.target_radius_speed(m)
+    ok = T.grid_verdict(m, {"position_m": 10.0, "velocity_m_s": 0.03})
+    assert ok["adequate"] and ok["threshold_position_m"] == pytest.approx(1e-4 * rad)
+    assert ok["threshold_velocity_m_s"] == pytest.approx(1e-4 * speed)
+    assert not T.grid_verdict(m, {"position_m": 17e3, "velocity_m_s": 84.0})["adequate"]
