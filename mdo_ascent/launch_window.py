@@ -224,6 +224,13 @@ def stability_chain_problem(mission, plan, nn, stab, wind, *, aero_factory=None,
     return p
 
 
+#: IPOPT's initial barrier parameter for a sounding warm started from the planning optimum. A new wind moves
+#: the optimum and changes the active set (q*alpha, W): a barrier too small to let the iterates leave the old
+#: active set costs iterations. Measured (seed two-stage, 4 segments, spline wind; cold start 459 iterations
+#: on s10): mu_init 1e-6 (trajectory.WARM_MU_INIT, right for a mesh refinement) 291 iterations, 1e-4 185,
+#: 1e-3 264 (s11), 1e-2 58 (s10) / 93 (s11) / 30 (s01), 1e-1 409 (s11) / 53 (s01).
+SOUNDING_WARM_MU_INIT = 1e-2
+
 #: spacing of the dense stability check, as a fraction of the pulse duration tau
 DENSE_STEP = 0.125
 
@@ -424,10 +431,11 @@ def failed_row(name, reason, wall_time=0.0):
 
 # ----------------------------------------------------------------------------------------------------------
 # one sounding
-def build_with_wind(mission, wind, *, guess=None, aero_factory=None, name=None, comm=None):
+def build_with_wind(mission, wind, *, guess=None, aero_factory=None, name=None, comm=None, max_iter=None):
     """A set-up problem of `trajectory.build_problem` flying through `wind`, holding `guess` (a Solution or
     timeseries: warm start) or the automatic guess. comm: the communicator of the problem (MPI.COMM_SELF
-    for a problem run on one rank only; None: OpenMDAO's default)."""
+    for a problem run on one rank only; None: OpenMDAO's default). max_iter: IPOPT iteration limit (None:
+    the mission's)."""
     import inspect
     from . import trajectory as T
     kw = dict(num_segments=None, setup=False, name=name or f"lw_{os.getpid()}_{uuid.uuid4().hex[:8]}",
@@ -443,15 +451,22 @@ def build_with_wind(mission, wind, *, guess=None, aero_factory=None, name=None, 
         prob.comm = comm                    # before setup: the model and driver take the problem's comm
     prob.setup(check=False)
     T.set_initial_guess(prob, mission, guess)
+    opt = getattr(prob.driver, "opt_settings", None)
+    if guess is not None and opt is not None and "mu_init" not in mission.optimizer.options \
+            and mission.optimizer.name.lower() == "ipopt":
+        opt["mu_init"] = SOUNDING_WARM_MU_INIT
+    if max_iter is not None and opt is not None:
+        opt["max_iter"] = int(max_iter)
     return prob
 
 
-def solve_with_wind(mission, wind, *, guess=None, aero_factory=None, name=None, comm=None):
+def solve_with_wind(mission, wind, *, guess=None, aero_factory=None, name=None, comm=None, max_iter=None):
     """Optimise `mission` (wind on, its grid) through `wind` from `guess` (warm) or the automatic guess.
     Returns a Solution (never raises on a failed optimisation)."""
     from . import trajectory as T
     t0 = _time.perf_counter()
-    prob = build_with_wind(mission, wind, guess=guess, aero_factory=aero_factory, name=name, comm=comm)
+    prob = build_with_wind(mission, wind, guess=guess, aero_factory=aero_factory, name=name, comm=comm,
+                           max_iter=max_iter)
     ok, iters, msg, secs = T.run_problem(prob)
     sol = T.extract_solution(prob, mission, converged=ok, nlp_iterations=iters, wall_time=secs, message=msg)
     sol.wall_time = _time.perf_counter() - t0
@@ -471,10 +486,11 @@ def fingerprint(mission, sounding_path, options):
 
 
 def evaluate_sounding(mission, sounding_path, guess, *, wind_model=None, tune=None, cold=False,
-                      planning_mass=None, min_margin=0.0, aero_factory=None, comm=None):
+                      planning_mass=None, min_margin=0.0, aero_factory=None, comm=None, max_iter=None):
     """Re-optimise `mission` through one sounding and return its table row; never raises.
 
     guess: the planning optimum (warm start); ``cold=True`` starts from the automatic guess instead.
+    max_iter: the IPOPT iteration limit of this re-optimisation (None: the mission's optimizer.max_iter).
     """
     path = Path(sounding_path)
     name = path.stem
@@ -482,7 +498,7 @@ def evaluate_sounding(mission, sounding_path, guess, *, wind_model=None, tune=No
     try:
         wind = sounding_wind(mission, path, model=wind_model, tune=tune)
         sol = solve_with_wind(mission, wind, guess=None if cold else guess, aero_factory=aero_factory,
-                              name=f"lw_{name}_{os.getpid()}_{uuid.uuid4().hex[:6]}", comm=comm)
+                              name=f"lw_{name}_{os.getpid()}_{uuid.uuid4().hex[:6]}", comm=comm, max_iter=max_iter)
         row = solution_row(mission, sol, name, wind=wind, aero_factory=aero_factory, planning_mass=planning_mass,
                            min_margin=min_margin, comm=comm)
     except Exception as err:  # noqa: BLE001 - one bad sounding must not stop the others
@@ -669,7 +685,8 @@ def _task(args):
     """A worker's job: one sounding, its row written by the worker itself (nothing lost on interruption)."""
     (mission, path, guess, out_dir, opts) = args
     row = evaluate_sounding(mission, path, guess, wind_model=opts["wind_model"], tune=opts["tune"],
-                            cold=opts["cold"], planning_mass=opts["planning_mass"], min_margin=opts["min_margin"])
+                            cold=opts["cold"], planning_mass=opts["planning_mass"], min_margin=opts["min_margin"],
+                            max_iter=opts["max_iter"])
     row["fingerprint"] = opts["fingerprints"][str(path)]
     if out_dir is not None:
         write_row(out_dir, row)
@@ -682,15 +699,16 @@ def _executor(workers, start_method):
 
 
 def run_launch_window(mission, soundings, out_dir, *, workers=1, num_segments=None, planning=None,
-                      wind_model=None, tune=None, cold=False, min_margin=0.0, resume=True,
+                      wind_model=None, tune=None, cold=False, min_margin=0.0, max_iter=None, resume=True,
                       start_method="spawn", progress=None):
     """Evaluate every sounding of `soundings` (a directory or a list of CSV paths); see the module docstring.
 
     mission: a loaded Mission (wind is switched on); num_segments: grid of every solve (None: the mission's
     num_segments, without per-phase segments or mesh sequence). planning: None (solve it, or reuse
     ``out_dir/planning.npz`` when resuming), a Solution, or a path for `load_guess`. cold: start every
-    sounding from the automatic guess instead of the planning optimum. Returns a LaunchWindowResult; the
-    table files are in `out_dir`.
+    sounding from the automatic guess instead of the planning optimum. max_iter: IPOPT iteration limit of each
+    sounding (not of the planning optimum; None: the mission's): a time box, a sounding that needs more is
+    NO-GO. Returns a LaunchWindowResult; the table files are in `out_dir`.
     """
     say = progress or (lambda s: None)
     t_start = _time.perf_counter()
@@ -704,10 +722,11 @@ def run_launch_window(mission, soundings, out_dir, *, workers=1, num_segments=No
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
 
-    opts = {"wind_model": wind_model, "tune": tune, "cold": bool(cold), "min_margin": float(min_margin)}
+    opts = {"wind_model": wind_model, "tune": tune, "cold": bool(cold), "min_margin": float(min_margin),
+            "max_iter": max_iter}
     guess, planning_mass, planning_ok = _planning(m, planning, out, resume, opts, say)
     opts["planning_mass"] = planning_mass
-    fp_opts = {k: opts[k] for k in ("wind_model", "tune", "cold", "min_margin")}
+    fp_opts = {k: opts[k] for k in ("wind_model", "tune", "cold", "min_margin", "max_iter")}
     fp_opts["planning"] = round(planning_mass, 6)
     opts["fingerprints"] = {str(p): fingerprint(m, p, fp_opts) for p in paths}
 
@@ -835,7 +854,7 @@ def _sounding_comp_class():
             s = o["settings"]
             row = evaluate_sounding(o["mission"], path, o["guess"], wind_model=s["wind_model"], tune=s["tune"],
                                     cold=s["cold"], planning_mass=s["planning_mass"], min_margin=s["min_margin"],
-                                    comm=self.comm)
+                                    comm=self.comm, max_iter=s["max_iter"])
             row["fingerprint"] = s["fingerprints"][str(path)]
             row["rank"] = int(getattr(self.comm, "rank", 0))
             write_row(o["out_dir"], row)
@@ -848,7 +867,7 @@ def _sounding_comp_class():
 
 
 def run_mpi(mission, soundings, out_dir, *, num_segments=None, planning=None, wind_model=None, tune=None,
-            cold=False, min_margin=0.0, resume=True, progress=None, comm=None):
+            cold=False, min_margin=0.0, max_iter=None, resume=True, progress=None, comm=None):
     """`run_launch_window` over the MPI ranks (``mpirun -n K``): rank 0 checks the soundings and finds the
     planning optimum, an OpenMDAO ``DOEDriver`` (``ListGenerator`` of the sounding numbers not already
     done, ``run_parallel=True``, one rank per case) evaluates `SoundingComp` on every case, rank 0 gathers
@@ -863,7 +882,8 @@ def run_mpi(mission, soundings, out_dir, *, num_segments=None, planning=None, wi
     t_start = _time.perf_counter()
     m = launch_mission(mission, num_segments)
     out = Path(out_dir)
-    opts = {"wind_model": wind_model, "tune": tune, "cold": bool(cold), "min_margin": float(min_margin)}
+    opts = {"wind_model": wind_model, "tune": tune, "cold": bool(cold), "min_margin": float(min_margin),
+            "max_iter": max_iter}
     setup = None
     if rank == 0:
         try:
@@ -872,7 +892,7 @@ def run_mpi(mission, soundings, out_dir, *, num_segments=None, planning=None, wi
             check_soundings(paths, mission.wind.direction_convention)
             out.mkdir(parents=True, exist_ok=True)
             guess, mass, ok = _planning(m, planning, out, resume, opts, say, comm=MPI.COMM_SELF)
-            fp_opts = {k: opts[k] for k in ("wind_model", "tune", "cold", "min_margin")}
+            fp_opts = {k: opts[k] for k in ("wind_model", "tune", "cold", "min_margin", "max_iter")}
             fp_opts["planning"] = round(mass, 6)
             fps = {str(p): fingerprint(m, p, fp_opts) for p in paths}
             done, todo = {}, []
@@ -954,6 +974,9 @@ def add_parser(sub):
     p.add_argument("--cold", action="store_true", help="start every sounding from the automatic guess")
     p.add_argument("--min-margin", type=float, default=0.0, metavar="KG",
                    help="payload margin needed for GO, kg (default 0)")
+    p.add_argument("--max-iter", type=_positive_int, default=None, metavar="N",
+                   help="IPOPT iteration limit of each sounding's re-optimisation (a time box; default: the "
+                        "mission's optimizer.max_iter; the planning optimum keeps the mission's)")
     p.add_argument("--no-resume", action="store_true", help="recompute soundings already in the output")
     p.add_argument("--start-method", choices=("spawn", "fork", "forkserver"), default="spawn",
                    help="process start method of the worker pool (default spawn)")
@@ -1001,6 +1024,7 @@ def cmd_launch_window(args):
     say = (lambda s: None) if args.quiet or rank != 0 else (lambda s: print(f"  {s}", flush=True))
     kw = dict(num_segments=args.segments, planning=args.planning, wind_model=args.wind_model,
               tune=False if args.no_tune else None, cold=args.cold, min_margin=args.min_margin,
+              max_iter=args.max_iter,
               resume=not args.no_resume, progress=say)
     if rank == 0:
         where = (f"MPI, {comm.size} ranks" if comm is not None else

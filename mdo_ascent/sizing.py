@@ -174,7 +174,9 @@ class StageSizingGroup(om.Group):
     """Propellant loads and payload -> dry masses (MER), burn times, lift-off mass, drop masses, leftover.
 
     Promoted inputs: ``m_prop_<stage>``, ``payload``, ``m_final``; outputs ``m_dry_<stage>``,
-    ``t_burn_<stage>``, ``m_liftoff``, ``m_drop_<phase>``, ``leftover``.
+    ``t_burn_<stage>``, ``m_liftoff``, ``m_drop_<phase>``, ``leftover``. In a model where the trajectory
+    computes m_final, build it with ``leftover=False``, put it *before* the trajectory and a `LeftoverComp`
+    after it: the data then flow one way and a plain run_model is consistent (no solver loop).
     """
 
     def initialize(self):
@@ -187,6 +189,9 @@ class StageSizingGroup(om.Group):
                              desc="kg, unsized engines' propellant + dry mass in the lift-off mass")
         self.options.declare("fixed_dry", types=float, default=0.0,
                              desc="kg, dry mass of unsized engines still attached at insertion")
+        self.options.declare("leftover", types=bool, default=True,
+                             desc="include LeftoverComp (False: the caller places it after the trajectory, so "
+                                  "that the model runs feed-forward: sizing -> trajectory -> leftover)")
 
     def setup(self):
         o = self.options
@@ -194,7 +199,8 @@ class StageSizingGroup(om.Group):
         self.add_subsystem("burn", BurnTimeComp(stages=o["stages"]), promotes=["*"])
         self.add_subsystem("mass", VehicleMassComp(stages=o["stages"], drops=o["drops"], fixed_mass=o["fixed_mass"]),
                            promotes=["*"])
-        self.add_subsystem("leftover", LeftoverComp(kept=o["kept"], fixed_dry=o["fixed_dry"]), promotes=["*"])
+        if o["leftover"]:
+            self.add_subsystem("leftover", LeftoverComp(kept=o["kept"], fixed_dry=o["fixed_dry"]), promotes=["*"])
         for s in o["stages"]:
             self.set_input_defaults(_var("m_prop", s.name), val=s.m_prop_ref, units="kg")
 

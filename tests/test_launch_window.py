@@ -225,3 +225,59 @@ def test_post_hoc_chain_matches_the_trajectory_w():
     post = LW.evaluate_stability(m, sol, wind, dense=True)[0]
     assert post["max_W_nodes"] == pytest.approx(traj["max_W_nodes"], rel=1e-9)
     assert post["max_W_dense"] > 0.0
+
+
+# --------------------------------------------------------------------------------------- slow: real runs
+ENSEMBLE = ("s01_nominal", "s10_shear_moderate", "s12_shear_violent")
+
+
+def _launch_mission_file(tmp_path):
+    """The seed case with the tests' day-of-launch limit w_max = 0.1 (the seed's 1.0 is never reached, see
+    docs/launch-window.md)."""
+    text = SEED.read_text()
+    assert text.count("w_max = 1.0") == 1
+    path = tmp_path / "seed_launch_day.toml"
+    path.write_text(text.replace("w_max = 1.0", "w_max = 0.1"))
+    return path
+
+
+@pytest.mark.slow
+def test_three_sounding_ensemble_serial_and_parallel(tmp_path, capsys):
+    mfile = _launch_mission_file(tmp_path)
+    d = tmp_path / "soundings"
+    d.mkdir()
+    for name in ENSEMBLE:
+        shutil.copy(SOUNDINGS / f"{name}.csv", d / f"{name}.csv")
+    mission = load_mission(mfile)
+    serial = LW.run_launch_window(mission, d, tmp_path / "serial", workers=1, num_segments=4, wind_model="table",
+                                  max_iter=200)
+    assert serial.planning_converged
+    rows = {r["sounding"]: r for r in serial.rows}
+    assert rows["s01_nominal"]["go"] == "GO" and rows["s10_shear_moderate"]["go"] == "GO"
+    violent = rows["s12_shear_violent"]
+    assert violent["go"] == "NO-GO" and "stability criterion W" in violent["reason"], violent["reason"]
+    assert violent["max_W"] > 0.1 > rows["s10_shear_moderate"]["max_W"] > rows["s01_nominal"]["max_W"]
+    for r in rows.values():
+        assert r["W_source"] in ("trajectory", "dense check") and r["max_q_alpha_kPa_deg"] is not None
+    for name in ("s01_nominal", "s10_shear_moderate"):
+        r = rows[name]
+        assert r["converged"] and r["payload_margin_kg"] > 1000.0 and r["max_q_alpha_kPa_deg"] < 150.0 * 1.001
+        assert r["iterations"] < 150                           # warm starts (a cold start takes ~460)
+
+    # the same through the command, 2 worker processes, warm started from the serial run's planning optimum
+    code = main(["launch-window", str(mfile), "--soundings", str(d), "--out", str(tmp_path / "par"), "--workers", "2",
+                 "--segments", "4", "--wind-model", "table", "--planning", str(tmp_path / "serial" / "planning.npz"),
+                 "--max-iter", "200", "-q"])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "2 GO, 1 NO-GO of 3 soundings" in out
+    par = json.loads((tmp_path / "par" / "launch_window.json").read_text())["rows"]
+    assert [r["sounding"] for r in par] == list(ENSEMBLE)
+    for a, b in zip(serial.rows, par):
+        for key in ("go", "converged", "iterations", "reason"):
+            assert a[key] == b[key], (a["sounding"], key)
+        for key in ("final_mass_kg", "payload_margin_kg", "max_q_alpha_kPa_deg", "max_W"):
+            assert b[key] == pytest.approx(a[key], rel=1e-9), (a["sounding"], key)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]   # noqa: E731
+    assert strip(LW.read_table_csv(tmp_path / "par" / "launch_window.csv")) == \
+        strip(LW.read_table_csv(tmp_path / "serial" / "launch_window.csv"))

@@ -78,3 +78,77 @@ def test_bad_stage_data(bad):
 def test_seed_mers_reject_a_negative_fixed_mass():
     with pytest.raises(ValueError, match="negative fixed mass"):
         S.seed_stage_mers(load_mission(SEED), f_prop={"stage1": 0.5})
+
+
+# ------------------------------------------------------------------------------- the coupled problem
+def _study():
+    spec = importlib.util.spec_from_file_location("sizing_study", ROOT / "problems" / "sizing_study.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+needs_sizing = pytest.mark.skipif("sizing" not in inspect.signature(T.build_problem).parameters,
+                                  reason="trajectory.build_problem has no sizing=True yet")
+
+
+@needs_sizing
+def test_totals_of_the_coupled_problem_are_exact():
+    """check_totals (complex step) of every objective and constraint with respect to the sizing design
+    variables, on a 3-segment grid: the coupling carries exact derivatives."""
+    SS = _study()
+    m = load_mission(SEED)
+    prob = SS.build_sizing_problem(m, num_segments=3, force_alloc_complex=True, name="t_sizing_totals")
+    prob.run_model()
+    wrt = [f"sizing.m_prop_{s}" for s in ("stage1", "stage2")] + ["sizing.payload"]
+    data = prob.check_totals(wrt=wrt, method="cs", out_stream=None)
+    coupled = 0
+    for (of, w), d in data.items():
+        J, Jc = np.asarray(d["J_fwd"]), np.asarray(d["J_fd"])
+        scale = max(float(np.max(np.abs(Jc))), 1e-12)
+        assert float(np.max(np.abs(J - Jc))) <= 1e-8 * scale + 1e-14, (of, w)
+        coupled += of.startswith("traj.") and float(np.max(np.abs(Jc))) > 0.0
+    # the trajectory's constraints do depend on the sizing variables (defects through the lift-off mass and
+    # the burn time, the staging drop), i.e. the test sees the coupling
+    assert coupled >= 5
+    assert float(np.max(np.abs(data[("mass_drop_staging.gap", "sizing.m_prop_stage1")]["J_fd"]))) == \
+        pytest.approx(0.05)                                   # d(gap)/d(m_prop1) = -f of the MER
+
+
+@needs_sizing
+def test_n2_shows_the_sizing_trajectory_coupling(tmp_path):
+    SS = _study()
+    prob = SS.build_sizing_problem(load_mission(SEED), num_segments=2, name="t_sizing_n2")
+    from openmdao.visualization.n2_viewer.n2_viewer import _get_viewer_data
+    om.n2(prob, outfile=str(tmp_path / "n2.html"), show_browser=False, display_in_notebook=False)
+    assert (tmp_path / "n2.html").stat().st_size > 100_000
+    conns = {(c["src"], c["tgt"]) for c in _get_viewer_data(prob)["connections_list"]}   # what the N2 draws
+    for src, tgt in (("sizing.mass.m_liftoff", "traj.phases.stage1.indep_states.initial_states:m"),
+                     ("sizing.burn.t_burn_stage1", "traj.phases.stage1.time.t_duration"),
+                     ("sizing.mass.m_drop_staging", "mass_drop_staging.drop")):
+        assert (src, tgt) in conns, (src, tgt)
+    assert any(s.startswith("traj.phases.stage2.timeseries") and t == "closure.m_final" for s, t in conns)
+    # the sizing group runs before the trajectory and the closure after it: feed-forward, no solver loop
+    order = list(prob.model._subsystems_allprocs)
+    assert order.index("sizing") < order.index("traj") < order.index("closure")
+
+
+@needs_sizing
+@pytest.mark.slow
+def test_sizing_optimum_beats_the_baseline_vehicle():
+    SS = _study()
+    m = load_mission(SEED)
+    base, base_ok, base_prob = SS.baseline_payload(m, num_segments=4, name="t_sizing_base")
+    assert base_ok and base > m.vehicle.payload_mass          # the seed vehicle has propellant to spare
+    prob = SS.build_sizing_problem(m, num_segments=4, name="t_sizing_opt")
+    SS.set_baseline(prob, SS.trajectory_of(base_prob))
+    ok, iters, msg, secs = T.run_problem(prob)
+    assert ok, msg
+    s = SS.sizing_summary(prob, m)
+    assert s["payload_kg"] > base + 50.0, (s, base)
+    # every constraint satisfied (driver scaling, as IPOPT sees them) and the design inside its bounds
+    viol = prob.driver.get_constraint_values(driver_scaling=True, viol=True)
+    assert max(float(np.max(np.abs(v))) for v in viol.values()) < 1e-4
+    assert s["leftover_kg"] > -1.0 and s["liftoff_twr"] >= SS.TWR_MIN * (1 - 1e-6)
+    for st, e in zip(s["stages"].values(), m.vehicle.engines.values()):
+        assert 0.5 * e.propellant_mass <= st["m_prop_kg"] <= 1.6 * e.propellant_mass

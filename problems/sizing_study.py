@@ -1,0 +1,232 @@
+"""Vehicle-sizing MDO study: stage propellant loads and payload sized with the trajectory in one NLP.
+
+The seed two-stage vehicle (problems/seed_two_stage.toml) is re-sized: the propellant load of each stage is a
+design variable, its dry mass follows the mass-estimating relation of `mdo_ascent.sizing` (thrust held, so
+the burn time to depletion is m_prop / mdot), and the trajectory of `trajectory.build_problem(...,
+sizing=True)` is the discipline that must reach the target orbit with those masses. One NLP, one optimizer
+(IPOPT), exact totals (analytic partials everywhere; `check_totals` in tests/test_sizing.py):
+
+    max  payload                              (--objective payload, default)
+    or   min  lift-off mass, payload fixed    (--objective glom --payload KG)
+    over m_prop_stage1, m_prop_stage2, payload, and the trajectory's states, controls and times
+    s.t. the trajectory's collocation defects, links, path and terminal constraints
+         leftover = m_final - payload - m_dry_stage2 >= reserve          (propellant left at insertion)
+         m_liftoff <= F_sl / (twr_min g0)                                 (lift-off thrust-to-weight)
+
+Coupling (the N2 shows it, ``--n2``): sizing -> trajectory: m_liftoff (initial mass), m_drop_<phase> (mass
+dropped at staging), t_burn_<engine> (duration of the burn to depletion); trajectory -> sizing: the final mass.
+
+Usage (from the repository root):
+    python problems/sizing_study.py [--segments 6] [--objective payload|glom] [--payload KG] [--n2 FILE]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import openmdao.api as om
+
+from mdo_ascent import constants as C
+from mdo_ascent import trajectory as T
+from mdo_ascent.mission import load_mission
+from mdo_ascent.sizing import LeftoverComp, StageSizingGroup, seed_stage_mers, sizing_layout
+
+ROOT = Path(__file__).resolve().parents[1]
+SEED = ROOT / "problems" / "seed_two_stage.toml"
+SIZING = "sizing"
+CLOSURE = "closure"
+
+#: default lower limit on the lift-off thrust-to-weight ratio (the baseline seed vehicle has 1.18)
+TWR_MIN = 1.15
+
+
+def sizing_mission(mission, prop_bounds=(0.5, 1.6)):
+    """The mission as the sizing study flies it: every burn but the last burns its (single) engine to
+    depletion (a fixed duration, which ``build_problem(sizing=True)`` turns into the input
+    ``sizing:duration:<phase>``, connected to the sized burn time); the last burn keeps a free duration and
+    its engine's propellant is set to the top of its design range, so that the duration bound (depletion
+    of the mission's load) never binds: the leftover >= 0 constraint of the sizing model does that job."""
+    import dataclasses
+    burns = [k for k, ph in enumerate(mission.phases) if ph.kind == "burn"]
+    phases = list(mission.phases)
+    engines = dict(mission.vehicle.engines)
+    for k in burns[:-1]:
+        eng = mission.engine(_burn_engine(mission, phases[k].name))
+        phases[k] = dataclasses.replace(phases[k], duration=eng.burn_time, duration_min=None, duration_max=None)
+    last = _burn_engine(mission, phases[burns[-1]].name)
+    engines[last] = dataclasses.replace(engines[last], propellant_mass=prop_bounds[1] * engines[last].propellant_mass)
+    return dataclasses.replace(mission, phases=phases,
+                               vehicle=dataclasses.replace(mission.vehicle, engines=engines))
+
+
+def _burn_engine(mission, phase_name):
+    """The one engine whose propellant sets the duration of a burn phase."""
+    ph = mission.phase(phase_name)
+    if len(ph.engines) != 1:
+        raise ValueError(f"phase {phase_name!r}: a propellant-set burn needs exactly one engine, got {ph.engines}")
+    return ph.engines[0]
+
+
+def sizing_connections(mission):
+    """[(sizing output, trajectory input)] for `trajectory.sizing_inputs` of the (sizing) mission."""
+    pid_to_name = {p.pid: p.name for p in T.plan_phases(mission)}
+    out = []
+    for key in T.sizing_inputs(mission):
+        parts = key.split(":")
+        if key == "sizing:liftoff_mass":
+            out.append(("m_liftoff", key))
+        elif parts[1] == "drop_mass":
+            out.append((f"m_drop_{pid_to_name[parts[2]]}", key))
+        elif parts[1] == "duration":
+            out.append((f"t_burn_{_burn_engine(mission, pid_to_name[parts[2]])}", key))
+        else:
+            raise NotImplementedError(f"sizing input {key!r}: the stage-sizing group has no output for it "
+                                      f"(an upper stage's initial mass after a fixed-duration history)")
+    return out
+
+
+#: IPOPT settings of the sizing NLP over the trajectory's (`trajectory.TRAJECTORY_IPOPT`): the trajectory's
+#: 'acceptable' exit (objective change 1e-6 over 10 iterations) can stop the L-BFGS iterates of the larger
+#: coupled problem on a plateau short of the optimum, so the sizing study asks for a calmer objective
+SIZING_IPOPT = {"acceptable_obj_change_tol": 1e-8, "acceptable_iter": 25, "max_iter": 1500}
+
+
+def build_sizing_problem(mission, *, num_segments=6, objective="payload", payload=None, f_prop=None,
+                         twr_min=TWR_MIN, reserve=0.0, prop_bounds=(0.5, 1.6), fix_props=False, name=None,
+                         setup=True, force_alloc_complex=False, ipopt=None):
+    """The coupled sizing + trajectory om.Problem (see the module docstring); set up with the baseline
+    vehicle as the starting point when ``setup``.
+
+    fix_props: keep the propellant loads at the mission's (no sizing design variables): with
+    objective 'payload' this is the largest payload of the baseline vehicle. ipopt: IPOPT settings over
+    `SIZING_IPOPT`."""
+    if objective not in ("payload", "glom"):
+        raise ValueError(f"objective must be 'payload' or 'glom', got {objective!r}")
+    base = mission
+    mission = sizing_mission(base, prop_bounds)
+    prob = T.build_problem(mission, num_segments=num_segments, setup=False, sizing=True,
+                           name=name or f"sizing_study_{num_segments}seg")
+    # the sizing objective replaces the trajectory's (maximum final mass): drop the phase objective
+    traj = prob.model._static_subsystems_allprocs[T.TRAJ].system
+    for ph in traj._phases.values():
+        ph._objectives.clear()
+
+    stages = seed_stage_mers(base, f_prop)
+    drops, kept, fixed_mass, fixed_dry = sizing_layout(base, stages)
+    # feed-forward: sizing (masses, burn times) -> trajectory -> closure (propellant left at insertion)
+    prob.model.add_subsystem(SIZING, StageSizingGroup(stages=stages, drops=drops, kept=kept, fixed_mass=fixed_mass,
+                                                      fixed_dry=fixed_dry, leftover=False))
+    prob.model.add_subsystem(CLOSURE, LeftoverComp(kept=kept, fixed_dry=fixed_dry))
+    names = list(prob.model._static_subsystems_allprocs)
+    prob.model.set_order([SIZING] + [n for n in names if n not in (SIZING, CLOSURE)] + [CLOSURE])
+    for src, tgt in sizing_connections(mission):
+        prob.model.connect(f"{SIZING}.{src}", tgt)
+    last = T.plan_phases(mission)[-1].pid
+    prob.model.connect(f"{T.TRAJ}.{last}.timeseries.m", f"{CLOSURE}.m_final", src_indices=[-1])
+    prob.model.connect(f"{SIZING}.payload", f"{CLOSURE}.payload")
+    for k in kept:
+        prob.model.connect(f"{SIZING}.m_dry_{k}", f"{CLOSURE}.m_dry_{k}")
+
+    for s in stages if not fix_props else []:
+        lo, hi = prop_bounds
+        prob.model.add_design_var(f"{SIZING}.m_prop_{s.name}", lower=lo * s.m_prop_ref, upper=hi * s.m_prop_ref,
+                                  ref=s.m_prop_ref, units="kg")
+    opt = getattr(prob.driver, "opt_settings", None)
+    if opt is not None:
+        opt.update(SIZING_IPOPT)
+        opt.update(ipopt or {})
+    prob.model.add_constraint(f"{CLOSURE}.leftover", lower=float(reserve), ref=1e3, units="kg")
+    if twr_min:
+        f_sl = sum(e.thrust_vac - e.exit_area * C.P_SL for n, e in mission.vehicle.engines.items()
+                   if n in mission.phases[0].engines)
+        prob.model.add_constraint(f"{SIZING}.m_liftoff", upper=f_sl / (float(twr_min) * C.G0), ref=1e5, units="kg")
+    pay0 = mission.vehicle.payload_mass if payload is None else float(payload)
+    if objective == "payload":
+        prob.model.add_design_var(f"{SIZING}.payload", lower=0.1 * pay0, upper=10.0 * pay0, ref=1e3, units="kg")
+        prob.model.add_objective(f"{SIZING}.payload", scaler=-1e-3)
+    else:
+        prob.model.add_objective(f"{SIZING}.m_liftoff", ref=1e5)
+    prob._sizing = {"stages": stages, "objective": objective, "payload": pay0, "mission": mission, "base": base}
+    if setup:
+        prob.setup(check=False, force_alloc_complex=force_alloc_complex)
+        set_baseline(prob)
+    return prob
+
+
+def set_baseline(prob, guess=None):
+    """The baseline vehicle (the mission's propellant loads and payload) and a trajectory guess (automatic,
+    or a Solution / timeseries of that vehicle, e.g. `baseline_payload`'s)."""
+    for s in prob._sizing["stages"]:
+        prob.set_val(f"{SIZING}.m_prop_{s.name}", s.m_prop_ref, units="kg")
+    prob.set_val(f"{SIZING}.payload", prob._sizing["payload"], units="kg")
+    T.set_initial_guess(prob, prob._sizing["mission"], guess)
+    prob.run_model()                    # the sized masses and times into the trajectory inputs
+
+
+def sizing_summary(prob, mission):
+    """Design, lift-off mass and constraint values of a (run) sizing problem, as a dict."""
+    out = {"payload_kg": float(prob.get_val(f"{SIZING}.payload", units="kg")[0]),
+           "m_liftoff_kg": float(prob.get_val(f"{SIZING}.m_liftoff", units="kg")[0]),
+           "leftover_kg": float(prob.get_val(f"{CLOSURE}.leftover", units="kg")[0]),
+           "m_final_kg": float(prob.get_val(f"{CLOSURE}.m_final", units="kg")[0]), "stages": {}}
+    for s in prob._sizing["stages"]:
+        out["stages"][s.name] = {"m_prop_kg": float(prob.get_val(f"{SIZING}.m_prop_{s.name}", units="kg")[0]),
+                                 "m_dry_kg": float(prob.get_val(f"{SIZING}.m_dry_{s.name}", units="kg")[0]),
+                                 "t_burn_s": float(prob.get_val(f"{SIZING}.t_burn_{s.name}", units="s")[0])}
+    f_sl = sum(e.thrust_vac - e.exit_area * C.P_SL for n, e in mission.vehicle.engines.items()
+               if n in mission.phases[0].engines)
+    out["liftoff_twr"] = f_sl / (out["m_liftoff_kg"] * C.G0)
+    return out
+
+
+def baseline_payload(mission, *, num_segments=6, name="sizing_baseline", twr_min=TWR_MIN):
+    """The largest payload of the baseline vehicle: the sizing NLP with the propellant loads fixed at the
+    mission's (``fix_props=True``), from the automatic guess. Returns (payload kg, converged, problem): the
+    problem (run) holds the baseline trajectory, a warm start for the sizing run."""
+    prob = build_sizing_problem(mission, num_segments=num_segments, fix_props=True, name=name, twr_min=twr_min)
+    ok, iters, msg, secs = T.run_problem(prob)
+    prob._sizing["run"] = {"converged": ok, "iterations": iters, "message": msg, "seconds": secs}
+    return float(prob.get_val(f"{SIZING}.payload", units="kg")[0]), ok, prob
+
+
+def trajectory_of(prob):
+    """The trajectory of a run sizing problem as a Solution (a warm start for another sizing problem)."""
+    return T.extract_solution(prob, prob._sizing["mission"], converged=True, nlp_iterations=0)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--mission", default=str(SEED))
+    ap.add_argument("--segments", type=int, default=6)
+    ap.add_argument("--objective", choices=("payload", "glom"), default="payload")
+    ap.add_argument("--payload", type=float, default=None, help="payload for --objective glom (kg)")
+    ap.add_argument("--twr-min", type=float, default=TWR_MIN)
+    ap.add_argument("--n2", metavar="FILE", default=None, help="write the N2 diagram of the coupled problem")
+    args = ap.parse_args(argv)
+    mission = load_mission(args.mission)
+    base, base_ok, base_prob = baseline_payload(mission, num_segments=args.segments, twr_min=args.twr_min)
+    run = base_prob._sizing["run"]
+    print(f"baseline vehicle (propellant loads fixed): payload up to {base:.1f} kg, "
+          f"{'converged' if base_ok else 'NOT converged'} in {run['iterations']} iterations, {run['seconds']:.1f} s")
+    prob = build_sizing_problem(mission, num_segments=args.segments, objective=args.objective, payload=args.payload,
+                                twr_min=args.twr_min)
+    set_baseline(prob, trajectory_of(base_prob))
+    if args.n2:
+        om.n2(prob, outfile=args.n2, show_browser=False, display_in_notebook=False)
+        print(f"N2 diagram: {args.n2}")
+    ok, iters, msg, secs = T.run_problem(prob)
+    s = sizing_summary(prob, mission)
+    print(f"sizing optimum: {'converged' if ok else 'NOT converged'} in {iters} iterations, {secs:.1f} s ({msg})")
+    print(f"  payload {s['payload_kg']:.1f} kg (baseline vehicle {base:.1f} kg), lift-off {s['m_liftoff_kg']:.1f} kg "
+          f"(T/W {s['liftoff_twr']:.3f}), leftover {s['leftover_kg']:.2f} kg")
+    for name, st in s["stages"].items():
+        print(f"  {name}: propellant {st['m_prop_kg']:.1f} kg, dry {st['m_dry_kg']:.1f} kg, burn {st['t_burn_s']:.2f} s")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
