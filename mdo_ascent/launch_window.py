@@ -66,6 +66,20 @@ from . import constants as C
 #: relative tolerance on every GO/NO-GO limit
 LIMIT_RTOL = 1e-3
 
+#: IPOPT's initial barrier parameter for a sounding warm started from the planning optimum. A new wind moves
+#: the optimum and changes the active set (q*alpha, W): a barrier too small to let the iterates leave the old
+#: active set costs iterations. Measured (seed two-stage, 4 segments, spline wind; cold start 459 iterations
+#: on s10): mu_init 1e-6 (trajectory.WARM_MU_INIT, right for a mesh refinement) 291 iterations, 1e-4 185,
+#: 1e-3 264 (s11), 1e-2 58 (s10) / 93 (s11) / 30 (s01), 1e-1 409 (s11) / 53 (s01).
+SOUNDING_WARM_MU_INIT = 1e-2
+
+#: IPOPT exit of a sounding's re-optimisation (warm or cold; not of the planning optimum): objective change
+#: 1e-5 relative (0.1 kg on 1e4 kg) over 5 iterations, constraints as the trajectory's (1e-5 driver-scaled).
+#: A GO/NO-GO needs the constraints, not the last 0.01 kg, and the L-BFGS tail after the optimum is found is
+#: long (docs/method.md). Measured (4 segments, warm, mu_init 1e-2): s01 370 -> 16 iterations, s10 273 -> 156,
+#: final masses within 0.2 kg. Keys set in the mission's [optimizer] options take precedence.
+SOUNDING_IPOPT = {"acceptable_obj_change_tol": 1e-5, "acceptable_iter": 5}
+
 TABLE = "launch_window"
 SOUNDINGS_SUBDIR = "soundings"
 PLANNING_FILE = "planning.npz"
@@ -223,13 +237,6 @@ def stability_chain_problem(mission, plan, nn, stab, wind, *, aero_factory=None,
     p.setup(check=False)
     return p
 
-
-#: IPOPT's initial barrier parameter for a sounding warm started from the planning optimum. A new wind moves
-#: the optimum and changes the active set (q*alpha, W): a barrier too small to let the iterates leave the old
-#: active set costs iterations. Measured (seed two-stage, 4 segments, spline wind; cold start 459 iterations
-#: on s10): mu_init 1e-6 (trajectory.WARM_MU_INIT, right for a mesh refinement) 291 iterations, 1e-4 185,
-#: 1e-3 264 (s11), 1e-2 58 (s10) / 93 (s11) / 30 (s01), 1e-1 409 (s11) / 53 (s01).
-SOUNDING_WARM_MU_INIT = 1e-2
 
 #: spacing of the dense stability check, as a fraction of the pulse duration tau
 DENSE_STEP = 0.125
@@ -431,11 +438,12 @@ def failed_row(name, reason, wall_time=0.0):
 
 # ----------------------------------------------------------------------------------------------------------
 # one sounding
-def build_with_wind(mission, wind, *, guess=None, aero_factory=None, name=None, comm=None, max_iter=None):
+def build_with_wind(mission, wind, *, guess=None, aero_factory=None, name=None, comm=None, max_iter=None,
+                    ipopt=None):
     """A set-up problem of `trajectory.build_problem` flying through `wind`, holding `guess` (a Solution or
     timeseries: warm start) or the automatic guess. comm: the communicator of the problem (MPI.COMM_SELF
     for a problem run on one rank only; None: OpenMDAO's default). max_iter: IPOPT iteration limit (None:
-    the mission's)."""
+    the mission's). ipopt: IPOPT settings (keys of the mission's [optimizer] options win)."""
     import inspect
     from . import trajectory as T
     kw = dict(num_segments=None, setup=False, name=name or f"lw_{os.getpid()}_{uuid.uuid4().hex[:8]}",
@@ -455,18 +463,21 @@ def build_with_wind(mission, wind, *, guess=None, aero_factory=None, name=None, 
     if guess is not None and opt is not None and "mu_init" not in mission.optimizer.options \
             and mission.optimizer.name.lower() == "ipopt":
         opt["mu_init"] = SOUNDING_WARM_MU_INIT
+    if opt is not None and mission.optimizer.name.lower() == "ipopt":
+        opt.update({k: v for k, v in (ipopt or {}).items() if k not in mission.optimizer.options})
     if max_iter is not None and opt is not None:
         opt["max_iter"] = int(max_iter)
     return prob
 
 
-def solve_with_wind(mission, wind, *, guess=None, aero_factory=None, name=None, comm=None, max_iter=None):
+def solve_with_wind(mission, wind, *, guess=None, aero_factory=None, name=None, comm=None, max_iter=None,
+                    ipopt=None):
     """Optimise `mission` (wind on, its grid) through `wind` from `guess` (warm) or the automatic guess.
     Returns a Solution (never raises on a failed optimisation)."""
     from . import trajectory as T
     t0 = _time.perf_counter()
     prob = build_with_wind(mission, wind, guess=guess, aero_factory=aero_factory, name=name, comm=comm,
-                           max_iter=max_iter)
+                           max_iter=max_iter, ipopt=ipopt)
     ok, iters, msg, secs = T.run_problem(prob)
     sol = T.extract_solution(prob, mission, converged=ok, nlp_iterations=iters, wall_time=secs, message=msg)
     sol.wall_time = _time.perf_counter() - t0
@@ -498,7 +509,8 @@ def evaluate_sounding(mission, sounding_path, guess, *, wind_model=None, tune=No
     try:
         wind = sounding_wind(mission, path, model=wind_model, tune=tune)
         sol = solve_with_wind(mission, wind, guess=None if cold else guess, aero_factory=aero_factory,
-                              name=f"lw_{name}_{os.getpid()}_{uuid.uuid4().hex[:6]}", comm=comm, max_iter=max_iter)
+                              name=f"lw_{name}_{os.getpid()}_{uuid.uuid4().hex[:6]}", comm=comm, max_iter=max_iter,
+                              ipopt=SOUNDING_IPOPT)
         row = solution_row(mission, sol, name, wind=wind, aero_factory=aero_factory, planning_mass=planning_mass,
                            min_margin=min_margin, comm=comm)
     except Exception as err:  # noqa: BLE001 - one bad sounding must not stop the others
@@ -825,6 +837,15 @@ def mpi_world():
     return MPI.COMM_WORLD if MPI.COMM_WORLD.size > 1 else None
 
 
+def doe_available():
+    """Whether OpenMDAO can set up a Problem on several MPI ranks here (it needs petsc4py's vectors)."""
+    try:
+        from openmdao.vectors.petsc_vector import PETScVector
+    except ImportError:
+        return False
+    return PETScVector is not None
+
+
 def _sounding_comp_class():
     import openmdao.api as om
 
@@ -913,20 +934,37 @@ def run_mpi(mission, soundings, out_dir, *, num_segments=None, planning=None, wi
     opts.update(planning_mass=setup["mass"], fingerprints=setup["fps"])
     say(f"MPI: {comm.size} ranks, {len(setup['todo'])} soundings to evaluate, {len(setup['done'])} reused")
 
-    prob = om.Problem(comm=comm, reports=False, name=f"lw_mpi_doe_{uuid.uuid4().hex[:6]}" if rank == 0 else None)
-    prob.model.add_subsystem("sounding", _sounding_comp_class()(mission=m, paths=paths, guess=setup["guess"],
-                                                                out_dir=out, settings=opts), promotes=["*"])
-    prob.model.add_design_var("index", lower=0, upper=max(len(paths) - 1, 0))
-    prob.model.add_objective("final_mass", scaler=-1.0)
-    prob.model.add_constraint("go", lower=0.0)
-    prob.driver = om.DOEDriver(om.ListGenerator([[("index", float(k))] for k in setup["todo"]]))
-    prob.driver.options["run_parallel"] = True
-    prob.driver.options["procs_per_model"] = 1
-    prob.setup(check=False)
-    prob.run_driver()
-    mine = prob.model._get_subsystem("sounding").rows
+    if doe_available():
+        engine = "OpenMDAO DOEDriver (run_parallel)"
+        prob = om.Problem(comm=comm, reports=False, name="lw_mpi_doe")
+        prob.model.add_subsystem("sounding", _sounding_comp_class()(mission=m, paths=paths, guess=setup["guess"],
+                                                                    out_dir=out, settings=opts), promotes=["*"])
+        prob.model.add_design_var("index", lower=0, upper=max(len(paths) - 1, 0))
+        prob.model.add_objective("final_mass", scaler=-1.0)
+        prob.model.add_constraint("go", lower=0.0)
+        prob.driver = om.DOEDriver(om.ListGenerator([[("index", float(k))] for k in setup["todo"]]))
+        prob.driver.options["run_parallel"] = True
+        prob.driver.options["procs_per_model"] = 1
+        prob.setup(check=False)
+        prob.run_driver()
+        mine = prob.model._get_subsystem("sounding").rows
+        prob.cleanup()
+    else:
+        # OpenMDAO refuses a Problem on more than one rank without petsc4py (its distributed vectors), even
+        # when every model runs on one rank: then the same round-robin (case j on rank j mod K) by mpi4py
+        engine = "mpi4py round-robin (OpenMDAO's DOEDriver needs petsc4py under MPI)"
+        mine = []
+        for j, k in enumerate(setup["todo"]):
+            if j % comm.size == rank:
+                row = evaluate_sounding(m, paths[k], setup["guess"], wind_model=opts["wind_model"], tune=opts["tune"],
+                                        cold=opts["cold"], planning_mass=opts["planning_mass"],
+                                        min_margin=opts["min_margin"], comm=MPI.COMM_SELF, max_iter=opts["max_iter"])
+                row["fingerprint"] = opts["fingerprints"][str(paths[k])]
+                row["rank"] = rank
+                write_row(out, row)
+                mine.append(row)
+    say(f"MPI engine: {engine}")
     gathered = comm.gather(mine, root=0)
-    prob.cleanup()
     if rank != 0:
         return LaunchWindowResult([], out, setup["mass"], setup["ok"], _time.perf_counter() - t_start, comm.size,
                                   "mpi", list(setup["done"]))
@@ -937,7 +975,7 @@ def run_mpi(mission, soundings, out_dir, *, num_segments=None, planning=None, wi
     meta = {"mission": mission.name, "mission_file": mission.source, "num_segments": m.grid.num_segments,
             "planning_final_mass_kg": setup["mass"], "planning_converged": setup["ok"],
             "start": "cold" if cold else "warm", "min_margin_kg": float(min_margin), "limits": _limits(m, min_margin),
-            "workers": comm.size, "mode": "mpi", "wall_time_s": _time.perf_counter() - t_start}
+            "workers": comm.size, "mode": "mpi", "mpi_engine": engine, "wall_time_s": _time.perf_counter() - t_start}
     write_table(out, list(rows.values()), meta)
     for r in sorted(rows.values(), key=lambda r: r["sounding"]):
         say(f"{r['sounding']}: {r['go']}" + (f" ({r['reason']})" if r.get("reason") else ""))

@@ -281,3 +281,44 @@ def test_three_sounding_ensemble_serial_and_parallel(tmp_path, capsys):
     strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]   # noqa: E731
     assert strip(LW.read_table_csv(tmp_path / "par" / "launch_window.csv")) == \
         strip(LW.read_table_csv(tmp_path / "serial" / "launch_window.csv"))
+
+
+# ----------------------------------------------------------------------------------------------------- MPI
+def _mpiexec():
+    import shutil as sh
+    import sys
+    for cand in (Path(sys.executable).with_name("mpiexec"), sh.which("mpiexec"), sh.which("mpirun")):
+        if cand and Path(cand).exists():
+            return str(cand)
+    return None
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mpi4py") is None or _mpiexec() is None,
+                    reason="needs mpi4py and mpiexec")
+def test_mpi_spreads_the_soundings_over_the_ranks(tmp_path):
+    """`mpiexec -n 2 mdo-ascent launch-window`: the DOEDriver gives each rank its soundings; rank 0 writes the
+    table. A smoke test (2 segments, 3 IPOPT iterations per sounding, a guess that is not an optimum)."""
+    import subprocess
+    import sys
+    m = LW.launch_mission(_seed(), 2)
+    prob = LW.build_with_wind(m, T.wind_profile(m), name="t_lw_mpi_guess")
+    prob.run_model()
+    LW.save_guess(tmp_path / "guess.npz", T.extract_solution(prob, m, converged=True, nlp_iterations=0))
+    d = tmp_path / "s"
+    d.mkdir()
+    for name in ("s01_nominal", "s02_light", "s03_strong"):
+        shutil.copy(SOUNDINGS / f"{name}.csv", d / f"{name}.csv")
+    out = tmp_path / "out"
+    cmd = [_mpiexec(), "-n", "2", sys.executable, "-m", "mdo_ascent", "launch-window", str(SEED), "--soundings",
+           str(d), "--out", str(out), "--segments", "2", "--wind-model", "table", "--planning",
+           str(tmp_path / "guess.npz"), "--max-iter", "3", "--mpi", "require"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "MPI, 2 ranks" in res.stdout
+    doc = json.loads((out / "launch_window.json").read_text())
+    assert doc["mode"] == "mpi" and doc["workers"] == 2
+    rows = doc["rows"]
+    assert [r["sounding"] for r in rows] == ["s01_nominal", "s02_light", "s03_strong"]
+    assert {r["rank"] for r in rows} == {0, 1}                   # both ranks evaluated soundings
+    assert all(r["iterations"] <= 3 and r["go"] in ("GO", "NO-GO") for r in rows)
+    assert len(list((out / "soundings").glob("*.json"))) == 3
