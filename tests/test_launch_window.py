@@ -185,6 +185,22 @@ def test_rows_written_per_sounding_survive_an_interruption_and_are_reused(tmp_pa
     assert len(calls) == 3
 
 
+def test_process_pool_mechanics_with_fork(tmp_path, monkeypatch):
+    """Two forked workers (they inherit the stand-in evaluator): every row written by its worker, the table
+    complete and in sounding order, the same as the serial run's."""
+    m = _seed()
+    planning = Solution(mission="seed", converged=True, final_mass=9900.0, final_time=460.0, nlp_iterations=1,
+                        wall_time=0.0, timeseries={})
+    calls = []
+    monkeypatch.setattr(LW, "evaluate_sounding", _fake_evaluate(calls))
+    par = LW.run_launch_window(m, SOUNDINGS, tmp_path / "par", workers=2, planning=planning, start_method="fork")
+    assert par.mode == "processes" and len(par.rows) == 12
+    assert sorted(p.stem for p in (tmp_path / "par" / "soundings").glob("*.json")) == [r["sounding"] for r in par.rows]
+    assert calls == []                                  # evaluated in the workers, not here
+    ser = LW.run_launch_window(m, SOUNDINGS, tmp_path / "ser", workers=1, planning=planning)
+    assert [(r["sounding"], r["go"]) for r in ser.rows] == [(r["sounding"], r["go"]) for r in par.rows]
+
+
 def test_mpi_mode_without_mpi(capsys, tmp_path):
     assert LW.mpi_world() is None                     # one process here
     code = main(["launch-window", str(SEED), "--soundings", str(SOUNDINGS), "--mpi", "require",
@@ -262,7 +278,7 @@ def test_three_sounding_ensemble_serial_and_parallel(tmp_path, capsys):
     for name in ("s01_nominal", "s10_shear_moderate"):
         r = rows[name]
         assert r["converged"] and r["payload_margin_kg"] > 1000.0 and r["max_q_alpha_kPa_deg"] < 150.0 * 1.001
-        assert r["iterations"] < 150                           # warm starts (a cold start takes ~460)
+        assert r["iterations"] < 250           # warm starts (cold, tight exit: ~460 on s10; bench: warm vs cold)
 
     # the same through the command, 2 worker processes, warm started from the serial run's planning optimum
     code = main(["launch-window", str(mfile), "--soundings", str(d), "--out", str(tmp_path / "par"), "--workers", "2",

@@ -9,8 +9,9 @@ A shear layer ``(h0, sigma, dv, turn)`` adds a narrow jet: a Gaussian bump of ``
 ``turn`` deg in direction centred on h0 km with standard deviation ``sigma`` km, so the wind shears on both
 flanks (peak shear about 0.61 dv / sigma) and is back to the base profile well below the top sample (a
 step would change the direction held above the sounding, the circular mean of all samples, and shear the
-wind again in the blend band above 22 km). The violent one (s12: +100 m/s and 60 deg within 0.7 km,
-~90 m/s per km) is far beyond a real sounding: it exists to be a NO-GO on the stability criterion.
+wind again in the blend band above 22 km). The violent one (s12: +70 m/s and 40 deg in a layer of
+sigma 0.35 km, ~120 m/s per km) is far beyond a real sounding: it exists to be a NO-GO on the stability
+criterion (on a 4-segment grid it falls between the collocation nodes: the dense check sees it).
 
 Usage (from the repository root):
     python problems/data/soundings/make_soundings.py [output_dir]
@@ -40,7 +41,7 @@ SOUNDINGS = {
     "s09_jet_high": (1.10, 0.0, 2.0, 0.8, []),
     "s10_shear_moderate": (1.00, 0.0, 0.0, 0.8, [(12.0, 1.5, 25.0, 15.0)]),
     "s11_shear_strong": (1.00, 0.0, 0.0, 0.8, [(12.0, 1.0, 50.0, 30.0)]),
-    "s12_shear_violent": (1.00, 0.0, 0.0, 0.8, [(12.0, 0.7, 100.0, 60.0)]),
+    "s12_shear_violent": (1.00, 0.0, 0.0, 0.8, [(12.0, 0.35, 70.0, 40.0)]),
 }
 
 
