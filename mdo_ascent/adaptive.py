@@ -587,6 +587,12 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                            intermediate_options=intermediate_options)
 
 
+def _hopeless(mission):
+    """True when the ideal delta-v of all the propellant is below the orbital speed (trajectory's pre-check)."""
+    dv_ideal, dv_needed = T.ideal_delta_v(mission)
+    return dv_ideal < dv_needed
+
+
 def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                 guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, reuse=True,
                 intermediate_options=INTERMEDIATE_IPOPT):
@@ -627,6 +633,18 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
             say(f"level {k + 1}/{len(chosen)} '{lv.name}': same NLP as '{prev_res.level.name}', "
                 f"EIF loop from its optimum ({sol.final_mass:.3f} kg)")
             t_setup = 0.0
+        elif k == 0 and _hopeless(lm):
+            # not even an ideal burn of all the propellant reaches orbit: trajectory.solve reports it
+            # without optimising, and no level above can do better
+            sol = T.solve(lm, grids=[nseg or lm.grid.num_segments], simulate=False, name=f"{base}_{k + 1}",
+                          aero_factory=factory, wind=wind if lv.wind else None)
+            say(f"level {k + 1}: {sol.message}")
+            res = LevelResult(lv, sol, 0, "automatic", bool(lv.stability and lm.constraints.stability), False,
+                              setup_time_s=0.0)
+            res.nlp_iterations_total = 0
+            res.wall_time_s = _time.perf_counter() - t0
+            results.append(res)
+            break
         else:
             prob = build_level_problem(lm, num_segments=nseg, aero_factory=factory,
                                        wind=wind if lv.wind else None, guess=prev, name=f"{base}_{k + 1}")
@@ -667,6 +685,9 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         res.wall_time_s = _time.perf_counter() - t0
         sol.nlp_iterations = total_it
         results.append(res)
+        if not sol.converged and (sol.infeasibility or {}).get("verdict") == "insufficient performance":
+            say(f"level {k + 1}: insufficient performance: the ladder stops here")
+            break
         if sol.converged or prev is None or not getattr(prev, "converged", True):
             prev, prev_name = sol, lv.name
     if held is not None:
