@@ -6,6 +6,9 @@ from .aero import AnalyticAeroComp, ConstantAeroComp, seed_cd, seed_cd_partials,
 from .airflow import RelativeAirflowComp, relative_airflow
 from .atmosphere import (ExponentialAtmosphereComp, MSISAtmosphereComp, MSISProfile, MSISTable,
                          clear_msis_memo, default_cache_dir, exponential_atmosphere, msis_profile, msis_table)
+from .entry import (AirdataComp, BankLiftComp, BettsHeatingComp, GlideEOMComp, GreatCircleRangeComp, LoadFactorComp,
+                    PolynomialAeroComp, RangeComp, SphericalGlideEOMComp, bank_lift, betts_heat_flux,
+                    great_circle_range, polynomial_aero, range_angles, spherical_glide_rates)
 from .eom import EOMComp
 from .geometry import AltitudeComp, VectorNormComp
 from .gravity import GravityComp, gravity_accel
@@ -16,6 +19,9 @@ from .stability import LiftRateComp, StabilityComp, lift_rate, pulse_integral
 from .wind import TableWindProfile, WindComp, WindProfile, representative_profile
 
 __all__ = [
+    "AirdataComp", "BankLiftComp", "BettsHeatingComp", "GlideEOMComp", "GreatCircleRangeComp", "LoadFactorComp",
+    "PolynomialAeroComp", "RangeComp", "SphericalGlideEOMComp", "bank_lift", "betts_heat_flux",
+    "great_circle_range", "polynomial_aero", "range_angles", "spherical_glide_rates",
     "AltitudeComp", "AnalyticAeroComp", "ConstantAeroComp", "EOMComp", "EquivalentEngine",
     "ExponentialAtmosphereComp", "GravityComp", "LiftRateComp", "LoadsComp", "MSISAtmosphereComp",
     "MSISProfile", "MSISTable", "OrbitalElementsComp", "RelativeAirflowComp", "StabilityComp",
