@@ -21,7 +21,6 @@ for dC_L/dt in the stability criterion (seed eq. 4); its partials need the profi
 """
 from __future__ import annotations
 
-import csv
 import math
 from importlib import resources
 from pathlib import Path
@@ -33,6 +32,7 @@ from mdo_ascent import constants as C
 from mdo_ascent.components.geometry import (block_diag_pattern, local_frame, local_frame_hessian,
                                             local_frame_jacobian)
 from mdo_ascent.cs_math import Spline1D
+from mdo_ascent.tables import read_numeric_rows
 
 WIND_CONVENTIONS = ("from", "towards")
 WIND_CSV_COLUMNS = ("altitude_km", "speed_m_s", "direction_deg")
@@ -185,35 +185,14 @@ class TableWindProfile(WindProfile):
         """
         path = Path(path)
         alt, spd, dirn = [], [], []
-        header_seen = False
-        with open(path, newline="") as f:
-            for lineno, row in enumerate(csv.reader(f), start=1):
-                if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
-                    continue
-                cells = [c.strip() for c in row]
-                if not header_seen:
-                    if tuple(cells) != WIND_CSV_COLUMNS:
-                        raise ValueError(f"{path}:{lineno}: header must be {','.join(WIND_CSV_COLUMNS)}, "
-                                         f"got {','.join(cells)}")
-                    header_seen = True
-                    continue
-                if len(cells) != 3:
-                    raise ValueError(f"{path}:{lineno}: expected 3 columns, got {len(cells)}")
-                try:
-                    a, s, d = (float(c) for c in cells)
-                except ValueError:
-                    raise ValueError(f"{path}:{lineno}: non-numeric value in {','.join(cells)}") from None
-                if not (math.isfinite(a) and math.isfinite(s) and math.isfinite(d)):
-                    raise ValueError(f"{path}:{lineno}: non-finite value in {','.join(cells)}")
-                if s < 0.0:
-                    raise ValueError(f"{path}:{lineno}: negative wind speed {s}")
-                if alt and a * 1000.0 <= alt[-1]:
-                    raise ValueError(f"{path}:{lineno}: altitude {a} km does not increase")
-                alt.append(a * 1000.0)
-                spd.append(s)
-                dirn.append(d)
-        if not header_seen:
-            raise ValueError(f"{path}: empty file, expected header {','.join(WIND_CSV_COLUMNS)}")
+        for lineno, (a, s, d) in read_numeric_rows(path, WIND_CSV_COLUMNS):
+            if s < 0.0:
+                raise ValueError(f"{path}:{lineno}: negative wind speed {s}")
+            if alt and a * 1000.0 <= alt[-1]:
+                raise ValueError(f"{path}:{lineno}: altitude {a} km does not increase")
+            alt.append(a * 1000.0)
+            spd.append(s)
+            dirn.append(d)
         if len(alt) < 4:
             raise ValueError(f"{path}: at least 4 samples are needed, got {len(alt)}")
         return cls(alt, spd, dirn, convention=convention, blend_m=blend_m)

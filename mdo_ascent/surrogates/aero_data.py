@@ -20,8 +20,6 @@ results; ``samples()`` concatenates them), so an adaptive loop can report its sa
 """
 from __future__ import annotations
 
-import csv
-import math
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +27,7 @@ from scipy.interpolate import RegularGridInterpolator
 
 from mdo_ascent import constants as C
 from mdo_ascent.components.aero import seed_cd, seed_cl
+from mdo_ascent.tables import read_numeric_rows
 
 AERO_CSV_COLUMNS = ("mach", "alpha_deg", "CD", "CL")
 TABLE_MODES = ("exact", "grid")
@@ -103,31 +102,10 @@ def read_aero_csv(path):
     ValueError naming the file and line number."""
     path = Path(path)
     rows = []
-    header_seen = False
-    with open(path, newline="") as f:
-        for lineno, row in enumerate(csv.reader(f), start=1):
-            if not row or not "".join(row).strip() or row[0].lstrip().startswith("#"):
-                continue
-            cells = [c.strip() for c in row]
-            if not header_seen:
-                if tuple(cells) != AERO_CSV_COLUMNS:
-                    raise ValueError(f"{path}:{lineno}: header must be {','.join(AERO_CSV_COLUMNS)}, "
-                                     f"got {','.join(cells)}")
-                header_seen = True
-                continue
-            if len(cells) != 4:
-                raise ValueError(f"{path}:{lineno}: expected 4 columns, got {len(cells)}")
-            try:
-                vals = [float(c) for c in cells]
-            except ValueError:
-                raise ValueError(f"{path}:{lineno}: non-numeric value in {','.join(cells)}") from None
-            if not all(math.isfinite(v) for v in vals):
-                raise ValueError(f"{path}:{lineno}: non-finite value in {','.join(cells)}")
-            if vals[0] < 0.0:
-                raise ValueError(f"{path}:{lineno}: negative Mach number {vals[0]}")
-            rows.append(vals)
-    if not header_seen:
-        raise ValueError(f"{path}: empty file, expected header {','.join(AERO_CSV_COLUMNS)}")
+    for lineno, vals in read_numeric_rows(path, AERO_CSV_COLUMNS):
+        if vals[0] < 0.0:
+            raise ValueError(f"{path}:{lineno}: negative Mach number {vals[0]}")
+        rows.append(vals)
     if not rows:
         raise ValueError(f"{path}: no samples")
     a = np.array(rows)
