@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import math
 import time as _time
 from dataclasses import dataclass, field
 

@@ -42,7 +42,7 @@ from .components.airflow import RelativeAirflowComp
 from .components.atmosphere import ExponentialAtmosphereComp, MSISAtmosphereComp
 from .components.entry import (AirdataComp, BankLiftComp, BettsHeatingComp, GlideEOMComp,
                                GreatCircleRangeComp, LoadFactorComp, PolynomialAeroComp, RangeComp,
-                               SphericalGlideEOMComp, range_angles)
+                               SphericalGlideEOMComp)
 from .components.geometry import AltitudeComp
 from .components.gravity import GravityComp
 from .components.wind import WindComp
