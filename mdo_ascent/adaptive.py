@@ -47,6 +47,7 @@ import numpy as np
 from . import constants as C
 from . import trajectory as T
 from .eif import path_eif
+from .mission import AdaptiveOptions
 from .surrogates import (AeroSurrogate, AnalyticAeroSource, KrigingAeroComp, KrigingWindProfile,
                          TableAeroSource, loo_scvr)
 
@@ -315,7 +316,27 @@ def analytic_truth(mach, alpha):
 
 
 def _truth_of(source):
-    return analytic_truth if isinstance(source, AnalyticAeroSource) else None
+    """The exact aero functions behind a source, when known: seed eqs. 13-14 for the analytic source, a
+    source's own ``truth`` attribute (e.g. `reentry.polynomial_aero_source`), else None."""
+    if isinstance(source, AnalyticAeroSource):
+        return analytic_truth
+    return getattr(source, "truth", None)
+
+
+def _trajectory_module(mission):
+    """The module that runs and extracts a mission's problem: `reentry` for ``type = "reentry"``, else
+    `trajectory`."""
+    if getattr(mission, "type", None) == "reentry":
+        from . import reentry
+        return reentry
+    return T
+
+
+def _optimum_text(solution):
+    """The optimum's figure of merit for the progress messages (final mass, or a reentry's crossrange)."""
+    if "crossrange_deg" in solution.extra:
+        return f"crossrange {solution.extra['crossrange_deg']:.5f} deg"
+    return f"final mass {solution.final_mass:.3f} kg"
 
 
 # ======================================================================================================
@@ -358,16 +379,22 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
 
     Returns (final Solution, [EIFIteration]); the last iteration evaluates the EIF of the final optimum
     and adds no sample (its ``stop`` says why the loop ended).
+
+    A reentry mission (``type = "reentry"``, a `reentry.build_problem` problem with a Kriging
+    ``aero_factory``) is run and extracted by `reentry` instead of `trajectory`; without ``options`` it
+    uses the defaults of `mission.AdaptiveOptions` (a reentry file has no ``[adaptive]``). Its
+    ``final_mass_kg`` is the constant vehicle mass: the figure of merit is ``solution.extra["crossrange_deg"]``.
     """
     say = progress or (lambda msg: None)
-    opt = options or mission.adaptive
+    opt = options or getattr(mission, "adaptive", None) or AdaptiveOptions()
     truth = _truth_of(source)
+    traj = _trajectory_module(mission)
     # IPOPT leaves a duration at its upper bound plus a rounding hair: let the restart push it back inside
     prob.driver.options["invalid_desvar_behavior"] = "ignore"
     if solution is None:
-        ok, it, msg, secs = T.run_problem(prob)
-        solution = T.extract_solution(prob, mission, converged=ok, nlp_iterations=it, wall_time=secs,
-                                      message=msg)
+        ok, it, msg, secs = traj.run_problem(prob)
+        solution = traj.extract_solution(prob, mission, converged=ok, nlp_iterations=it, wall_time=secs,
+                                         message=msg)
     history = []
     added = 0
     cycle = 0
@@ -406,11 +433,11 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
         say(f"adaptive {cycle + 1}: +{pts.shape[0]} sample(s) at " + ", ".join(
             f"(M {p[0]:.3f}, alpha {p[1] / C.DEG:.2f} deg)" for p in pts)
             + f", max EIF CD {emax['CD']:.3g}, CL {emax['CL']:.3g}; re-optimising")
-        ok, it, msg, secs = T.run_problem(prob)            # same problem, from the current optimum
-        solution = T.extract_solution(prob, mission, converged=ok, nlp_iterations=it, wall_time=secs,
-                                      message=msg)
+        ok, it, msg, secs = traj.run_problem(prob)         # same problem, from the current optimum
+        solution = traj.extract_solution(prob, mission, converged=ok, nlp_iterations=it, wall_time=secs,
+                                         message=msg)
         say(f"adaptive {cycle + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, "
-            f"{secs:.1f} s, final mass {solution.final_mass:.3f} kg")
+            f"{secs:.1f} s, {_optimum_text(solution)}")
         cycle += 1
     return solution, history
 

@@ -42,7 +42,7 @@ from .components.airflow import RelativeAirflowComp
 from .components.atmosphere import ExponentialAtmosphereComp, MSISAtmosphereComp
 from .components.entry import (AirdataComp, BankLiftComp, BettsHeatingComp, GlideEOMComp,
                                GreatCircleRangeComp, LoadFactorComp, PolynomialAeroComp, RangeComp,
-                               SphericalGlideEOMComp)
+                               SphericalGlideEOMComp, polynomial_aero)
 from .components.geometry import AltitudeComp
 from .components.gravity import GravityComp
 from .components.wind import WindComp
@@ -78,6 +78,9 @@ class ReentryODE(om.Group):
     def initialize(self):
         self.options.declare("num_nodes", types=int, desc="number of nodes")
         self.options.declare("mission", types=ReentryMission, desc="the reentry mission (planet, physics, vehicle)")
+        self.options.declare("aero_factory", default=None, allow_none=True, recordable=False,
+                             desc="callable(num_nodes) -> component with inputs mach, alpha (rad) and outputs "
+                                  "CD, CL (e.g. adaptive.kriging_aero_factory); None: the vehicle's polynomials")
 
     def setup(self):
         nn = self.options["num_nodes"]
@@ -101,8 +104,7 @@ class ReentryODE(om.Group):
                            promotes_outputs=["v_rel", "airspeed", "q", "mach", "d"])
         self.add_subsystem("lift", BankLiftComp(num_nodes=nn), promotes_inputs=["r", "v_rel", "bank"],
                            promotes_outputs=["l", "fpa_rel"])
-        self.add_subsystem("aero", PolynomialAeroComp(num_nodes=nn, cl_coeffs=veh.cl_coeffs, cd_coeffs=veh.cd_coeffs),
-                           promotes_inputs=["alpha"], promotes_outputs=["CL", "CD"])
+        _add_aero(self, ms, nn, self.options["aero_factory"])
         ht = ms.heating
         if ht.qa_coeffs is not None and None not in (ht.qr_coeff, ht.v_exponent, ht.v_ref_ft_s):
             self.add_subsystem("heating", BettsHeatingComp(num_nodes=nn, qa_coeffs=ht.qa_coeffs, qr_coeff=ht.qr_coeff,
@@ -149,6 +151,9 @@ class ReentrySphericalODE(om.Group):
     def initialize(self):
         self.options.declare("num_nodes", types=int, desc="number of nodes")
         self.options.declare("mission", types=ReentryMission, desc="the reentry mission (planet, physics, vehicle)")
+        self.options.declare("aero_factory", default=None, allow_none=True, recordable=False,
+                             desc="callable(num_nodes) -> component with inputs mach, alpha (rad) and outputs "
+                                  "CD, CL (e.g. adaptive.kriging_aero_factory); None: the vehicle's polynomials")
 
     def setup(self):
         nn = self.options["num_nodes"]
@@ -161,8 +166,7 @@ class ReentrySphericalODE(om.Group):
                            promotes_outputs=["rho", "sos"])
         self.add_subsystem("airdata", AirdataComp(num_nodes=nn), promotes_inputs=["rho", "v", "sos"],
                            promotes_outputs=["q", "mach"])
-        self.add_subsystem("aero", PolynomialAeroComp(num_nodes=nn, cl_coeffs=veh.cl_coeffs, cd_coeffs=veh.cd_coeffs),
-                           promotes_inputs=["alpha"], promotes_outputs=["CL", "CD"])
+        _add_aero(self, ms, nn, self.options["aero_factory"])
         ht = ms.heating
         if has_heating(ms):
             self.add_subsystem("heating", BettsHeatingComp(num_nodes=nn, qa_coeffs=ht.qa_coeffs, qr_coeff=ht.qr_coeff,
@@ -179,6 +183,62 @@ class ReentrySphericalODE(om.Group):
                            promotes_outputs=list(SPHERICAL_STATES[k][1] for k in SPHERICAL_STATES))
         self.set_input_defaults("h", val=np.full(nn, e.altitude), units="m")
         self.set_input_defaults("v", val=np.full(nn, e.speed), units="m/s")
+
+
+def _add_aero(ode, mission, nn, aero_factory):
+    """The aero subsystem: the vehicle's C_L(alpha), C_D(alpha) polynomials, or ``aero_factory(nn)`` (inputs
+    mach and alpha, outputs CD and CL, e.g. a `KrigingAeroComp`); its other outputs stay unpromoted."""
+    veh = mission.vehicle
+    if aero_factory is None:
+        ode.add_subsystem("aero", PolynomialAeroComp(num_nodes=nn, cl_coeffs=veh.cl_coeffs, cd_coeffs=veh.cd_coeffs),
+                          promotes_inputs=["alpha"], promotes_outputs=["CL", "CD"])
+    else:
+        ode.add_subsystem("aero", aero_factory(nn), promotes_inputs=["mach", "alpha"], promotes_outputs=["CL", "CD"])
+
+
+#: default sample box of the shuttle's aero surfaces (`aero_bounds`): Mach from 0 to this factor times the
+#: entry Mach number, alpha from 0 to 45 deg (clipped to the control bounds); Betts' optimum flies
+#: alpha ~ 17-42 deg between Mach ~ 28 and ~ 2.5.
+AERO_MACH_FACTOR = 1.05
+AERO_ALPHA_MAX_DEG = 45.0
+
+
+def aero_bounds(mission, alpha_max_deg=AERO_ALPHA_MAX_DEG, mach_factor=AERO_MACH_FACTOR):
+    """The (Mach, alpha rad) sample box of the reentry's aero surfaces: ((0, mach_factor * M_entry),
+    (max(0, alpha_min), min(alpha_max_deg, alpha_max))), M_entry from the entry speed and the speed of
+    sound of the mission's atmosphere at the entry altitude."""
+    p = om.Problem(name=f"reentry_sos_{id(mission)}", reports=False)
+    p.model.add_subsystem("atm", _atmosphere_comp(mission, 1), promotes=["*"])
+    p.setup(check=False)
+    p.set_val("h", mission.entry.altitude, units="m")
+    p.run_model()
+    m_entry = mission.entry.speed / float(p.get_val("sos", units="m/s")[0])
+    ctl = mission.controls
+    a_lo = max(0.0, ctl.alpha_min)
+    a_hi = min(math.radians(alpha_max_deg), ctl.alpha_max)
+    return ((0.0, mach_factor * m_entry), (a_lo, a_hi))
+
+
+def polynomial_truth(mission):
+    """``fn(mach, alpha rad) -> (CD, CL)``: the vehicle's polynomials (`components.entry.polynomial_aero`,
+    the coefficients of the mission), Mach-independent."""
+    cl_c, cd_c = list(mission.vehicle.cl_coeffs), list(mission.vehicle.cd_coeffs)
+
+    def truth(mach, alpha):
+        mach = np.asarray(mach, float)
+        cl, cd = polynomial_aero(np.asarray(alpha, float) / (math.pi / 180.0), cl_c, cd_c)
+        return np.broadcast_to(cd, mach.shape).copy(), np.broadcast_to(cl, mach.shape).copy()
+    return truth
+
+
+def polynomial_aero_source(mission):
+    """The shuttle's aero "data source": a `CallableAeroSource` of `polynomial_truth` (counts evaluations);
+    its ``truth`` attribute lets `adaptive.adaptive_sampling` report the surfaces' errors along the path."""
+    from .surrogates import CallableAeroSource
+    fn = polynomial_truth(mission)
+    src = CallableAeroSource(fn)
+    src.truth = fn
+    return src
 
 
 def has_heating(mission):
@@ -351,8 +411,10 @@ def _make_driver(mission):
     return make_driver(opt.name, opt_settings=dict(opt.options))
 
 
-def build_problem(mission, *, num_segments=None, setup=True, name=None, driver=True):
-    """The `om.Problem` of a reentry mission (one Dymos phase; see the module docstring)."""
+def build_problem(mission, *, num_segments=None, setup=True, name=None, driver=True, aero_factory=None):
+    """The `om.Problem` of a reentry mission (one Dymos phase; see the module docstring). ``aero_factory``
+    (callable(num_nodes) -> component with inputs mach, alpha rad and outputs CD, CL, e.g.
+    `adaptive.kriging_aero_factory`) replaces the vehicle's polynomials (None)."""
     nseg = mission.grid.segments.get(PHASE, mission.grid.num_segments) if num_segments is None else int(num_segments)
     sc = scales(mission)
     cons, ctl, tm = mission.constraints, mission.controls, mission.terminal
@@ -366,7 +428,7 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, driver=T
     prob = om.Problem(name=pname, reports=False)
     traj = prob.model.add_subsystem(TRAJ, dm.Trajectory())
     spherical = is_spherical(mission)
-    phase = dm.Phase(ode_class=ReentrySphericalODE if spherical else ReentryODE, ode_init_kwargs={"mission": mission},
+    phase = dm.Phase(ode_class=ReentrySphericalODE if spherical else ReentryODE, ode_init_kwargs={"mission": mission, "aero_factory": aero_factory},
                      transcription=_transcription(mission.grid, nseg))
     traj.add_phase(PHASE, phase)
     phase.set_time_options(fix_initial=True, initial_val=0.0, units="s", duration_ref=sc["t"],
@@ -756,9 +818,10 @@ def run_problem(prob):
     return (not failed), iters, msg, _time.perf_counter() - t0
 
 
-def solve(mission, *, progress=None, guess=None, grids=None, name=None, keep_problem=False):
+def solve(mission, *, progress=None, guess=None, grids=None, name=None, keep_problem=False, aero_factory=None):
     """Solve a reentry mission on the mesh sequence ``[grid.num_segments] + grid.refine`` (or `grids`),
-    each grid warm started from the previous one; returns a `Solution` (figures of merit in ``extra``)."""
+    each grid warm started from the previous one; returns a `Solution` (figures of merit in ``extra``).
+    ``aero_factory``: see `build_problem`."""
     say = progress or (lambda msg: None)
     reason = unreachable_terminal(mission)
     if reason is not None:
@@ -768,7 +831,8 @@ def solve(mission, *, progress=None, guess=None, grids=None, name=None, keep_pro
     t_start = _time.perf_counter()
     history, sol, prev, total = [], None, guess, 0
     for j, nseg in enumerate(grids):
-        prob = build_problem(mission, num_segments=nseg, name=f"{name}_{nseg}" if name else None)
+        prob = build_problem(mission, num_segments=nseg, name=f"{name}_{nseg}" if name else None,
+                             aero_factory=aero_factory)
         if prev is not None:
             set_initial_guess(prob, mission, prev)
         say(f"grid {j + 1}/{len(grids)}: {nseg} segments, {'warm' if prev is not None else 'automatic'} guess")

@@ -222,3 +222,39 @@ def test_cli_run_reentry(tmp_path, capsys):
     assert s["max_heat_flux"]["W/m**2"] == pytest.approx(s["max_heat_flux"]["BTU/ft**2/s"] * reentry._W_PER_BTU_FT2_S)
     printed = capsys.readouterr().out
     assert "crossrange 34.14" in printed and "downrange" in printed and "max heat flux 167." in printed
+
+
+def test_adaptive_eif_iteration_on_reentry():
+    """One EIF iteration on the shuttle with C_D, C_L as Kriging surfaces of its polynomials (12 LHS
+    samples, 20 segments): the sample goes where the combined EIF along the optimum is largest, the source
+    gives the exact polynomials there, and the re-solve on the same problem converges near the optimum
+    with the exact polynomials."""
+    from mdo_ascent import adaptive as A
+    from mdo_ascent.mission import AdaptiveOptions
+    from mdo_ascent.surrogates import AeroSurrogate
+    m = load_reentry_mission(SHUTTLE)
+    exact = reentry.solve(m, grids=[20], name="test_reentry_adaptive_exact")
+    assert exact.converged
+    (m_lo, m_hi), (a_lo, a_hi) = bounds = reentry.aero_bounds(m)
+    assert m_lo == 0.0 and 20.0 < m_hi < 30.0 and a_lo == 0.0 and a_hi == pytest.approx(math.radians(45.0))
+    src = reentry.polynomial_aero_source(m)
+    sur = AeroSurrogate.from_source(src, n=12, bounds=bounds, seed=1, tune=False)
+    prob = reentry.build_problem(m, num_segments=20, aero_factory=A.kriging_aero_factory(sur),
+                                 name="test_reentry_adaptive_kriging")
+    reentry.set_initial_guess(prob, m, exact)
+    sol, hist = A.adaptive_sampling(prob, m, sur, src, options=AdaptiveOptions(budget=1), max_cycles=1)
+    assert len(hist) == 2 and hist[0].solution.converged and hist[-1].stop == "budget spent"
+    path = hist[0].path
+    i = int(np.argmax(path.dense_eif["combined"]))
+    assert sur.n_samples == 13 and src.n_evaluations == 13
+    np.testing.assert_allclose(sur.x[-1], [path.dense_mach[i], path.dense_alpha[i]], rtol=1e-12)
+    new = hist[0].new_samples[0]
+    cl, cd = reentry.polynomial_aero(math.degrees(sur.x[-1, 1]), m.vehicle.cl_coeffs, m.vehicle.cd_coeffs)
+    assert new["CD"] == pytest.approx(cd, rel=1e-12) and new["CL"] == pytest.approx(cl, rel=1e-12)
+    # the timeseries Mach is that of AirdataComp, which the Kriging component reads
+    ts = hist[0].solution.timeseries
+    np.testing.assert_allclose(sur.predict(ts["mach"], ts["alpha"])["CD"][0], ts["CD"], rtol=1e-10)
+    assert "path_rms_error_CD" in hist[0].quality                       # the source's truth is known
+    assert sol.converged
+    assert sol.extra["crossrange_deg"] == pytest.approx(exact.extra["crossrange_deg"], rel=2e-3)
+    prob.cleanup()
