@@ -1,6 +1,8 @@
 """Benchmark: Betts' Space Shuttle maximum-crossrange reentry, both published cases.
 
     /work/venv/bin/python bench/reentry.py [--grids 20 50 100] [--only free|heat_limited] [--states spherical|eci]
+    /work/venv/bin/python bench/reentry.py --adaptive [--only free|heat_limited] [--segments 20] [--n-lhs 6]
+                                           [--k-eif 4] [--seed 1] [--tune]
 
 Solves problems/shuttle_reentry.toml (no heating limit) and shuttle_reentry_heat_limited.toml
 (q <= 70 BTU/ft^2/s) on the mesh sequence given by --grids (each grid warm started from the previous one),
@@ -10,6 +12,16 @@ J. T. Betts, "Practical Methods for Optimal Control and Estimation Using Nonline
 The target on the finest grid is 0.05 % on both figures. ``--states`` picks the formulation (default: the
 file's, spherical); the solver settings are the file's (IPOPT defaults: L-BFGS) or, for eci, the exact
 Hessian (reentry.ECI_IPOPT_OPTIONS).
+
+``--adaptive``: the EIF loop of the ascent benchmark (bench/adaptive.py) on the reentry. C_D and C_L become
+Kriging surfaces over (Mach, alpha) (`KrigingAeroComp`, untuned constant/squar_exp kernels unless
+``--tune``) sampled from the shuttle's own polynomials (`reentry.polynomial_aero_source`) on the box
+`reentry.aero_bounds` (0 < M < 1.05 M_entry, 0 < alpha < 45 deg). On one grid (``--segments``) it prints
+the final crossrange and its error against the optimum with the exact polynomials for: N LHS samples,
+N + K LHS samples (same seed), and N LHS + K EIF samples (`adaptive.adaptive_sampling`, one sample per
+iteration, each re-solve on the same problem from the last optimum), and the final EIF surfaces re-solved
+on a fresh problem (row marked *: separates the surfaces' effect from that of restarting IPOPT). Every
+Kriging solve is warm started from the exact optimum.
 """
 import dataclasses
 import argparse
@@ -20,7 +32,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from mdo_ascent import adaptive as A  # noqa: E402
 from mdo_ascent import reentry  # noqa: E402
+from mdo_ascent.mission import AdaptiveOptions  # noqa: E402
+from mdo_ascent.surrogates import AeroSurrogate  # noqa: E402
 from mdo_ascent.mission import load_reentry_mission  # noqa: E402
 
 BETTS = {"free": ("shuttle_reentry.toml", 2008.59, 34.1412),
@@ -45,13 +60,93 @@ def run_case(key, grids, states=None):
     return sol, rows, wall
 
 
+def _kriging_solve(mission, surrogate, nseg, guess, name):
+    prob = reentry.build_problem(mission, num_segments=nseg, aero_factory=A.kriging_aero_factory(surrogate),
+                                 name=name)
+    reentry.set_initial_guess(prob, mission, guess)
+    ok, it, msg, secs = reentry.run_problem(prob)
+    sol = reentry.extract_solution(prob, mission, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
+    prob.cleanup()
+    return sol
+
+
+def run_adaptive(key, nseg, n_lhs, k_eif, seed, tune):
+    """The adaptive vs uniform sampling table of one case (module docstring); returns whether every solve
+    converged."""
+    fname, _, _ = BETTS[key]
+    mission = load_reentry_mission(ROOT / "problems" / fname)
+    bounds = reentry.aero_bounds(mission)
+    t0 = time.perf_counter()
+    exact = reentry.solve(mission, grids=[nseg], name=f"bench_reentry_exact_{key}")
+    cr0 = exact.extra["crossrange_deg"]
+    rows = []
+
+    def lhs(n):
+        return AeroSurrogate.from_source(reentry.polynomial_aero_source(mission), n=n, bounds=bounds, seed=seed,
+                                         tune=tune)
+
+    for label, n in ((f"{n_lhs} LHS", n_lhs), (f"{n_lhs + k_eif} LHS", n_lhs + k_eif)):
+        ts = time.perf_counter()
+        sur = lhs(n)
+        sol = _kriging_solve(mission, sur, nseg, exact, f"bench_reentry_lhs{n}_{key}")
+        rows.append((label, sur, sol, sol.nlp_iterations, time.perf_counter() - ts))
+    ts = time.perf_counter()
+    src = reentry.polynomial_aero_source(mission)
+    sur = AeroSurrogate.from_source(src, n=n_lhs, bounds=bounds, seed=seed, tune=tune)
+    prob = reentry.build_problem(mission, num_segments=nseg, aero_factory=A.kriging_aero_factory(sur),
+                                 name=f"bench_reentry_eif_{key}")
+    reentry.set_initial_guess(prob, mission, exact)
+    sol, hist = A.adaptive_sampling(prob, mission, sur, src, options=AdaptiveOptions(budget=k_eif),
+                                    progress=lambda msg: print(f"    {msg}", flush=True))
+    prob.cleanup()
+    label = f"{n_lhs} LHS + {sur.n_samples - n_lhs} EIF"
+    rows.append((label, sur, sol, sum(h.nlp_iterations for h in hist), time.perf_counter() - ts))
+    # the same final surfaces solved on a fresh problem from the exact optimum: separates the surfaces'
+    # effect from that of restarting IPOPT on the loop's problem
+    ts = time.perf_counter()
+    fresh = _kriging_solve(mission, sur, nseg, exact, f"bench_reentry_eif_fresh_{key}")
+    rows.append((label + " *", sur, fresh, fresh.nlp_iterations, time.perf_counter() - ts))
+    truth = reentry.polynomial_truth(mission)
+    print(f"{key}: adaptive vs uniform sampling, {nseg} segments; exact polynomials: crossrange {cr0:.5f} deg, "
+          f"t_f {exact.final_time:.3f} s")
+    print(f"  {'surfaces':>16} {'conv':>5} {'iter':>5} {'time s':>7} {'cross deg':>10} {'err deg':>10} "
+          f"{'rel err':>9} {'path rms CD':>11} {'path rms CL':>11}")
+    ok = exact.converged
+    for label, s_, sol_, iters, secs in rows:
+        path = A.path_eif_along(sol_, s_)
+        q = A.surrogate_quality(s_, path, truth)
+        err = sol_.extra["crossrange_deg"] - cr0
+        print(f"  {label:>16} {str(sol_.converged):>5} {iters:>5} {secs:>7.1f} {sol_.extra['crossrange_deg']:>10.5f} "
+              f"{err:>10.2e} {err / cr0:>9.2e} {q['path_rms_error_CD']:>11.2e} {q['path_rms_error_CL']:>11.2e}")
+        ok &= sol_.converged
+    for h in hist:
+        for smp in h.new_samples:
+            print(f"    EIF sample {h.iteration + 1}: M {smp['mach']:.3f}, alpha {smp['alpha_deg']:.3f} deg "
+                  f"(t = {smp['time_s']:.1f} s)")
+    print(f"  * the EIF surfaces re-solved on a fresh problem from the exact optimum")
+    for label, _, sol_, _, _ in rows:
+        print(f"  {label}: {sol_.message}")
+    print(f"  stop: {hist[-1].stop}; total {time.perf_counter() - t0:.1f} s")
+    return ok
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grids", type=int, nargs="+", default=[20, 50, 100])
     ap.add_argument("--only", choices=tuple(BETTS), default=None)
     ap.add_argument("--states", choices=("spherical", "eci"), default=None)
+    ap.add_argument("--adaptive", action="store_true", help="the adaptive vs uniform sampling table instead")
+    ap.add_argument("--segments", type=int, default=20, help="--adaptive: the grid")
+    ap.add_argument("--n-lhs", type=int, default=6, help="--adaptive: initial LHS samples N")
+    ap.add_argument("--k-eif", type=int, default=4, help="--adaptive: added samples K")
+    ap.add_argument("--seed", type=int, default=1, help="--adaptive: LHS seed")
+    ap.add_argument("--tune", action="store_true", help="--adaptive: tune the kernels by SCVR")
     args = ap.parse_args(argv)
     ok = True
+    if args.adaptive:
+        for key in ([args.only] if args.only else list(BETTS)):
+            ok &= run_adaptive(key, args.segments, args.n_lhs, args.k_eif, args.seed, args.tune)
+        return 0 if ok else 1
     for key in ([args.only] if args.only else list(BETTS)):
         sol, rows, wall = run_case(key, args.grids, args.states)
         _, t_ref, cr_ref = BETTS[key]
