@@ -8,7 +8,14 @@ Run from the repository root:
 3. the same with N worker processes: wall time, speed-up, and the check that the table is the same;
 4. every sounding from the automatic guess (cold, N workers): iterations per sounding.
 Prints one line per sounding (GO/NO-GO, warm and cold iterations, ratio) and the totals. Not part of the
-test run. Results (measured) are at the end of this docstring.
+test run.
+
+Measured (4 segments, spline wind, 2-core machine shared with other jobs):
+    planning optimum: 9911.91 kg, 145 iterations, 12.5 s
+    warm iterations 21 35 59 28 40 27 27 54 25 54 77 293 (s01..s12), cold 105 114 73 92 97 120 129 245 49 188 335 96
+    total warm 740, cold 1643: warm/cold 0.45 (target <= 0.5 met), median per-sounding ratio 0.30
+    wall: serial 105.2 s, 2 workers 119.0 s (speed-up 0.88, the second core busy with other jobs), cold 197.5 s
+    serial and parallel tables identical; all 12 GO against the seed file's limits
 """
 import argparse
 import math
@@ -50,6 +57,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     mission = load_mission(args.mission)
     work = Path(args.out or tempfile.mkdtemp(prefix="bench_lw_"))
+    work.mkdir(parents=True, exist_ok=True)
     say = lambda s: print("   ", s, flush=True)           # noqa: E731
     common = dict(num_segments=args.segments, wind_model=args.wind_model, start_method=args.start_method)
 

@@ -70,7 +70,9 @@ LIMIT_RTOL = 1e-3
 #: the optimum and changes the active set (q*alpha, W): a barrier too small to let the iterates leave the old
 #: active set costs iterations. Measured (seed two-stage, 4 segments, spline wind; cold start 459 iterations
 #: on s10): mu_init 1e-6 (trajectory.WARM_MU_INIT, right for a mesh refinement) 291 iterations, 1e-4 185,
-#: 1e-3 264 (s11), 1e-2 58 (s10) / 93 (s11) / 30 (s01), 1e-1 409 (s11) / 53 (s01).
+#: 1e-3 264 (s11), 1e-2 58 (s10) / 93 (s11) / 30 (s01), 1e-1 409 (s11) / 53 (s01). These counts move by
+#: 2-10x with the planning optimum they start from (L-BFGS excursions, docs/method.md): with the w_max = 0.1
+#: planning optimum s01 took 370 (1e-2), 500+ (1e-6), 179 (1e-1); SOUNDING_IPOPT's exit brought it to 16.
 SOUNDING_WARM_MU_INIT = 1e-2
 
 #: IPOPT exit of a sounding's re-optimisation (warm or cold; not of the planning optimum): objective change
@@ -636,6 +638,7 @@ def save_guess(path, sol):
     """planning.npz: the Solution's timeseries keys used for warm starts, and its final mass."""
     ts = sol.timeseries
     arrays = {k: np.asarray(ts[k]) for k in GUESS_KEYS if k != "phase"}
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(path).with_name(f".{Path(path).name}.tmp-{uuid.uuid4().hex[:6]}.npz")
     np.savez(tmp, phase=np.asarray(ts["phase"]).astype(str), final_mass=float(sol.final_mass),
              converged=bool(sol.converged), **arrays)

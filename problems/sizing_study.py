@@ -140,7 +140,7 @@ def build_sizing_problem(mission, *, num_segments=6, objective="payload", payloa
         opt.update(SIZING_IPOPT)
         opt.update(ipopt or {})
     prob.model.add_constraint(f"{CLOSURE}.leftover", lower=float(reserve), ref=1e3, units="kg")
-    if twr_min:
+    if twr_min and objective == "payload":     # minimising m_liftoff, the upper limit on it cannot bind
         f_sl = sum(e.thrust_vac - e.exit_area * C.P_SL for n, e in mission.vehicle.engines.items()
                    if n in mission.phases[0].engines)
         prob.model.add_constraint(f"{SIZING}.m_liftoff", upper=f_sl / (float(twr_min) * C.G0), ref=1e5, units="kg")

@@ -93,14 +93,17 @@ needs_sizing = pytest.mark.skipif("sizing" not in inspect.signature(T.build_prob
 
 
 @needs_sizing
-def test_totals_of_the_coupled_problem_are_exact():
+@pytest.mark.parametrize("objective", ["payload", "glom"])
+def test_totals_of_the_coupled_problem_are_exact(objective):
     """check_totals (complex step) of every objective and constraint with respect to the sizing design
     variables, on a 3-segment grid: the coupling carries exact derivatives."""
     SS = _study()
     m = load_mission(SEED)
-    prob = SS.build_sizing_problem(m, num_segments=3, force_alloc_complex=True, name="t_sizing_totals")
+    prob = SS.build_sizing_problem(m, num_segments=3, force_alloc_complex=True, objective=objective,
+                                   name=f"t_sizing_totals_{objective}")
     prob.run_model()
-    wrt = [f"sizing.m_prop_{s}" for s in ("stage1", "stage2")] + ["sizing.payload"]
+    wrt = [f"sizing.m_prop_{s}" for s in ("stage1", "stage2")] + (["sizing.payload"] if objective == "payload" else [])
+    assert list(prob.driver._objs) == ["sizing.payload" if objective == "payload" else "sizing.m_liftoff"]
     data = prob.check_totals(wrt=wrt, method="cs", out_stream=None)
     coupled = 0
     for (of, w), d in data.items():
