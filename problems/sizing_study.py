@@ -208,20 +208,22 @@ def main(argv=None):
     ap.add_argument("--n2", metavar="FILE", default=None, help="write the N2 diagram of the coupled problem")
     args = ap.parse_args(argv)
     mission = load_mission(args.mission)
-    base, base_ok, base_prob = baseline_payload(mission, num_segments=args.segments, twr_min=args.twr_min)
-    run = base_prob._sizing["run"]
-    print(f"baseline vehicle (propellant loads fixed): payload up to {base:.1f} kg, "
-          f"{'converged' if base_ok else 'NOT converged'} in {run['iterations']} iterations, {run['seconds']:.1f} s")
+    t0 = time.perf_counter()
+    base = T.solve(mission, grids=[args.segments], simulate=False, name="sizing_study_baseline")
+    spare = base.final_mass - T.final_mass_estimate(mission)
+    print(f"baseline vehicle: lift-off {mission.vehicle.gross_mass:.1f} kg, payload {mission.vehicle.payload_mass:.1f} kg,"
+          f" propellant left at insertion {spare:.1f} kg ({'converged' if base.converged else 'NOT converged'}, "
+          f"{base.nlp_iterations} iterations, {time.perf_counter() - t0:.1f} s)")
     prob = build_sizing_problem(mission, num_segments=args.segments, objective=args.objective, payload=args.payload,
                                 twr_min=args.twr_min)
-    set_baseline(prob, trajectory_of(base_prob))
+    set_baseline(prob, base)
     if args.n2:
         om.n2(prob, outfile=args.n2, show_browser=False, display_in_notebook=False)
         print(f"N2 diagram: {args.n2}")
     ok, iters, msg, secs = T.run_problem(prob)
     s = sizing_summary(prob, mission)
     print(f"sizing optimum: {'converged' if ok else 'NOT converged'} in {iters} iterations, {secs:.1f} s ({msg})")
-    print(f"  payload {s['payload_kg']:.1f} kg (baseline vehicle {base:.1f} kg), lift-off {s['m_liftoff_kg']:.1f} kg "
+    print(f"  payload {s['payload_kg']:.1f} kg, lift-off {s['m_liftoff_kg']:.1f} kg "
           f"(T/W {s['liftoff_twr']:.3f}), leftover {s['leftover_kg']:.2f} kg")
     for name, st in s["stages"].items():
         print(f"  {name}: propellant {st['m_prop_kg']:.1f} kg, dry {st['m_dry_kg']:.1f} kg, burn {st['t_burn_s']:.2f} s")
