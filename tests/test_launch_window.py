@@ -231,8 +231,7 @@ def test_post_hoc_chain_matches_the_trajectory_w():
     prob = LW.build_with_wind(m, wind, name="t_lw_chain")
     prob.run_model()
     sol = T.extract_solution(prob, m, converged=True, nlp_iterations=0)
-    if "W" not in sol.timeseries or not np.any(np.isfinite(sol.timeseries["W"])):
-        pytest.skip("the trajectory does not compute W yet")
+    assert "W" in sol.timeseries and np.any(np.isfinite(sol.timeseries["W"]))   # the trajectory computes W
     traj = LW.evaluate_stability(m, sol, wind, dense=False)[0]
     assert traj["source"] == "trajectory"
     ts = dict(sol.timeseries)

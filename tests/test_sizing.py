@@ -1,6 +1,5 @@
 """Stage sizing (mdo_ascent.sizing) and the sizing-trajectory coupling (problems/sizing_study.py)."""
 import importlib.util
-import inspect
 from pathlib import Path
 
 import numpy as np
@@ -88,11 +87,6 @@ def _study():
     return mod
 
 
-needs_sizing = pytest.mark.skipif("sizing" not in inspect.signature(T.build_problem).parameters,
-                                  reason="trajectory.build_problem has no sizing=True yet")
-
-
-@needs_sizing
 @pytest.mark.parametrize("objective", ["payload", "glom"])
 def test_totals_of_the_coupled_problem_are_exact(objective):
     """check_totals (complex step) of every objective and constraint with respect to the sizing design
@@ -118,7 +112,6 @@ def test_totals_of_the_coupled_problem_are_exact(objective):
         pytest.approx(0.05)                                   # d(gap)/d(m_prop1) = -f of the MER
 
 
-@needs_sizing
 def test_n2_shows_the_sizing_trajectory_coupling(tmp_path):
     SS = _study()
     prob = SS.build_sizing_problem(load_mission(SEED), num_segments=2, name="t_sizing_n2")
@@ -136,9 +129,8 @@ def test_n2_shows_the_sizing_trajectory_coupling(tmp_path):
     assert order.index("sizing") < order.index("traj") < order.index("closure")
 
 
-@needs_sizing
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="measured: from the baseline vehicle's trajectory (payload 4500 kg, "
+@pytest.mark.xfail(strict=True, reason="known defect, issue 7: measured: from the baseline vehicle's trajectory (payload 4500 kg, "
                    "1908 kg of propellant left) the coupled NLP ends at payload 4495.8 kg on the 6 g stage-2 "
                    "burnout boundary (m_final = 7647.9 kg); with the loads held to +-0.1 % it does not even "
                    "recover feasibility (trajectory sizing=True under investigation, see the report)")
