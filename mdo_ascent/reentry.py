@@ -49,6 +49,7 @@ from .components.wind import WindComp
 from .drivers.ipopt import make_driver
 from .mission import REENTRY_PHASE, ReentryMission
 from .solution import PhaseSummary, Solution
+from .trajectory import make_transcription
 
 TRAJ = "traj"
 PHASE = REENTRY_PHASE
@@ -374,18 +375,6 @@ def _add_spherical_states(phase, mission, sc):
                         fix_initial=True, fix_final=final.get(name) is not None, **opts[name])
 
 
-def _transcription(grid, nseg):
-    kind = grid.transcription.lower()
-    if kind == "radau":
-        return dm.Radau(num_segments=nseg, order=grid.order, compressed=True)
-    if kind == "gauss-lobatto":
-        order = grid.order if grid.order % 2 == 1 else grid.order + 1
-        return dm.GaussLobatto(num_segments=nseg, order=order, compressed=True)
-    if kind == "birkhoff":
-        return dm.Birkhoff(num_nodes=nseg * grid.order + 1)
-    raise ValueError(f"grid.transcription must be radau, gauss-lobatto or birkhoff, got {grid.transcription!r}")
-
-
 #: IPOPT options used for ``states = "eci"`` when the file gives none (docs/reentry.md: with IPOPT's L-BFGS
 #: Hessian the ECI formulation never converged; the exact Hessian with a monotone barrier does).
 ECI_IPOPT_OPTIONS = {"hessian": "fd-colored", "mu_strategy": "monotone", "mu_init": 0.01}
@@ -429,7 +418,7 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, driver=T
     traj = prob.model.add_subsystem(TRAJ, dm.Trajectory())
     spherical = is_spherical(mission)
     phase = dm.Phase(ode_class=ReentrySphericalODE if spherical else ReentryODE, ode_init_kwargs={"mission": mission, "aero_factory": aero_factory},
-                     transcription=_transcription(mission.grid, nseg))
+                     transcription=make_transcription(mission.grid, nseg))
     traj.add_phase(PHASE, phase)
     phase.set_time_options(fix_initial=True, initial_val=0.0, units="s", duration_ref=sc["t"],
                            duration_bounds=(mission.time.duration_min, mission.time.duration_max),

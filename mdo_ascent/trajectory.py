@@ -261,7 +261,8 @@ def _add_terminal_constraints(phase, mission, sc):
 
 # ----------------------------------------------------------------------------------------------------------
 # building
-def _transcription(grid, nseg):
+def make_transcription(grid, nseg):
+    """The Dymos transcription of `grid` (mission.Grid) with `nseg` segments (Birkhoff: nseg * order + 1 nodes)."""
     kind = grid.transcription.lower()
     if kind == "radau":
         return dm.Radau(num_segments=nseg, order=grid.order, compressed=True)
@@ -402,7 +403,7 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
         phase = dm.Phase(ode_class=AscentODE,
                          ode_init_kwargs=ode_kwargs(mission, plan, orbit=last, aero_factory=aero_factory,
                                                     wind=wind),
-                         transcription=_transcription(grid, nseg))
+                         transcription=make_transcription(grid, nseg))
         traj.add_phase(plan.pid, phase)
         phases[plan.pid] = phase
         if sizing:
