@@ -250,17 +250,8 @@ class IpoptDriver(Driver):
 
         # Initial run: needed for coloring and for the linear-constraint intercepts.
         x0 = self._dv_array()
-        with RecordingDebugging(self._get_name(), self.iter_count, self) as rec:
-            try:
-                with model._relevance.nonlinear_active('iter'):
-                    self._run_solve_nonlinear()
-                self._model_ok = True
-            except AnalysisError:
-                model._clear_iprint()
-                self._model_ok = False
-            rec.abs = 0.0
-            rec.rel = 0.0
-        self.iter_count += 1
+        with model._relevance.nonlinear_active('iter'):
+            self._recorded_run(model)
         self._x_model = x0.copy()
         self._store_responses()
 
@@ -322,16 +313,7 @@ class IpoptDriver(Driver):
         if self._x_model is None or not np.array_equal(x_opt, self._x_model) \
                 or not self._model_ok:
             self._set_dvs(x_opt)
-            with RecordingDebugging(self._get_name(), self.iter_count, self) as rec:
-                try:
-                    self._run_solve_nonlinear()
-                    self._model_ok = True
-                except AnalysisError:
-                    model._clear_iprint()
-                    self._model_ok = False
-                rec.abs = 0.0
-                rec.rel = 0.0
-            self.iter_count += 1
+            self._recorded_run(model)
             self._x_model = x_opt.copy()
 
         self.result.iter_count = self.ipopt_iterations
@@ -533,11 +515,7 @@ class IpoptDriver(Driver):
             self._set_dvs(x)
             self._x_jac = None
             if record:
-                with RecordingDebugging(self._get_name(), self.iter_count, self) as rec:
-                    self.iter_count += 1
-                    self._try_run(model)
-                    rec.abs = 0.0
-                    rec.rel = 0.0
+                self._recorded_run(model)
             else:   # Hessian finite-difference points are not driver iterations
                 self._try_run(model)
             self._x_model = np.array(x, copy=True)
@@ -556,6 +534,14 @@ class IpoptDriver(Driver):
         except AnalysisError:
             model._clear_iprint()
             self._model_ok = False
+
+    def _recorded_run(self, model):
+        """One model run recorded as a driver iteration (a failed evaluation is recorded too)."""
+        with RecordingDebugging(self._get_name(), self.iter_count, self) as rec:
+            self._try_run(model)
+            rec.abs = 0.0
+            rec.rel = 0.0
+        self.iter_count += 1
 
     def _ensure_totals(self, x, record=True):
         self._ensure_model(x, record)
