@@ -724,6 +724,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     final.extra["levels"] = [r.record() for r in results]
     final.extra["eif_history"] = [h.record() for r in results for h in r.eif_history]
     final.extra["ladder_wall_time_s"] = out.wall_time_s
+    final.wall_time = out.wall_time_s          # summary.json wall_time_s: the whole ladder, not its last solve
     final.extra["aero_samples_evaluated"] = int(getattr(source, "n_evaluations", 0))
     final.figure_data = out        # plots.py draws the ladder figures from it
     return out
