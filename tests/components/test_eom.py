@@ -3,22 +3,11 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from numpy.testing import assert_allclose
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent.components.eom import EOMComp
+from tests.partials import assert_partials_scaled
 
 S_REF = 10.0
-
-
-def _assert_partials_scaled(cpd, rtol=1e-9):
-    """Each Jacobian against complex step, relative to its own largest entry: assert_check_partials'
-    elementwise atol alone would pass any error in the tiny SI-scaled partials (1/m, 1/(m/s))."""
-    assert_check_partials(cpd, atol=1e-8, rtol=1e-8)
-    for comp, data in cpd.items():
-        for key, d in data.items():
-            fd = d["J_fd"]
-            scale = max(np.max(np.abs(fd)), np.max(np.abs(d["J_fwd"])), 1e-300)
-            assert_allclose(d["J_fwd"], fd, rtol=rtol, atol=rtol * scale, err_msg=f"{comp} {key}")
 
 
 def _problem(name, nn):
@@ -77,7 +66,7 @@ def test_check_partials(seed):
     prob.set_val("g", rng.normal(0.0, 9.8, (nn, 3)))
     prob.run_model()
     cpd = prob.check_partials(method="cs", out_stream=None)
-    _assert_partials_scaled(cpd)
+    assert_partials_scaled(cpd)
 
 
 @pytest.mark.parametrize("bad", [None, -1.0, float("inf")])

@@ -2,25 +2,14 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from numpy.testing import assert_allclose
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent import constants as C
 from mdo_ascent.components.orbit import OrbitalElementsComp, _orbit, elements_from_rv, rv_from_elements
+from tests.partials import assert_partials_scaled
 
 MU = C.WGS84_MU
 SMOOTH = ("h_vec", "e_vec", "r_mag", "v_mag", "fpa", "energy")
 ANGLES = ("raan", "argp", "ta")
-
-
-def _assert_partials_scaled(cpd, rtol=1e-9):
-    """Each Jacobian against complex step, relative to its own largest entry: assert_check_partials'
-    elementwise atol alone would pass any error in the tiny SI-scaled partials (1/m, 1/(m/s))."""
-    assert_check_partials(cpd, atol=1e-8, rtol=1e-8)
-    for comp, data in cpd.items():
-        for key, d in data.items():
-            fd = d["J_fd"]
-            scale = max(np.max(np.abs(fd)), np.max(np.abs(d["J_fwd"])), 1e-300)
-            assert_allclose(d["J_fwd"], fd, rtol=rtol, atol=rtol * scale, err_msg=f"{comp} {key}")
 
 
 def _angle_diff(a, b):
@@ -147,7 +136,7 @@ def test_component_matches_function_and_partials_random():
     for name in ("a", "e", "i", *ANGLES, *SMOOTH):
         assert_allclose(prob.get_val(name), el[name], rtol=1e-14, err_msg=name)
     cpd = prob.check_partials(method="cs", out_stream=None)
-    _assert_partials_scaled(cpd)
+    assert_partials_scaled(cpd)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -156,7 +145,7 @@ def test_partials_random_eccentric_and_retrograde(seed):
     r, v = rv_from_elements(*_random_elements(rng, 8, e_range=(0.05, 0.95), i_range=(1.7, 3.0)), MU)
     prob = _problem(f"orb_cp_retro{seed}", r, v)
     cpd = prob.check_partials(method="cs", out_stream=None)
-    _assert_partials_scaled(cpd)
+    assert_partials_scaled(cpd)
 
 
 def _subset(cpd, outputs):
@@ -184,7 +173,7 @@ def test_partials_awkward_smooth_set(case):
     prob = _problem(f"orb_cp_{case}", r, v)
     cpd = prob.check_partials(method="cs", out_stream=None)
     outputs = SMOOTH if case != "near_polar" else (*SMOOTH, "a", "e", "i", *ANGLES)
-    _assert_partials_scaled(_subset(cpd, outputs))
+    assert_partials_scaled(_subset(cpd, outputs))
     if case == "near_polar":
         assert_allclose(prob.get_val("i"), i, atol=1e-11)
 

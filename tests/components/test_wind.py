@@ -193,6 +193,19 @@ def test_bad_options():
         WindComp(num_nodes=2, profile=Half())
 
 
+def _awkward_positions(rng, nn, special):
+    """Random positions at 0-30 km with near-polar points; with `special`, one exactly on the polar axis
+    and one inside the upper blend band."""
+    r = _positions(rng, nn, 0.0, 30e3)
+    lat = np.radians([89.9, -89.999, 89.99999, 0.0])          # near-polar: 11 km, 110 m, 1 m off axis
+    r[:4] = (R + rng.uniform(0.0, 30e3, 4))[:, None] * np.stack(
+        [np.cos(lat) * np.cos(1.0), np.cos(lat) * np.sin(1.0), np.sin(lat)], -1)
+    if special:
+        r[4] = [0.0, 0.0, R + 12e3]                              # exactly on the polar axis
+        r[5] = (R + 22e3 + 500.0) * np.array([0.6, 0.8, 0.0])    # inside the upper blend band
+    return r
+
+
 @pytest.mark.parametrize("with_wind", [True, False])
 def test_wind_partials(with_wind):
     rng = np.random.default_rng(21 if with_wind else 22)
@@ -200,13 +213,7 @@ def test_wind_partials(with_wind):
     opts = {"profile": representative_profile()} if with_wind else {}
     p = _problem(f"wind_partials_{with_wind}", nn, **opts)
     for k in range(3):
-        r = _positions(rng, nn, 0.0, 30e3)
-        lat = np.radians([89.9, -89.999, 89.99999, 0.0])          # near-polar: 11 km, 110 m, 1 m off axis
-        r[:4] = (R + rng.uniform(0.0, 30e3, 4))[:, None] * np.stack(
-            [np.cos(lat) * np.cos(1.0), np.cos(lat) * np.sin(1.0), np.sin(lat)], -1)
-        if k == 2:
-            r[4] = [0.0, 0.0, R + 12e3]                              # exactly on the polar axis
-            r[5] = (R + 22e3 + 500.0) * np.array([0.6, 0.8, 0.0])    # inside the upper blend band
+        r = _awkward_positions(rng, nn, special=(k == 2))
         _run(p, r)
         data = p.check_partials(method="cs", out_stream=None)
         assert_check_partials(data, atol=1e-13, rtol=1e-9)
@@ -305,13 +312,8 @@ def test_rate_partials(with_wind):
     opts = {"profile": representative_profile()} if with_wind else {}
     p = _rate_problem(f"wind_rate_partials_{with_wind}", nn, **opts)
     for k in range(3):
-        r = _positions(rng, nn, 0.0, 30e3)
-        lat = np.radians([89.9, -89.999, 89.99999, 0.0])          # near-polar: 11 km, 110 m, 1 m off axis
-        r[:4] = (R + rng.uniform(0.0, 30e3, 4))[:, None] * np.stack(
-            [np.cos(lat) * np.cos(1.0), np.cos(lat) * np.sin(1.0), np.sin(lat)], -1)
+        r = _awkward_positions(rng, nn, special=(k == 2))
         if k == 2:
-            r[4] = [0.0, 0.0, R + 12e3]                              # exactly on the polar axis
-            r[5] = (R + 22e3 + 500.0) * np.array([0.6, 0.8, 0.0])    # inside the upper blend band
             r[6] = (R - 400.0) * np.array([0.0, 0.6, 0.8])           # inside the lower blend band
         v = rng.normal(0.0, 2000.0, (nn, 3))
         _run_rate(p, r, v)
