@@ -68,6 +68,15 @@ _W_PER_BTU_FT2_S = unit_conversion(BTU_FT2_S, "W/m**2")[0]
 
 # ----------------------------------------------------------------------------------------------------------
 # ODE
+def _declare_ode_options(options):
+    """The options shared by both reentry ODEs (ECI and spherical states)."""
+    options.declare("num_nodes", types=int, desc="number of nodes")
+    options.declare("mission", types=ReentryMission, desc="the reentry mission (planet, physics, vehicle)")
+    options.declare("aero_factory", default=None, allow_none=True, recordable=False,
+                    desc="callable(num_nodes) -> component with inputs mach, alpha (rad) and outputs "
+                         "CD, CL (e.g. adaptive.kriging_aero_factory); None: the vehicle's polynomials")
+
+
 class ReentryODE(om.Group):
     """Unpowered 3-DOF entry dynamics in ECI with alpha and bank as inputs (see the module docstring).
 
@@ -77,11 +86,7 @@ class ReentryODE(om.Group):
     """
 
     def initialize(self):
-        self.options.declare("num_nodes", types=int, desc="number of nodes")
-        self.options.declare("mission", types=ReentryMission, desc="the reentry mission (planet, physics, vehicle)")
-        self.options.declare("aero_factory", default=None, allow_none=True, recordable=False,
-                             desc="callable(num_nodes) -> component with inputs mach, alpha (rad) and outputs "
-                                  "CD, CL (e.g. adaptive.kriging_aero_factory); None: the vehicle's polynomials")
+        _declare_ode_options(self.options)
 
     def setup(self):
         nn = self.options["num_nodes"]
@@ -150,11 +155,7 @@ class ReentrySphericalODE(om.Group):
     """
 
     def initialize(self):
-        self.options.declare("num_nodes", types=int, desc="number of nodes")
-        self.options.declare("mission", types=ReentryMission, desc="the reentry mission (planet, physics, vehicle)")
-        self.options.declare("aero_factory", default=None, allow_none=True, recordable=False,
-                             desc="callable(num_nodes) -> component with inputs mach, alpha (rad) and outputs "
-                                  "CD, CL (e.g. adaptive.kriging_aero_factory); None: the vehicle's polynomials")
+        _declare_ode_options(self.options)
 
     def setup(self):
         nn = self.options["num_nodes"]
