@@ -33,6 +33,7 @@ from . import constants as C
 from .components.orbit import elements_from_rv, rv_from_elements
 from .components.propulsion import combine_engines
 from .drivers.ipopt import make_driver
+from .drivers.linear import FeedForwardDirectSolver
 from .odes import AscentODE
 from .solution import PhaseSummary, Solution
 
@@ -482,7 +483,7 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
         if b.mass_link in ("drop", "dry"):
             drop = b.drop_mass if b.mass_link == "drop" else b.drop_dry
             if sizing and _drops_mass(mission, b):
-                _add_sized_drop(prob, a, b, drop, sc)
+                _add_sized_drop(prob, a, b, drop, sc, final_index(phases[a.pid]))
             else:
                 traj.add_linkage_constraint(a.pid, b.pid, "m", "m", ref=sc["drop"], equals=drop)
         if not b.t_fixed or (sizing and _sized_time(plans, plans.index(b))):
@@ -497,7 +498,7 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
     # measured 3-4x faster totals than LinearRunOnce's block Gauss-Seidel sweeps (seed, 4 segments, 40
     # iterations: 3.2 s instead of 10.0 s of totals).
     prob.model.options["assembled_jac_type"] = "csc"
-    prob.model.linear_solver = om.DirectSolver(assemble_jac=True)
+    prob.model.linear_solver = FeedForwardDirectSolver()
 
     if driver:
         prob.driver = _make_driver(mission)
@@ -552,8 +553,16 @@ def sizing_inputs(mission):
     return out
 
 
-def _add_sized_drop(prob, a, b, drop, sc):
-    """gap = m_end(a) - m_start(b) - drop = 0 with drop the input ``sizing:drop_mass:<b>``."""
+def final_index(phase):
+    """Index of the last node of a phase's timeseries (non-negative: a connection with src_indices=[-1]
+    from a timeseries output gives wrong derivatives of the total Jacobian in OpenMDAO 3.45.1, measured:
+    they land on the last entry of the wrong design variable, the velocity states)."""
+    return int(phase.options["transcription"].grid_data.num_nodes) - 1
+
+
+def _add_sized_drop(prob, a, b, drop, sc, i_end):
+    """gap = m_end(a) - m_start(b) - drop = 0 with drop the input ``sizing:drop_mass:<b>``; i_end the index
+    of the last node of phase a (`final_index`)."""
     cname = f"mass_drop_{b.pid}"
     prob.model.add_subsystem(cname, om.ExecComp("gap = m_end - m_start - drop",
                                                 gap={"units": "kg", "val": 0.0},
@@ -562,7 +571,7 @@ def _add_sized_drop(prob, a, b, drop, sc):
                                                 drop={"units": "kg", "val": drop},
                                                 has_diag_partials=True),
                              promotes_inputs=[("drop", f"sizing:drop_mass:{b.pid}")])
-    prob.model.connect(f"{TRAJ}.{a.pid}.timeseries.m", f"{cname}.m_end", src_indices=[-1])
+    prob.model.connect(f"{TRAJ}.{a.pid}.timeseries.m", f"{cname}.m_end", src_indices=[i_end])
     prob.model.connect(f"{TRAJ}.{b.pid}.timeseries.m", f"{cname}.m_start", src_indices=[0])
     prob.model.add_constraint(f"{cname}.gap", equals=0.0, ref=sc["drop"])
 

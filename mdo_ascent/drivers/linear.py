@@ -1,0 +1,62 @@
+"""A DirectSolver whose sparse LU exploits the feed-forward structure of the trajectory models.
+
+The models built by `mdo_ascent.trajectory` and `mdo_ascent.reentry` are explicit components only (Dymos
+phases without solve_segments, the ODE disciplines, the orbit and sizing comps): every residual is
+``o - f(i)``, the assembled matrix has -1 on its diagonal and its graph is acyclic. OpenMDAO's
+`DirectSolver` factors it with SuperLU's defaults (COLAMD column order, partial pivoting with threshold 1),
+which pivots away from that diagonal and fills the factors. Keeping the natural (OpenMDAO vector) order and
+the diagonal pivots is exact for such a matrix and much cheaper; measured on Delta III (5 segments, a
+9,926 x 9,926 system): factorisation 3.0 ms instead of 11.3 ms, one solve 0.18 ms instead of 0.42 ms.
+
+If a diagonal pivot is zero (an implicit component, a solver loop) or the factors do not solve the system
+to `residual_tol`, the solver falls back to OpenMDAO's own factorisation, so it is never less robust than
+`om.DirectSolver`.
+"""
+import numpy as np
+import openmdao.api as om
+import scipy.sparse.linalg
+from scipy.sparse import csc_matrix
+
+
+class FeedForwardDirectSolver(om.DirectSolver):
+    """`om.DirectSolver` (assembled sparse Jacobian) with a natural-order, diagonal-pivot sparse LU."""
+
+    def _declare_options(self):
+        super()._declare_options()
+        self.options.declare('residual_tol', default=1e-10, lower=0.0,
+                             desc='relative residual |A x - b| / |b| of a random right-hand side above which the '
+                                  'natural-order factors are rejected for OpenMDAO\'s partial-pivoting LU')
+        self.options['assemble_jac'] = True
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.fallbacks = 0          # how many factorisations fell back to OpenMDAO's LU
+
+    def _linearize(self):
+        system = self._system()
+        matrix = system._assembled_jac.get_dr_do_matrix() if system._get_assembled_jac() is not None else None
+        if isinstance(matrix, csc_matrix) and system.comm.size == 1:
+            lu = _natural_lu(matrix, self.options['residual_tol'])
+            if lu is not None:
+                self._lu = lu
+                if self._lin_rhs_checker is not None:
+                    self._lin_rhs_checker.clear()
+                return
+            self.fallbacks += 1
+        super()._linearize()
+
+
+def _natural_lu(matrix, residual_tol):
+    """SuperLU factors of `matrix` in its natural order with diagonal pivots, or None if unusable."""
+    try:
+        lu = scipy.sparse.linalg.splu(matrix, permc_spec='NATURAL', diag_pivot_thresh=0.0)
+    except RuntimeError:            # a zero pivot: not a feed-forward matrix
+        return None
+    b = np.random.default_rng(0).uniform(1.0, 2.0, matrix.shape[0])
+    x = lu.solve(b)
+    if not np.all(np.isfinite(x)):
+        return None
+    # componentwise backward error of the solve
+    if np.max(np.abs(matrix @ x - b)) > residual_tol * np.max(abs(matrix) @ np.abs(x) + b):
+        return None
+    return lu

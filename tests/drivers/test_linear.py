@@ -1,0 +1,102 @@
+"""FeedForwardDirectSolver: same totals as om.DirectSolver, cheaper LU, fallback on implicit models."""
+import numpy as np
+import openmdao.api as om
+import pytest
+from numpy.testing import assert_allclose
+
+from mdo_ascent import trajectory as T
+from mdo_ascent.drivers.linear import FeedForwardDirectSolver
+from mdo_ascent.mission import load_mission
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _totals(mission, solver, name):
+    prob = T.build_problem(mission, num_segments=2, name=name, driver=True)
+    prob.model.linear_solver = solver
+    prob.setup(force_alloc_complex=False)
+    T.set_initial_guess(prob, mission)
+    prob.run_model()
+    of = list(prob.driver._responses)
+    wrt = list(prob.driver._designvars)
+    return prob, prob.compute_totals(of=of, wrt=wrt, return_format="array")
+
+
+def test_same_totals_as_openmdao_direct_solver_on_an_ascent():
+    m = load_mission(ROOT / "problems" / "delta3_gto.toml")
+    solver = FeedForwardDirectSolver()
+    prob, J = _totals(m, solver, "t_ffds_fast")
+    _, J_ref = _totals(m, om.DirectSolver(assemble_jac=True), "t_ffds_ref")
+    assert solver.fallbacks == 0                         # the trajectory model is feed-forward
+    assert np.count_nonzero(J) > 1000
+    assert_allclose(J, J_ref, rtol=1e-9, atol=1e-12 * np.max(np.abs(J_ref)))
+
+
+class _Implicit(om.ImplicitComponent):
+    """x^2 - a = 0."""
+
+    def setup(self):
+        self.add_input("a", 2.0)
+        self.add_output("x", 1.0)
+        self.declare_partials("x", ["a", "x"])
+
+    def apply_nonlinear(self, inputs, outputs, residuals):
+        residuals["x"] = outputs["x"] ** 2 - inputs["a"]
+
+    def solve_nonlinear(self, inputs, outputs):
+        outputs["x"] = np.sqrt(inputs["a"])
+
+    def linearize(self, inputs, outputs, J):
+        J["x", "a"] = -1.0
+        J["x", "x"] = 2.0 * outputs["x"]
+
+
+class _Lagrange(om.ImplicitComponent):
+    """The KKT system of min y^2 s.t. y = c: residuals with a zero diagonal (dR_lam/dlam = 0)."""
+
+    def setup(self):
+        self.add_input("c", 3.0)
+        self.add_output("y", 0.0)
+        self.add_output("lam", 0.0)
+        self.declare_partials("y", ["y", "lam"])
+        self.declare_partials("lam", ["y", "c"])
+
+    def apply_nonlinear(self, inputs, outputs, residuals):
+        residuals["y"] = 2.0 * outputs["y"] + outputs["lam"]
+        residuals["lam"] = outputs["y"] - inputs["c"]
+
+    def solve_nonlinear(self, inputs, outputs):
+        outputs["y"] = inputs["c"]
+        outputs["lam"] = -2.0 * inputs["c"]
+
+    def linearize(self, inputs, outputs, J):
+        J["y", "y"] = 2.0
+        J["y", "lam"] = 1.0
+        J["lam", "y"] = 1.0
+        J["lam", "c"] = -1.0
+
+
+@pytest.mark.parametrize("comp, out, expected", [(_Implicit, "x", 0.5 / np.sqrt(2.0)), (_Lagrange, "lam", -2.0)])
+def test_implicit_models_still_solve(comp, out, expected):
+    """Implicit components (a Newton-like diagonal; a zero diagonal in _Lagrange): the totals are exact."""
+    p = om.Problem(name=f"t_ffds_{comp.__name__}", reports=False)
+    inp = "a" if comp is _Implicit else "c"
+    p.model.add_subsystem("ivc", om.IndepVarComp("p", 2.0 if comp is _Implicit else 3.0))
+    p.model.add_subsystem("c", comp())
+    p.model.connect("ivc.p", f"c.{inp}")
+    p.model.linear_solver = FeedForwardDirectSolver()
+    p.setup()
+    p.run_model()
+    J = p.compute_totals(of=[f"c.{out}"], wrt=["ivc.p"], return_format="array")
+    assert J[0, 0] == pytest.approx(expected, rel=1e-12)
+
+
+def test_an_unstable_natural_factorisation_is_rejected():
+    """Diagonal pivots without pivoting blow up on [[1e-20, 1], [1, 1]]: the residual check refuses the
+    factors (the solver then uses OpenMDAO's partial-pivoting LU)."""
+    from scipy.sparse import csc_matrix
+    from mdo_ascent.drivers.linear import _natural_lu
+    assert _natural_lu(csc_matrix(np.array([[1e-20, 1.0], [1.0, 1.0]])), 1e-10) is None
+    lu = _natural_lu(csc_matrix(np.array([[-1.0, 0.0], [3.0, -1.0]])), 1e-10)
+    assert_allclose(lu.solve(np.array([1.0, 1.0])), [-1.0, -4.0], rtol=1e-15)
