@@ -24,6 +24,7 @@ from openmdao.core.analysis_error import AnalysisError
 from openmdao.core.driver import Driver, RecordingDebugging
 
 from mdo_ascent.drivers._coloring import fast_total_coloring
+from mdo_ascent.drivers._totals import NotApplicable, SparseTotals
 
 try:  # pragma: no cover - import guard
     import cyipopt
@@ -173,6 +174,10 @@ class IpoptDriver(Driver):
         self.options.declare('sparsity_full_jacs', types=int, default=1, lower=1,
                              desc="Number of full total Jacobians used for the sparsity with "
                                   "coloring='fast'.")
+        self.options.declare('sparse_totals', types=bool, default=True,
+                             desc="Compute a forward-colored total Jacobian straight into IPOPT's "
+                                  "sparse values (SparseTotals) instead of OpenMDAO's dense array "
+                                  "(same numbers; False for the dense path).")
         self.options.declare('print_results', types=bool, default=True,
                              desc='Print a one-line summary of the IPOPT result.')
 
@@ -240,6 +245,7 @@ class IpoptDriver(Driver):
         self.ipopt_history = []
         self._total_jac = None
         self._total_jac_linear = None
+        self._sparse_totals = None
         self._exc_info = None
         self._reset_state()
         self.timings = {'model': 0.0, 'totals': 0.0, 'hessian': 0.0, 'coloring': 0.0,
@@ -269,6 +275,7 @@ class IpoptDriver(Driver):
         self.timings['coloring'] = time.perf_counter() - t0
         self._build_jac_structure(coloring)
         self._build_linear_constraints(x0)
+        self._setup_sparse_totals(coloring)
 
         if self.options['hessian'] == 'fd-colored':
             from mdo_ascent.drivers._hessian import LagrangianHessian
@@ -457,6 +464,21 @@ class IpoptDriver(Driver):
         self._jac_flat = (self._jac_rows_dense * n + self._jac_cols)
         self._jac_nnz_nl = self._jac_cols.size
 
+    def _setup_sparse_totals(self, coloring):
+        """Use `SparseTotals` (colored totals straight into the triplet values) where it applies."""
+        self._sparse_totals = None
+        if not self.options['sparse_totals'] or coloring is None or not SparseTotals.applicable(self):
+            return
+        try:
+            st = SparseTotals(self, self._nl_responses, self._dv_names)
+        except NotApplicable:
+            return
+        pos = np.minimum(np.searchsorted(st.flat, self._jac_flat), st.flat.size - 1)
+        if st.shape != (1 + self._m_nl, self._n) or not np.array_equal(st.flat[pos], self._jac_flat):
+            return                      # not the structure IPOPT was given: keep the dense path
+        obj = np.flatnonzero(st.rows == 0)
+        self._sparse_totals = (st, pos, st.cols[obj], obj)
+
     def _build_linear_constraints(self, x0):
         """Linear-constraint Jacobian (computed once) and intercepts, in COO form."""
         if not self._lin_cons:
@@ -549,15 +571,23 @@ class IpoptDriver(Driver):
             return
         t0 = time.perf_counter()
         try:
-            J = self._compute_totals(of=self._nl_responses, wrt=self._dv_names,
-                                     return_format='array')
+            if self._sparse_totals is not None:
+                st, pos, obj_cols, obj = self._sparse_totals
+                vals = st.compute()
+                self._grad_f = np.zeros(self._n)
+                self._grad_f[obj_cols] = vals[obj]
+                if self._jac_nnz_nl:
+                    np.take(vals, pos, out=self._jac_buffer[:self._jac_nnz_nl])
+            else:
+                J = self._compute_totals(of=self._nl_responses, wrt=self._dv_names,
+                                         return_format='array')
+                flat = J.reshape(-1)
+                self._grad_f = np.array(J[0], dtype=float)
+                if self._jac_nnz_nl:
+                    np.take(flat, self._jac_flat, out=self._jac_buffer[:self._jac_nnz_nl])
         except AnalysisError:
             self._problem().model._clear_iprint()
             raise _EvalFailed()
-        flat = J.reshape(-1)
-        self._grad_f = np.array(J[0], dtype=float)
-        if self._jac_nnz_nl:
-            np.take(flat, self._jac_flat, out=self._jac_buffer[:self._jac_nnz_nl])
         self._x_jac = np.array(x, copy=True)
         self._n_jac_evals += 1
         self.timings['totals'] += time.perf_counter() - t0

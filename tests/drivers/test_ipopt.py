@@ -473,3 +473,50 @@ def test_fd_colored_hessian_hs71():
     expected = np.tril(2.0 * Hf + lam[0] * Hg1 + lam[1] * Hg2)
     assert s > 0
     assert_near_equal(H, expected, 1e-5)
+
+
+@pytest.mark.parametrize('units', [False, True])
+def test_sparse_totals_equal_openmdao_dense_totals(units):
+    """SparseTotals (the default) hands IPOPT the same gradient and Jacobian values as OpenMDAO's dense
+    compute_totals + gather, on a Dymos problem with driver scaling (objective scaler, state refs) and,
+    with units=True, design variables and responses in units other than the model's (unit scaling)."""
+    import dymos as dm
+    from dymos.examples.brachistochrone import BrachistochroneODE
+
+    p = om.Problem(model=om.Group(), name=f'brach_sparse_totals_{units}', reports=False)
+    p.driver = IpoptDriver(print_results=False)
+    p.driver.opt_settings['max_iter'] = 0
+    traj = p.model.add_subsystem('traj', dm.Trajectory())
+    phase = traj.add_phase('phase0', dm.Phase(ode_class=BrachistochroneODE,
+                                              transcription=dm.Radau(num_segments=6)))
+    phase.set_time_options(fix_initial=True, duration_bounds=(0.5, 10), duration_ref=2.0,
+                           units='ms' if units else 's')
+    phase.add_state('x', fix_initial=True, fix_final=True, ref=10.0, units='cm' if units else 'm')
+    phase.add_state('y', fix_initial=True, fix_final=True, defect_ref=3.0)
+    phase.add_state('v', fix_initial=True, fix_final=False)
+    phase.add_control('theta', continuity=True, rate_continuity=True, units='deg', lower=0.01, upper=179.9)
+    phase.add_parameter('g', units='m/s**2', val=9.80665, opt=False)
+    phase.add_boundary_constraint('v', loc='final', upper=100.0, units='ft/s' if units else 'm/s', ref=7.0)
+    phase.add_objective('time', loc='final', scaler=10)
+    p.model.linear_solver = om.DirectSolver()
+    p.setup()
+    phase.set_time_val(initial=0.0, duration=2.0)
+    phase.set_state_val('x', [0, 10])
+    phase.set_state_val('y', [10, 5])
+    phase.set_state_val('v', [0, 9.9])
+    phase.set_control_val('theta', [5, 100.5])
+    p.run_driver()
+    drv = p.driver
+    assert drv._sparse_totals is not None
+    assert bool(drv._sparse_totals[0]._tj._resp_unit_scalers) == units     # ft/s constraint on m/s
+    x = drv._dv_array()
+    drv._x_jac = None
+    drv._ensure_totals(x, record=False)
+    grad_sparse, jac_sparse = drv._grad_f.copy(), drv._jac_buffer[:drv._jac_nnz_nl].copy()
+    drv._sparse_totals = None
+    drv._x_jac = None
+    drv._ensure_totals(x, record=False)
+    assert np.count_nonzero(jac_sparse) > 100
+    scale = np.max(np.abs(drv._jac_buffer))
+    np.testing.assert_allclose(grad_sparse, drv._grad_f, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(jac_sparse, drv._jac_buffer[:drv._jac_nnz_nl], rtol=1e-12, atol=1e-14 * scale)
