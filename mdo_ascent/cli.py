@@ -66,6 +66,9 @@ def print_progress(*args, **kwargs):
     ``stage``/``message``), keyword arguments with those names, or positional
     ``(iteration, objective, infeasibility)``.
     """
+    if len(args) == 1 and isinstance(args[0], str) and not kwargs:
+        print(f"  {args[0]}", flush=True)
+        return
     if len(args) == 1 and isinstance(args[0], dict):
         info = dict(args[0])
     else:
@@ -238,7 +241,9 @@ def cmd_run(args):
             say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", flush=True))
             solution = reentry.solve(mission, progress=say)
         else:
-            solution = trajectory.solve(mission, progress=None if args.quiet else print_progress)
+            solution = trajectory.solve(mission, progress=None if args.quiet else print_progress,
+                                        iteration_progress=None if args.quiet else print_progress,
+                                        keep_problem=not args.no_n2)
     except Exception:  # noqa: BLE001 - report and exit 1, as a command should
         traceback.print_exc()
         _err("the optimisation raised an error; no results written")
@@ -303,7 +308,21 @@ def main(argv=None) -> int:
     if getattr(args, "func", None) is None:
         parser.print_help(sys.stderr)
         return EXIT_BAD_INPUT
+    _quiet_dependency_warnings()
     return args.func(args)
+
+
+#: Warnings of the dependencies that say nothing about the user's run (OpenMDAO 3.45, Dymos 1.15): the
+#: model-level DirectSolver always puts the whole model in the iteration (intended here), and Dymos imports
+#: OpenMDAO's deprecated INF_BOUND.
+_QUIET_WARNINGS = ("The top level group has a nonlinear solver that computes gradients",
+                   "The INF_BOUND sentinel in OpenMDAO is deprecated")
+
+
+def _quiet_dependency_warnings():
+    import warnings
+    for text in _QUIET_WARNINGS:
+        warnings.filterwarnings("ignore", message=text)
 
 
 if __name__ == "__main__":

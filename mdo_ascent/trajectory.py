@@ -412,17 +412,18 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
             # solve_nonlinear): no Newton solver on the phase, the model's DirectSolver does the derivatives
             phase.options["auto_solvers"] = False
 
-        t_kw = dict(units="s", duration_ref=sc["t"], initial_ref=sc["t"])
+        t_kw = dict(units="s")         # refs only where the time is a design variable (Dymos warns otherwise)
         if plan.t_fixed and not (sizing and _sized_time(plans, k)):
             t_kw.update(fix_initial=True, initial_val=plan.t_start)
         else:
-            t_kw.update(fix_initial=False, initial_bounds=(0.0, 10.0 * sum(p.dur_max for p in plans)))
+            t_kw.update(fix_initial=False, initial_bounds=(0.0, 10.0 * sum(p.dur_max for p in plans)),
+                        initial_ref=sc["t"])
         if sizing and _sized_duration(plan):
             t_kw.update(fix_duration=False, input_duration=True)
         elif plan.fixed:
             t_kw.update(fix_duration=True, duration_val=plan.duration)
         else:
-            t_kw.update(fix_duration=False, duration_bounds=(plan.dur_min, plan.dur_max))
+            t_kw.update(fix_duration=False, duration_bounds=(plan.dur_min, plan.dur_max), duration_ref=sc["t"])
         phase.set_time_options(**t_kw)
 
         first = k == 0
@@ -1074,13 +1075,16 @@ def run_problem(prob):
 
 
 def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=True, grids=None, name=None,
-          wind=None):
+          wind=None, keep_problem=False, iteration_progress=None):
     """Solve `mission`: build, guess, optimise on each grid of the mesh sequence, simulate, extract.
 
     grids: list of segments per phase (default ``[mission.grid.num_segments] + mission.grid.refine``); each
     grid after the first is warm started from the solution on the previous one. guess: optional warm start
     (a `Solution` or its timeseries) for the first grid. progress: optional callable(str). wind: a
-    `WindProfile` in place of the mission's table (physics.wind on).
+    `WindProfile` in place of the mission's table (physics.wind on). iteration_progress: optional
+    callable(dict) the IPOPT driver calls every 10 iterations (keys iteration, objective, infeasibility,
+    dual_infeasibility, mu, stage). keep_problem: park the last grid's (cleaned-up) om.Problem in
+    ``solution.extra["problem"]`` (the CLI draws n2.html from it instead of building one more).
 
     ``simulate_terminal_error`` holds the explicit simulation's terminal errors and the plain verdict
     ``adequate`` (position and velocity errors below ``rel_tol`` times the target radius and speed, the
@@ -1117,6 +1121,9 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
         t_build = _time.perf_counter() - t_build
         say(f"grid {j + 1}/{len(grids)}: {nseg} segments per phase, {'warm' if prev is not None else 'automatic'}"
             f" guess")
+        if iteration_progress is not None and "progress" in getattr(prob.driver, "options", {}):
+            prob.driver.options["progress"] = lambda info, nseg=nseg: iteration_progress(
+                {**info, "stage": f"{nseg} seg"})
         ok, iters, msg, secs = run_problem(prob)
         total_iter += iters
         sol = extract_solution(prob, mission, converged=ok, nlp_iterations=iters, wall_time=secs, message=msg)
@@ -1129,6 +1136,8 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
         say(f"grid {nseg}: {'converged' if ok else 'NOT converged'} in {iters} iterations, {secs:.1f} s, "
             f"final mass {sol.final_mass:.3f} kg ({msg})")
         prob.cleanup()
+        if keep_problem and (j == len(grids) - 1 or not ok):
+            sol.extra["problem"] = prob         # for n2.html; results.py does not serialise it
         if not ok:
             break
         prev = sol

@@ -39,7 +39,7 @@ def fake(monkeypatch):
         state.loaded.append(path)
         return _mission()
 
-    def solve(mission, *, progress=None):
+    def solve(mission, *, progress=None, **_):
         state.missions.append(mission)
         if progress is not None:
             progress({"iteration": 1, "objective": -1234.5, "infeasibility": 0.25})
@@ -120,7 +120,7 @@ def test_failed_run_exit_1_still_writes_results(tmp_path, capsys, fake):
 
 
 def test_solve_raising_exit_1(tmp_path, capsys, fake):
-    def explode(mission, *, progress=None):
+    def explode(mission, *, progress=None, **_):
         raise RuntimeError("segfault in spirit")
     mdo_ascent.trajectory.solve = explode
     assert cli.main(["run", "m.toml", "--out", str(tmp_path / "out")]) == 1

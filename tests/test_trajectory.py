@@ -4,6 +4,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import openmdao.api as om
 import pytest
 
 from mdo_ascent import trajectory as T
@@ -22,10 +23,13 @@ def delta3():
     return m
 
 
+PROGRESS = []           # what the driver reported through solve(iteration_progress=...) for d3_solution
+
+
 @pytest.fixture(scope="module")
 def d3_solution():
     m = delta3()
-    return m, T.solve(m, grids=[5], name="t_traj_d3")
+    return m, T.solve(m, grids=[5], name="t_traj_d3", iteration_progress=PROGRESS.append, keep_problem=True)
 
 
 # ---------------------------------------------------------------------------------------- no optimisation
@@ -135,6 +139,15 @@ def test_delta3_final_mass_on_a_coarse_grid(d3_solution):
     assert sol.timeseries["h"].min() > -1.0
     assert sol.infeasibility is None
     assert sol.extra["grid_history"][0]["num_segments"] == 5
+
+
+def test_progress_every_10_iterations_and_the_problem_is_kept(d3_solution):
+    m, sol = d3_solution
+    assert [p["iteration"] for p in PROGRESS] == list(range(0, sol.nlp_iterations + 1, 10))
+    assert all(p["stage"] == "5 seg" and set(p) >= {"objective", "infeasibility", "mu"} for p in PROGRESS)
+    assert PROGRESS[-1]["infeasibility"] < 1e-4 < PROGRESS[0]["infeasibility"]
+    prob = sol.extra["problem"]
+    assert isinstance(prob, om.Problem) and prob.driver.ipopt_iterations == sol.nlp_iterations
 
 
 def test_delta3_explicit_simulation_agrees(d3_solution):

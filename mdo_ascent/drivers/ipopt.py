@@ -178,6 +178,12 @@ class IpoptDriver(Driver):
                              desc="Compute a forward-colored total Jacobian straight into IPOPT's "
                                   "sparse values (SparseTotals) instead of OpenMDAO's dense array "
                                   "(same numbers; False for the dense path).")
+        self.options.declare('progress', default=None, allow_none=True,
+                             desc="Callable(dict) called every progress_every IPOPT iterations with "
+                                  "keys iteration, objective (scaled), infeasibility (primal), "
+                                  "dual_infeasibility, mu.")
+        self.options.declare('progress_every', types=int, default=10, lower=1,
+                             desc="Iterations between two progress calls.")
         self.options.declare('print_results', types=bool, default=True,
                              desc='Print a one-line summary of the IPOPT result.')
 
@@ -648,6 +654,10 @@ class IpoptDriver(Driver):
         """IPOPT callback at every iteration: count iterations; stop after a Python error."""
         self.ipopt_iterations = iter_count
         self.ipopt_history.append((iter_count, obj_value, inf_pr, inf_du, mu))
+        report = self.options['progress']
+        if report is not None and iter_count % self.options['progress_every'] == 0:
+            report({'iteration': iter_count, 'objective': obj_value, 'infeasibility': inf_pr,
+                    'dual_infeasibility': inf_du, 'mu': mu})
         return self._exc_info is None
 
     # Hessian callbacks only exist when hessian='fd-colored' (cyipopt looks them up with getattr
