@@ -89,10 +89,13 @@ def sizing_connections(mission):
     return out
 
 
-#: IPOPT settings of the sizing NLP over the trajectory's (`trajectory.TRAJECTORY_IPOPT`): the trajectory's
-#: 'acceptable' exit (objective change 1e-6 over 10 iterations) can stop the L-BFGS iterates of the larger
-#: coupled problem on a plateau short of the optimum, so the sizing study asks for a calmer objective
-SIZING_IPOPT = {"acceptable_obj_change_tol": 1e-8, "acceptable_iter": 25, "max_iter": 1500}
+#: IPOPT settings of the sizing NLP over the trajectory's (`trajectory.TRAJECTORY_IPOPT`, whose 'acceptable'
+#: exit is kept: objective change 1e-6 over 10 iterations). Measured on 4 segments from the baseline
+#: trajectory: max payload stops after 254 iterations (14 s) at 6599.16 kg, 0.02 kg from the 367-iteration
+#: run with the exit tightened to 1e-8 over 25; min lift-off mass after 123 iterations (7 s) at 166577.8 kg,
+#: 42 kg (0.03 %) above the exact-Hessian optimum (hessian='fd-colored': 36 iterations, 293 s), where the
+#: tightened exit ran into the 1500-iteration limit. Only the iteration limit is raised.
+SIZING_IPOPT = {"max_iter": 1500}
 
 
 def build_sizing_problem(mission, *, num_segments=6, objective="payload", payload=None, f_prop=None,
@@ -126,7 +129,8 @@ def build_sizing_problem(mission, *, num_segments=6, objective="payload", payloa
     for src, tgt in sizing_connections(mission):
         prob.model.connect(f"{SIZING}.{src}", tgt)
     last = T.plan_phases(mission)[-1].pid
-    prob.model.connect(f"{T.TRAJ}.{last}.timeseries.m", f"{CLOSURE}.m_final", src_indices=[-1])
+    prob.model.connect(f"{T.TRAJ}.{last}.timeseries.m", f"{CLOSURE}.m_final",
+                       src_indices=[T.final_index(traj._phases[last])])   # not [-1]: see T.final_index
     prob.model.connect(f"{SIZING}.payload", f"{CLOSURE}.payload")
     for k in kept:
         prob.model.connect(f"{SIZING}.m_dry_{k}", f"{CLOSURE}.m_dry_{k}")
@@ -167,8 +171,21 @@ def set_baseline(prob, guess=None):
     prob.run_model()                    # the sized masses and times into the trajectory inputs
 
 
+def scaled_violations(prob):
+    """{constraint: |violation| per entry} in driver scaling (as IPOPT sees them), 0 where satisfied.
+
+    (``Driver.get_constraint_values(driver_scaling=True, viol=True)`` of OpenMDAO 3.45.1 returns the
+    violations unscaled: it copies them before applying the scaling.)"""
+    out = {}
+    for name, v in prob.driver.get_constraint_values(driver_scaling=False, viol=True).items():
+        scaler = prob.driver._cons[name].get("total_scaler")
+        out[name] = np.abs(np.ravel(v)) * (1.0 if scaler is None else np.abs(scaler))
+    return out
+
+
 def sizing_summary(prob, mission):
-    """Design, lift-off mass and constraint values of a (run) sizing problem, as a dict."""
+    """Design, lift-off mass and constraint values of a (run) sizing problem, as a dict; ``max_violation``
+    is the largest constraint violation in driver scaling (`scaled_violations`), ``worst_constraint`` its name."""
     out = {"payload_kg": float(prob.get_val(f"{SIZING}.payload", units="kg")[0]),
            "m_liftoff_kg": float(prob.get_val(f"{SIZING}.m_liftoff", units="kg")[0]),
            "leftover_kg": float(prob.get_val(f"{CLOSURE}.leftover", units="kg")[0]),
@@ -180,6 +197,9 @@ def sizing_summary(prob, mission):
     f_sl = sum(e.thrust_vac - e.exit_area * C.P_SL for n, e in mission.vehicle.engines.items()
                if n in mission.phases[0].engines)
     out["liftoff_twr"] = f_sl / (out["m_liftoff_kg"] * C.G0)
+    viol = {k: float(np.max(v)) if v.size else 0.0 for k, v in scaled_violations(prob).items()}
+    out["worst_constraint"] = max(viol, key=viol.get)
+    out["max_violation"] = viol[out["worst_constraint"]]
     return out
 
 
@@ -222,11 +242,22 @@ def main(argv=None):
         print(f"N2 diagram: {args.n2}")
     ok, iters, msg, secs = T.run_problem(prob)
     s = sizing_summary(prob, mission)
-    print(f"sizing optimum: {'converged' if ok else 'NOT converged'} in {iters} iterations, {secs:.1f} s ({msg})")
-    print(f"  payload {s['payload_kg']:.1f} kg, lift-off {s['m_liftoff_kg']:.1f} kg "
-          f"(T/W {s['liftoff_twr']:.3f}), leftover {s['leftover_kg']:.2f} kg")
+    print(f"sizing optimum ({args.objective}): {'converged' if ok else 'NOT converged'} in {iters} iterations, "
+          f"{secs:.1f} s ({msg})")
+    print(f"  largest constraint violation (driver scaling) {s['max_violation']:.1e} ({s['worst_constraint']})")
+    print(f"  {'':12s} {'baseline':>13s} {'optimum':>13s}")
+    rows = [("payload", mission.vehicle.payload_mass, s["payload_kg"]),
+            ("lift-off", mission.vehicle.gross_mass, s["m_liftoff_kg"]),
+            ("left", spare, s["leftover_kg"])]
     for name, st in s["stages"].items():
-        print(f"  {name}: propellant {st['m_prop_kg']:.1f} kg, dry {st['m_dry_kg']:.1f} kg, burn {st['t_burn_s']:.2f} s")
+        e = mission.vehicle.engines[name]
+        rows += [(f"{name} prop", e.propellant_mass, st["m_prop_kg"]), (f"{name} dry", e.dry_mass, st["m_dry_kg"])]
+    for label, b, o in rows:
+        print(f"  {label:12s} {b:10.1f} kg {o:10.1f} kg")
+    for name, st in s["stages"].items():
+        print(f"  {name + ' burn':12s} {mission.vehicle.engines[name].burn_time:10.2f} s  {st['t_burn_s']:10.2f} s")
+    twr0 = s["liftoff_twr"] * s["m_liftoff_kg"] / mission.vehicle.gross_mass
+    print(f"  {'lift-off T/W':12s} {twr0:10.3f}    {s['liftoff_twr']:10.3f}")
     return 0 if ok else 1
 
 

@@ -129,27 +129,89 @@ def test_n2_shows_the_sizing_trajectory_coupling(tmp_path):
     assert order.index("sizing") < order.index("traj") < order.index("closure")
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known defect, issue 7: measured: from the baseline vehicle's trajectory (payload 4500 kg, "
-                   "1908 kg of propellant left) the coupled NLP ends at payload 4495.8 kg on the 6 g stage-2 "
-                   "burnout boundary (m_final = 7647.9 kg); with the loads held to +-0.1 % it does not even "
-                   "recover feasibility (trajectory sizing=True under investigation, see the report)")
-def test_sizing_optimum_beats_the_baseline_vehicle():
+def test_totals_match_finite_differences_along_random_directions():
+    """Every response of the coupled problem against every design variable (the trajectory's too), by
+    central differences of the whole model along random directions: catches a coupling connection whose
+    derivative lands on the wrong column (measured: the final mass taken with src_indices=[-1] had its
+    derivative on the last velocity state, OpenMDAO 3.45.1 assembled Jacobian; the optimum then ended
+    below the baseline vehicle)."""
     SS = _study()
+    prob = SS.build_sizing_problem(load_mission(SEED), num_segments=3, name="t_sizing_fd_dirs")
+    drv = prob.driver
+    dvs = drv._designvars
+    x0 = {k: np.array(v, copy=True) for k, v in drv.get_design_var_values(driver_scaling=False).items()}
+
+    def set_x(x):
+        for k, v in x.items():
+            src, idx = dvs[k]["source"], dvs[k]["indices"]
+            full = np.array(prob.get_val(src), copy=True)
+            full.ravel()[slice(None) if idx is None else idx()] = np.ravel(v)
+            prob.set_val(src, full)
+
+    def responses():
+        prob.run_model()
+        out = dict(drv.get_constraint_values(driver_scaling=False))
+        out.update(drv.get_objective_values(driver_scaling=False))
+        return {k: np.array(v, copy=True).ravel() for k, v in out.items()}
+
+    f0 = responses()
+    J = prob.compute_totals(of=list(f0), wrt=list(x0), driver_scaling=False)
+    rng = np.random.default_rng(7)
+    h = 1e-6
+    for _ in range(2):
+        # a step of about h ref in every design variable (driver scaling), random signs and sizes
+        d = {k: rng.standard_normal(np.shape(v)) / (dvs[k]["total_scaler"] or 1.0) for k, v in x0.items()}
+        set_x({k: x0[k] + h * d[k] for k in x0})
+        fp = responses()
+        set_x({k: x0[k] - h * d[k] for k in x0})
+        fm = responses()
+        set_x(x0)
+        for of in f0:
+            fd = (fp[of] - fm[of]) / (2.0 * h)
+            jd = sum(np.asarray(J[of, w]).reshape(fd.size, -1) @ np.ravel(d[w]) for w in x0)
+            assert np.max(np.abs(jd - fd)) <= 1e-4 * max(np.max(np.abs(fd)), 1.0), of
+    assert "closure.leftover" in f0 and "mass_drop_staging.gap" in f0
+
+
+# ------------------------------------------------------------------------------- the optima (6 segments)
+NSEG = 6      # measured: the baseline converges in 145 iterations (8 s), the sizing NLPs in 5-9 s; on 4
+#               segments the baseline alone ran 500 iterations (46 s) without converging
+
+
+@pytest.fixture(scope="module")
+def baseline():
     m = load_mission(SEED)
-    base = T.solve(m, grids=[4], simulate=False, name="t_sizing_base")
+    base = T.solve(m, grids=[NSEG], simulate=False, name="t_sizing_base")
+    assert base.converged
     spare = base.final_mass - T.final_mass_estimate(m)          # propellant the baseline vehicle has left
-    assert spare > 1000.0
-    prob = SS.build_sizing_problem(m, num_segments=4, name="t_sizing_opt")
+    assert spare > 1000.0                                         # measured 1912.5 kg
+    return m, base, spare
+
+
+def _optimum(baseline, objective):
+    SS = _study()
+    m, base, spare = baseline
+    prob = SS.build_sizing_problem(m, num_segments=NSEG, objective=objective, name=f"t_sizing_opt_{objective}")
     SS.set_baseline(prob, base)
     ok, iters, msg, secs = T.run_problem(prob)
     assert ok, msg
     s = SS.sizing_summary(prob, m)
-    # better than the baseline vehicle: more payload than it carries (and it carried it with spare propellant)
-    assert s["payload_kg"] > m.vehicle.payload_mass + 0.3 * spare, (s, spare)
     # every constraint satisfied (driver scaling, as IPOPT sees them) and the design inside its bounds
-    viol = prob.driver.get_constraint_values(driver_scaling=True, viol=True)
-    assert max(float(np.max(np.abs(v))) for v in viol.values()) < 1e-4
-    assert s["leftover_kg"] > -1.0 and s["liftoff_twr"] >= SS.TWR_MIN * (1 - 1e-6)
+    assert s["max_violation"] < 1e-4, s
+    assert s["leftover_kg"] > -1.0
     for st, e in zip(s["stages"].values(), m.vehicle.engines.values()):
         assert 0.5 * e.propellant_mass <= st["m_prop_kg"] <= 1.6 * e.propellant_mass
+    return m, s, spare, SS
+
+
+def test_sizing_optimum_beats_the_baseline_vehicle(baseline):
+    m, s, spare, SS = _optimum(baseline, "payload")
+    # better than the baseline vehicle: more payload than it carries (and it carried it with spare propellant)
+    assert s["payload_kg"] > m.vehicle.payload_mass + 0.3 * spare, (s, spare)      # measured 6604.3 kg
+    assert s["liftoff_twr"] >= SS.TWR_MIN * (1 - 1e-6)                             # measured: on the bound
+
+
+def test_min_lift_off_mass_is_below_the_baseline_vehicle(baseline):
+    m, s, spare, SS = _optimum(baseline, "glom")
+    assert s["payload_kg"] == pytest.approx(m.vehicle.payload_mass, rel=1e-12)     # held
+    assert s["m_liftoff_kg"] < m.vehicle.gross_mass - 10.0 * spare, s              # measured 166.2 t < 242 t
