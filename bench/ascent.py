@@ -1,14 +1,18 @@
 """Ascent benchmarks: Delta III (published 7529.712 kg) and the seed two-stage vehicle.
 
-Run from the repository root:  python bench/ascent.py [delta3] [seed] [--grids 5,10] [--study 5,10,20]
+Run from the repository root:
+    python bench/ascent.py [delta3] [seed] [--grids 5,10] [--study 5,10,20] [--compare 5,10] [--no-cli]
 
 For each case:
+0. the whole `mdo-ascent run` in a fresh process, as a user types it (wall and CPU seconds; target < 10 s);
 1. the solve on the grid sequence (default: the mission file's ``grid.num_segments`` + ``grid.refine``;
    ``--grids`` overrides), as ``mdo-ascent run`` does it: final mass, IPOPT iterations, wall time split into
    build/setup (problem build + set-up + guess), coloring (total sparsity + coloring, inside the driver),
    IPOPT solve, and the explicit simulation; the simulation's terminal error and its verdict;
 2. with ``--study``: the grid-refinement study, each grid warm started from the previous one: final mass,
-   iterations, seconds and explicit-simulation error per grid (convergence in grid refinement).
+   iterations, seconds and explicit-simulation error per grid (convergence in grid refinement);
+3. with ``--compare``: the same NLP solved with OpenMDAO's stock totals path (om.DirectSolver, dense
+   compute_totals) and with mdo_ascent's (FeedForwardDirectSolver, SparseTotals), in the same run: ratios.
 
 Not part of the default test run. The machine is shared: timings vary by up to 2x between runs.
 """
@@ -95,14 +99,74 @@ def study(case, grids):
         prev = sol if sol.converged else prev
 
 
+def stock_vs_fast(case, nseg):
+    """The same NLP solved twice in this run: with OpenMDAO's stock totals path (om.DirectSolver with its
+    COLAMD/partial-pivoting LU, OpenMDAO's dense compute_totals) and with mdo_ascent's (FeedForwardDirectSolver,
+    SparseTotals): iterations, seconds, totals seconds per iteration, and the ratio."""
+    import openmdao.api as om
+    m = _mission(case)
+    rows = []
+    for label in ("stock", "mdo_ascent"):
+        prob = T.build_problem(m, num_segments=nseg, name=f"bench_{case}_{label}")
+        if label == "stock":
+            prob.model.linear_solver = om.DirectSolver(assemble_jac=True)
+            prob.driver.options["sparse_totals"] = False
+            prob.setup()
+        T.set_initial_guess(prob, m)
+        ok, iters, msg, secs = T.run_problem(prob)
+        tm = prob.driver.timings
+        rows.append((label, ok, iters, secs, tm["totals"], tm["coloring"], prob.driver._n_jac_evals,
+                     float(prob.get_val(f"{T.TRAJ}.phases.{T.plan_phases(m)[-1].pid}.timeseries.m")[-1, 0])))
+        prob.cleanup()
+    print(f"{case}, {nseg} segments: stock OpenMDAO totals path vs mdo_ascent's (same run)")
+    print("  path         conv  iterations  solve [s]  coloring [s]  totals/eval [ms]  final mass [kg]")
+    for label, ok, iters, secs, tot, col, nj, mf in rows:
+        print(f"  {label:11s}  {'yes' if ok else 'NO ':4s}  {iters:10d}  {secs:9.2f}  {col:12.2f}  "
+              f"{1e3 * tot / max(nj, 1):16.1f}  {mf:15.4f}")
+    (_, _, i0, s0, t0, _, n0, _), (_, _, i1, s1, t1, _, n1, _) = rows
+    print(f"  ratio stock/mdo_ascent: solve {s0 / s1:.2f}, totals per evaluation "
+          f"{(t0 / max(n0, 1)) / (t1 / max(n1, 1)):.2f}, seconds per iteration {(s0 / max(i0, 1)) / (s1 / max(i1, 1)):.2f}")
+
+
+def cli_run(case):
+    """`mdo-ascent run` as a user types it (a fresh process: imports, build, coloring, IPOPT, simulation,
+    plots, n2.html, results): wall and CPU seconds. The seed file runs the five-level ladder by default;
+    here `--levels none` (one solve of its physics)."""
+    import resource
+    import shutil
+    import subprocess
+    import tempfile
+    path = ROOT / "problems" / ("delta3_gto.toml" if case == "delta3" else "seed_two_stage.toml")
+    out = Path(tempfile.mkdtemp(prefix=f"bench_cli_{case}_"))
+    cmd = [sys.executable, "-m", "mdo_ascent.cli", "run", str(path), "--out", str(out / "run"), "-q"]
+    if case == "seed":
+        cmd += ["--levels", "none"]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("final mass")), "")
+    print(f"{case}: `{' '.join(['mdo-ascent'] + cmd[3:5])} ...`: exit {proc.returncode}, wall {wall:.1f} s, "
+          f"CPU {cpu:.1f} s (target: under 10 s); {line.strip()}")
+    shutil.rmtree(out, ignore_errors=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("cases", nargs="*", default=["delta3", "seed"])
     ap.add_argument("--grids", default=None, help="segments per phase, comma separated (default: the file's)")
     ap.add_argument("--study", default=None, help="grid-refinement study, e.g. 5,10,20")
+    ap.add_argument("--compare", default=None, help="stock-vs-mdo_ascent totals path on these grids, e.g. 5,10")
+    ap.add_argument("--no-cli", action="store_true", help="skip the timed `mdo-ascent run` subprocess")
     args = ap.parse_args(argv)
     for case in args.cases:
+        if not args.no_cli:
+            cli_run(case)
         run_case(case, [int(x) for x in args.grids.split(",")] if args.grids else None)
+        for n in ([int(x) for x in args.compare.split(",")] if args.compare else []):
+            stock_vs_fast(case, n)
         if args.study:
             study(case, [int(x) for x in args.study.split(",")])
 
