@@ -47,6 +47,7 @@ from .components.geometry import AltitudeComp
 from .components.gravity import GravityComp
 from .components.wind import WindComp
 from .drivers.ipopt import make_driver
+from .drivers.linear import FeedForwardDirectSolver
 from .mission import REENTRY_PHASE, ReentryMission
 from .solution import PhaseSummary, Solution
 from .trajectory import make_transcription
@@ -473,7 +474,7 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, driver=T
 
     if driver:
         prob.driver = _make_driver(mission)
-    prob.model.linear_solver = om.DirectSolver()
+    prob.model.linear_solver = FeedForwardDirectSolver()
     if setup:
         prob.setup(check=False)
         set_initial_guess(prob, mission)

@@ -8,9 +8,10 @@ scaling) of the dense array, and the driver finally gathers the few nonzeros IPO
 `SparseTotals` keeps OpenMDAO's machinery for everything that matters (linearisation, seeds, linear
 solves, the solution-to-Jacobian index maps, unit and driver scale factors) and only changes where the
 numbers go: each color's solution is gathered with one precomputed fancy index into the vector of the
-Jacobian's nonzeros, scaled by precomputed per-nonzero factors. It applies to a single-process forward
-coloring (what `fast_total_coloring` produces); `SparseTotals.applicable` says when, and the driver
-uses OpenMDAO's dense path otherwise.
+Jacobian's nonzeros, scaled by precomputed per-nonzero factors. It applies to a single-process direct
+coloring, forward, reverse or bidirectional (`fast_total_coloring`'s, or OpenMDAO's bidirectional one that
+the trajectory uses with the stability criterion's dense rows); `SparseTotals.applicable` says when, and
+the driver uses OpenMDAO's dense path otherwise.
 """
 import numpy as np
 
@@ -20,7 +21,7 @@ COLOR_KEY = '@simul_coloring'
 
 
 class NotApplicable(Exception):
-    """The total Jacobian is not a single-process forward coloring: use OpenMDAO's dense path."""
+    """The total Jacobian is not a single-process direct coloring: use OpenMDAO's dense path."""
 
 
 class SparseTotals:
@@ -40,32 +41,38 @@ class SparseTotals:
         self._model = problem.model
         self._tj = tj = _TotalJacInfo(problem, of, wrt, 'array', approx=False, driver_scaling=True)
         coloring = tj.simul_coloring
-        if coloring is None or list(tj.modes) != ['fwd'] or list(tj.idx_iter_dict['fwd']) != [COLOR_KEY] \
-                or tj.jac_scratch is not None:
+        if coloring is None or tj.jac_scratch is not None \
+                or any(list(tj.idx_iter_dict[mode]) != [COLOR_KEY] for mode in tj.modes):
             raise NotApplicable()
         n_rows, n_cols = tj.J.shape
         self.shape = (n_rows, n_cols)
 
-        # the structural nonzeros, row-major, and the columns each color solves for
-        self._colors = [(inds, setter, meta)
-                        for inds, setter, _, meta in tj.idx_iter_dict['fwd'][COLOR_KEY][1](
-                            tj.idx_iter_dict['fwd'][COLOR_KEY][0], 'fwd')]
-        row_col_map = coloring.get_row_col_map('fwd')
-        rows = np.concatenate([np.asarray(row_col_map[c], dtype=np.int64) for c in range(n_cols)])
-        cols = np.concatenate([np.full(len(row_col_map[c]), c, dtype=np.int64) for c in range(n_cols)])
-        flat = rows * n_cols + cols
+        # every linear solve of the coloring (forward: a group of columns, reverse: a group of rows) and the
+        # (row, col) of the nonzeros it yields, read from the solution vector at `src`
+        self._solves = []
+        rows, cols = [], []
+        for mode in tj.modes:
+            imeta, color_iter = tj.idx_iter_dict[mode][COLOR_KEY]
+            row_col_map = coloring.get_row_col_map(mode)
+            deriv_idxs = np.asarray(tj.sol2jac_map[mode][0])
+            for inds, setter, _, meta in color_iter(imeta, mode):
+                other = np.concatenate([np.asarray(row_col_map[i], dtype=np.int64) for i in inds])
+                mine = np.concatenate([np.full(len(row_col_map[i]), i, dtype=np.int64) for i in inds])
+                r, c = (other, mine) if mode == 'fwd' else (mine, other)
+                self._solves.append((mode, inds, setter, meta, deriv_idxs[other]))
+                rows.append(r)
+                cols.append(c)
+        count = [r.size for r in rows]
+        flat = np.concatenate(rows) * n_cols + np.concatenate(cols)
         order = np.argsort(flat, kind='stable')
         self.flat = flat[order]                     # row * n_cols + col of each nonzero, sorted
+        if np.any(np.diff(self.flat) == 0):         # an entry from two solves: not a direct coloring
+            raise NotApplicable()
         self.rows, self.cols = np.divmod(self.flat, n_cols)
         slot = np.empty_like(order)
-        slot[order] = np.arange(order.size)         # position in self.flat of nonzero k of (rows, cols)
-
-        deriv_idxs = tj.sol2jac_map['fwd'][0]
-        col_start = np.concatenate([[0], np.cumsum([len(row_col_map[c]) for c in range(n_cols)])])
-        self._gathers = []
-        for inds, _, _ in self._colors:
-            ks = np.concatenate([np.arange(col_start[c], col_start[c + 1]) for c in inds])
-            self._gathers.append((np.asarray(deriv_idxs)[rows[ks]], slot[ks]))
+        slot[order] = np.arange(order.size)         # position in self.flat of the k-th nonzero found
+        bounds = np.concatenate([[0], np.cumsum(count)])
+        self._solves = [(*sv, slot[bounds[k]:bounds[k + 1]]) for k, sv in enumerate(self._solves)]
 
         # unit and driver scale factors of each nonzero: scale a Jacobian of ones as OpenMDAO would
         tj.J[:] = 1.0
@@ -81,8 +88,7 @@ class SparseTotals:
         problem = driver._problem()
         model = problem.model
         coloring = driver._coloring_info.coloring
-        return (coloring is not None and coloring._fwd is not None and coloring._rev is None
-                and not getattr(coloring, '_subtractions', None)
+        return (coloring is not None and not getattr(coloring, '_subtractions', None)
                 and model.comm.size == 1 and not model._owns_approx_jac
                 and not driver.recording_options['record_derivatives']
                 and 'totals' not in driver.options['debug_print'])
@@ -107,14 +113,15 @@ class SparseTotals:
                         ln_solver._linearize()
                     finally:
                         model._tot_jac = None
-                out_vec = tj.output_vec['fwd']
-                for (inds, setter, meta), (src, dst) in zip(self._colors, self._gathers):
+                for mode, inds, setter, meta, src, dst in self._solves:
                     model._problem_meta['seed_vars'] = meta['seed_vars']
-                    setter(inds, meta, 'fwd')
-                    with relevance.seeds_active(fwd_seeds=meta['seed_vars'], rev_seeds=None):
+                    setter(inds, meta, mode)
+                    fwd = mode == 'fwd'
+                    with relevance.seeds_active(fwd_seeds=meta['seed_vars'] if fwd else None,
+                                                rev_seeds=None if fwd else meta['seed_vars']):
                         with model._scaled_context_all():
-                            model._solve_linear('fwd')
-                    vals[dst] = out_vec.asarray()[src]
+                            model._solve_linear(mode)
+                    vals[dst] = tj.output_vec[mode].asarray()[src]
                     tj.nsolves += 1
                 model._problem_meta['seed_vars'] = None
         vals *= self._factor

@@ -520,3 +520,31 @@ def test_sparse_totals_equal_openmdao_dense_totals(units):
     scale = np.max(np.abs(drv._jac_buffer))
     np.testing.assert_allclose(grad_sparse, drv._grad_f, rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(jac_sparse, drv._jac_buffer[:drv._jac_nnz_nl], rtol=1e-12, atol=1e-14 * scale)
+
+
+def test_sparse_totals_bidirectional_coloring_of_the_seed_ascent():
+    """The seed ascent (stability criterion: dense rows; free durations: dense columns) gets OpenMDAO's
+    bidirectional coloring: SparseTotals handles both modes and matches the dense path."""
+    from pathlib import Path
+    from mdo_ascent import trajectory as T
+    from mdo_ascent.mission import load_mission
+    m = load_mission(Path(__file__).resolve().parents[2] / 'problems' / 'seed_two_stage.toml')
+    prob = T.build_problem(m, num_segments=2, name='seed_sparse_totals_bidir')
+    T.set_initial_guess(prob, m)
+    prob.driver.opt_settings['max_iter'] = 0
+    prob.run_driver()
+    drv = prob.driver
+    coloring = drv._coloring_info.coloring
+    assert coloring._fwd is not None and coloring._rev is not None
+    assert drv._sparse_totals is not None
+    x = drv._dv_array()
+    drv._x_jac = None
+    drv._ensure_totals(x, record=False)
+    grad_sparse, jac_sparse = drv._grad_f.copy(), drv._jac_buffer[:drv._jac_nnz_nl].copy()
+    drv._sparse_totals = None
+    drv._x_jac = None
+    drv._ensure_totals(x, record=False)
+    jac_dense = drv._jac_buffer[:drv._jac_nnz_nl]
+    assert np.count_nonzero(jac_sparse) > 500
+    np.testing.assert_allclose(grad_sparse, drv._grad_f, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(jac_sparse, jac_dense, rtol=1e-12, atol=1e-14 * np.max(np.abs(jac_dense)))
