@@ -372,7 +372,9 @@ class WindComp(om.ExplicitComponent):
                             desc="time derivative of the ECI air velocity along the trajectory")
         rows, cols = block_diag_pattern(nn, 3, 3)
         rows_h, cols_h = block_diag_pattern(nn, 3, 1)
-        if profile is None:
+        if profile is None and o["omega"] == 0.0:
+            pass                                       # air at rest in the inertial frame: no partials
+        elif profile is None:
             # d(omega z x r)/dr is constant: only the entries dv_x/dy = -omega, dv_y/dx = omega
             ar3 = 3 * np.arange(nn)
             omega = o["omega"]
