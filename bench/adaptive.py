@@ -3,12 +3,13 @@
     /work/venv/bin/python bench/adaptive.py [--segments N] [--batch B] [--budget N] [--no-cold] [--quick]
                                             [--figures DIR] [--json FILE]
 
-Runs, on one grid (``--segments`` per phase, default 6):
+Runs, on one grid (``--segments`` per phase, default the mission's ``[grid]``: 10):
 
 1. the whole ladder (levels 1-5 of problems/seed_two_stage.toml; level 5 = 50 LHS + 20 EIF samples):
-   levels 1-3 stop at `adaptive.INTERMEDIATE_IPOPT` (``--no-intermediate``: the mission's settings),
-   level 5 starts its EIF loop on level 4's problem and optimum (``--no-reuse``: re-solves it), and
-   ``--early-segments N`` puts levels 1-3 on N segments;
+   levels 1-3 stop at `adaptive.INTERMEDIATE_IPOPT` (``--no-intermediate``: the mission's settings) on
+   ``--early-segments`` segments (default `adaptive.INTERMEDIATE_SEGMENTS`, 3; 0: the ``--segments``
+   grid), level 4 interpolates level 3's optimum onto its grid, and level 5 starts its EIF loop on
+   level 4's problem and optimum (``--no-reuse``: re-solves it);
 2. level-5 physics with the exact aero functions (seed eqs. 13-14: "truth"), warm started from level 4;
 3. level-5 physics on a 70-sample LHS surface (same seed), warm started from level 4;
    (level 4 has the physics of level 5 on the initial 50-LHS surface: it is the "50 LHS" answer);
@@ -57,7 +58,8 @@ def solve_level(mission, level, *, nseg, surrogate=None, guess=None, wind=None, 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--segments", type=int, default=6)
+    ap.add_argument("--segments", type=int, default=None,
+                    help="segments per phase of levels 4-5, truth, 70 LHS and cold (default: the mission's grid, 10)")
     ap.add_argument("--budget", type=int, default=None, help="adaptive budget (default: mission, 20)")
     ap.add_argument("--batch", type=int, default=None, help="samples per adaptive iteration (default: mission)")
     ap.add_argument("--max-iter", type=int, default=None, help="IPOPT max_iter (default: mission)")
@@ -67,8 +69,9 @@ def main(argv=None):
                     help="level 5 builds and re-solves its own problem (run_ladder reuse=False)")
     ap.add_argument("--no-intermediate", action="store_true",
                     help="levels 1-3 with the mission's IPOPT options (no adaptive.INTERMEDIATE_IPOPT)")
-    ap.add_argument("--early-segments", type=int, default=None,
-                    help="segments per phase of the levels before the last physics change (mesh sequencing)")
+    ap.add_argument("--early-segments", type=int, default=A.INTERMEDIATE_SEGMENTS,
+                    help="segments per phase of the intermediate levels 1-3 (run_ladder intermediate_segments, "
+                         f"default {A.INTERMEDIATE_SEGMENTS}; 0: the --segments grid)")
     ap.add_argument("--quick", action="store_true", help="untuned kernels, budget 3 (smoke run)")
     ap.add_argument("--figures", default=None, help="also draw the ladder figures into this directory")
     ap.add_argument("--json", default=None, help="write the figures as JSON here")
@@ -87,10 +90,10 @@ def main(argv=None):
         mission.optimizer.max_iter = args.max_iter
     if args.ipopt:
         mission.optimizer.options.update(json.loads(args.ipopt))
-    print(f"seed case, {args.segments} segments per phase, optimizer {mission.optimizer.name} max_iter "
+    print(f"seed case, {args.segments or mission.grid.num_segments} segments per phase, optimizer {mission.optimizer.name} max_iter "
           f"{mission.optimizer.max_iter} options {mission.optimizer.options}, budget {mission.adaptive.budget} "
           f"batch {mission.adaptive.batch}", flush=True)
-    nseg = args.segments
+    nseg = args.segments or mission.grid.num_segments
     levels = mission.ladder
     top = levels[-1]
     phys5 = dataclasses.replace(top, adaptive=False)
@@ -110,12 +113,15 @@ def main(argv=None):
         print(f"surfaces: aero {t_surr:.1f} s ({surr50.settings}), wind {t_wind:.1f} s", flush=True)
 
         inter = None if args.no_intermediate else A.INTERMEDIATE_IPOPT
-        grids = nseg if args.early_segments is None else [args.early_segments] * (len(levels) - 2) + [nseg] * 2
+        early = args.early_segments or None
+        grids = A.level_grids(mission, levels, nseg, reuse=not args.no_reuse, intermediate_segments=early)
         print(f"== ladder, levels 1-5 (segments {grids}, reuse {not args.no_reuse}, intermediate levels' "
               f"IPOPT options {inter})", flush=True)
-        ladder = A.run_ladder(mission, num_segments=grids, surrogate=copy.deepcopy(surr50), source=source,
+        t_ladder = time.perf_counter()
+        ladder = A.run_ladder(mission, num_segments=nseg, surrogate=copy.deepcopy(surr50), source=source,
                               wind=wind, progress=say, name="bench_ladder", reuse=not args.no_reuse,
-                              intermediate_options=inter)
+                              intermediate_options=inter, intermediate_segments=early)
+        t_ladder = time.perf_counter() - t_ladder
         recs = ladder.solution.extra["levels"]
         lv4 = ladder.levels[-2].solution
         m_eif, m_50 = ladder.solution.final_mass, lv4.final_mass
@@ -137,8 +143,10 @@ def main(argv=None):
         cold = None
         if not args.no_cold:
             print("== cold: level-5 physics + EIF from the automatic guess", flush=True)
+            t_cold = time.perf_counter()
             cold = A.run_ladder(mission, levels=[len(levels)], num_segments=nseg, surrogate=copy.deepcopy(surr50),
                                 source=A.aero_source(mission), wind=wind, progress=say, name="bench_cold")
+            t_cold = time.perf_counter() - t_cold
 
     m_true = truth.final_mass
     n0 = surr50.n_samples
@@ -160,26 +168,28 @@ def main(argv=None):
 
     print()
     print("Ladder vs cold level 5")
-    print(f"| {'run':34s} | {'wall s':>8s} | {'NLP it':>7s} | {'final mass kg':>13s} | conv |")
-    print(f"|{'-' * 36}|{'-' * 10}|{'-' * 9}|{'-' * 15}|------|")
+    print(f"| {'run':34s} | {'seg':>3s} | {'wall s':>8s} | {'NLP it':>7s} | {'final mass kg':>13s} | conv |")
+    print(f"|{'-' * 36}|-----|{'-' * 10}|{'-' * 9}|{'-' * 15}|------|")
     lad_it = sum(r["nlp_iterations"] for r in recs)
     for r in recs:
-        print(f"|   {r['name'][:32]:32s} | {r['wall_time_s']:8.1f} | {r['nlp_iterations']:7d} | "
-              f"{r['final_mass_kg']:13.3f} | {'yes' if r['converged'] else 'NO':4s} |")
-    print(f"| {'ladder, levels 1-5':34s} | {ladder.wall_time_s:8.1f} | {lad_it:7d} | "
+        print(f"|   {r['name'][:32]:32s} | {r.get('num_segments', nseg):3d} | {r['wall_time_s']:8.1f} | "
+              f"{r['nlp_iterations']:7d} | {r['final_mass_kg']:13.3f} | {'yes' if r['converged'] else 'NO':4s} |")
+    print(f"| {'ladder, levels 1-5':34s} |     | {ladder.wall_time_s:8.1f} | {lad_it:7d} | "
           f"{ladder.solution.final_mass:13.3f} | {'yes' if ladder.solution.converged else 'NO':4s} |")
-    out["ladder"] = {"wall_time_s": ladder.wall_time_s, "nlp_iterations": lad_it, "levels": recs,
-                     "converged": ladder.solution.converged}
+    out["ladder"] = {"wall_time_s": ladder.wall_time_s, "call_wall_time_s": t_ladder, "nlp_iterations": lad_it,
+                     "levels": recs, "converged": ladder.solution.converged, "grids": grids}
     if cold is not None:
         (c,) = cold.solution.extra["levels"]
-        print(f"| {'cold level 5 (automatic guess)':34s} | {cold.wall_time_s:8.1f} | {c['nlp_iterations']:7d} | "
-              f"{c['final_mass_kg']:13.3f} | {'yes' if c['converged'] else 'NO':4s} |")
-        print(f"ladder / cold wall time = {ladder.wall_time_s / cold.wall_time_s:.2f}, "
-              f"NLP iterations = {lad_it / max(c['nlp_iterations'], 1):.2f} (target: wall time <= 1)")
-        out["cold"] = {"wall_time_s": cold.wall_time_s, "nlp_iterations": c["nlp_iterations"],
+        print(f"| {'cold level 5 (automatic guess)':34s} | {nseg:3d} | {cold.wall_time_s:8.1f} | "
+              f"{c['nlp_iterations']:7d} | {c['final_mass_kg']:13.3f} | {'yes' if c['converged'] else 'NO':4s} |")
+        ratio_w = ladder.wall_time_s / cold.wall_time_s
+        print(f"ladder / cold wall time = {ratio_w:.2f} (run_ladder calls: {t_ladder:.1f} s / {t_cold:.1f} s), "
+              f"NLP iterations = {lad_it / max(c['nlp_iterations'], 1):.2f} "
+              f"(target: wall time <= 1: {'met' if ratio_w <= 1 else 'NOT met'})")
+        out["cold"] = {"wall_time_s": cold.wall_time_s, "call_wall_time_s": t_cold, "nlp_iterations": c["nlp_iterations"],
                        "converged": c["converged"], "final_mass_kg": c["final_mass_kg"]}
     print(f"(surface fits outside these times: aero {t_surr:.1f} s, wind {t_wind:.1f} s; the ladder's time "
-          "includes neither, the cold run neither)")
+          "includes neither, the cold run neither; both include every build)")
     out["eif_history"] = ladder.solution.extra["eif_history"]
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1, default=float))

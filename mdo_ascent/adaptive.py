@@ -391,6 +391,11 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
     traj = _trajectory_module(mission)
     # IPOPT leaves a duration at its upper bound plus a rounding hair: let the restart push it back inside
     prob.driver.options["invalid_desvar_behavior"] = "ignore"
+    settings = getattr(prob.driver, "opt_settings", None)
+    if traj is T and settings is not None and "mu_init" not in settings:
+        # every re-solve restarts from the current optimum: a warm start (trajectory.set_initial_guess's
+        # rule), whether the first solve was warm or cold (a cold first solve left IPOPT's mu_init 0.1)
+        settings["mu_init"] = T.WARM_MU_INIT
     if solution is None:
         ok, it, msg, secs = traj.run_problem(prob)
         solution = traj.extract_solution(prob, mission, converged=ok, nlp_iterations=it, wall_time=secs,
@@ -459,13 +464,14 @@ class LevelResult:
     setup_time_s: float = 0.0
     nlp_iterations_total: int = 0
     wall_time_s: float = 0.0
+    num_segments: int = 0               # segments per phase of the level's grid
 
     def record(self):
         sol = self.solution
         lv = self.level
         out = {"name": lv.name, "final_mass_kg": sol.final_mass, "converged": sol.converged,
                "nlp_iterations": self.nlp_iterations_total, "wall_time_s": self.wall_time_s,
-               "n_aero_samples": self.n_aero_samples, "guess": self.guess,
+               "n_aero_samples": self.n_aero_samples, "guess": self.guess, "num_segments": self.num_segments,
                "physics": {"gravity": lv.gravity, "atmosphere": lv.atmosphere, "wind": lv.wind,
                            "thrust_at_altitude": lv.thrust_at_altitude, "aero": lv.aero},
                "q_alpha": lv.q_alpha, "stability_requested": self.stability_requested,
@@ -558,6 +564,15 @@ def _level_segments(num_segments, k, level, mission):
 INTERMEDIATE_IPOPT = {"acceptable_obj_change_tol": 1e-4, "acceptable_iter": 3, "acceptable_constr_viol_tol": 1e-3}
 
 
+#: Segments per phase of the intermediate ladder levels (`run_ladder` ``intermediate_segments``): a coarse
+#: grid for the levels whose optimum only starts the next, different NLP (mesh sequencing: the next level
+#: interpolates the coarse optimum onto its own grid). Measured on the seed case with
+#: `INTERMEDIATE_IPOPT`: levels 1-3 on 3 segments took 59-61 iterations and 3.7-5.0 s (6 segments: 78
+#: iterations, 5.9-9.7 s), and level 4 from that guess reached its optimum (objective within 1e-5) after
+#: 25-43 iterations, against 69 (6 segments) and 127 (10 segments) from the automatic guess.
+INTERMEDIATE_SEGMENTS = 3
+
+
 def _continues(chosen, k, num_segments, mission):
     """Whether chosen level k + 1 continues on level k's problem (adaptive, `same_nlp`, same grid)."""
     if k + 1 >= len(chosen):
@@ -574,9 +589,30 @@ def _intermediate(chosen, k, num_segments, mission, reuse=True):
     return k + 1 < len(chosen) and not (reuse and _continues(chosen, k, num_segments, mission))
 
 
+def level_grids(mission, chosen, num_segments=None, *, reuse=True, intermediate_segments=None):
+    """Segments per phase of each chosen level in `run_ladder`: `_level_segments`, except that with
+    ``intermediate_segments`` (an int) and ``num_segments`` not a per-level sequence, every intermediate
+    level (`_intermediate`: its optimum only starts the next, different NLP) that does not continue on the
+    previous level's problem gets min(intermediate_segments, its grid). An explicit per-level sequence is
+    taken as given."""
+    grids = [_level_segments(num_segments, k, lv, mission) for k, lv in enumerate(chosen)]
+    explicit = num_segments is not None and not isinstance(num_segments, (int, np.integer))
+    if not intermediate_segments or explicit:
+        return grids
+    n = int(intermediate_segments)
+    if n < 1:
+        raise ValueError(f"intermediate_segments must be a positive int, got {intermediate_segments!r}")
+    out = list(grids)
+    for k in range(len(chosen)):
+        continued = reuse and k > 0 and _continues(chosen, k - 1, num_segments, mission)
+        if _intermediate(chosen, k, num_segments, mission, reuse) and not continued:
+            out[k] = min(n, grids[k])
+    return out
+
+
 def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, threads=1,
-               reuse=True, intermediate_options=INTERMEDIATE_IPOPT):
+               reuse=True, intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=INTERMEDIATE_SEGMENTS):
     """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
     level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
 
@@ -598,6 +634,11 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     with it); default `INTERMEDIATE_IPOPT`, a looser ``acceptable_*`` exit: their optima are continuation
     steps, reported but only approximately converged. None or {}: the mission's options at every level.
 
+    intermediate_segments: segments per phase of those intermediate levels (default
+    `INTERMEDIATE_SEGMENTS`, 3; never more than the level's own grid; `level_grids`): they are solved on a
+    coarse grid and the next level interpolates their optimum onto its grid. Ignored when
+    ``num_segments`` is a per-level sequence; None or 0: every level on its own grid.
+
     Returns a `LadderResult`; its ``solution.extra`` holds ``levels`` and ``eif_history`` (JSON-ready
     records), its ``solution.figure_data`` the objects plots.py draws.
     """
@@ -605,12 +646,12 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
         return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
                            wind=wind, guess=guess, progress=progress, name=name,
                            adaptive_options=adaptive_options, max_cycles=max_cycles, reuse=reuse,
-                           intermediate_options=intermediate_options)
+                           intermediate_options=intermediate_options, intermediate_segments=intermediate_segments)
     with blas_threads(threads):
         return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
                            wind=wind, guess=guess, progress=progress, name=name,
                            adaptive_options=adaptive_options, max_cycles=max_cycles, reuse=reuse,
-                           intermediate_options=intermediate_options)
+                           intermediate_options=intermediate_options, intermediate_segments=intermediate_segments)
 
 
 def _hopeless(mission):
@@ -621,11 +662,12 @@ def _hopeless(mission):
 
 def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                 guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, reuse=True,
-                intermediate_options=INTERMEDIATE_IPOPT):
+                intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=None):
     """`run_ladder` without the BLAS thread limit."""
     say = progress or (lambda msg: None)
     t_start = _time.perf_counter()
     chosen = select_levels(mission, levels)
+    grids = level_grids(mission, chosen, num_segments, reuse=reuse, intermediate_segments=intermediate_segments)
     source = source if source is not None else aero_source(mission)
     if surrogate is None and any(lv.aero == "kriging" for lv in chosen):
         t0 = _time.perf_counter()
@@ -644,12 +686,12 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     held = None                 # (problem, level, segments) of the previous level, kept for reuse
     for k, lv in enumerate(chosen):
         lm = level_mission(mission, lv)
-        nseg = _level_segments(num_segments, k, lv, mission)
+        nseg = grids[k]
         factory = kriging_aero_factory(surrogate) if lv.aero == "kriging" else None
         t0 = _time.perf_counter()
         continue_on = held is not None
         if continue_on:
-            prob = held[0]
+            prob, held_nseg = held[0], held[2]
             held = None
             prev_res = results[-1]
             sol = prev_res.solution
@@ -666,7 +708,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                           aero_factory=factory, wind=wind if lv.wind else None)
             say(f"level {k + 1}: {sol.message}")
             res = LevelResult(lv, sol, 0, "automatic", bool(lv.stability and lm.constraints.stability), False,
-                              setup_time_s=0.0)
+                              setup_time_s=0.0, num_segments=nseg)
             res.nlp_iterations_total = 0
             res.wall_time_s = _time.perf_counter() - t0
             results.append(res)
@@ -688,7 +730,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
             say(f"level {k + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
                 f"final mass {sol.final_mass:.3f} kg ({msg})")
         res = LevelResult(lv, sol, surrogate.n_samples if surrogate is not None and factory else 0, gtxt,
-                          bool(lv.stability and lm.constraints.stability), applied, setup_time_s=t_setup)
+                          bool(lv.stability and lm.constraints.stability), applied, setup_time_s=t_setup,
+                          num_segments=held_nseg if continue_on else nseg)
         if initial is not None:
             res.initial_eif = path_eif_along(sol, initial)
         total_it = it
@@ -703,7 +746,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 sol.extra = dict(sol.extra)
             res.solution = sol
             res.n_aero_samples = surrogate.n_samples
-        if reuse and not lv.adaptive and sol.converged and _continues(chosen, k, num_segments, mission):
+        if reuse and not lv.adaptive and sol.converged and _continues(chosen, k, num_segments, mission) \
+                and grids[k + 1] == nseg:
             held = (prob, lv, nseg)                  # the next level's EIF loop starts on this problem
         else:
             prob.cleanup()

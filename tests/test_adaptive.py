@@ -295,7 +295,8 @@ def test_adaptive_level_continues_on_the_previous_problem(mission):
     m = dataclasses.replace(m, ladder=[a, b, c], adaptive=dataclasses.replace(m.adaptive, budget=1, batch=1),
                             optimizer=dataclasses.replace(m.optimizer, options=dict(
                                 m.optimizer.options, acceptable_iter=1, acceptable_constr_viol_tol=1e10,
-                                acceptable_obj_change_tol=1e10)))     # "converged" after a few iterations
+                                acceptable_obj_change_tol=1e10,
+                                acceptable_compl_inf_tol=1e10)))     # "converged" after a few iterations
     s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
     res = A.run_ladder(m, surrogate=s, name="ladder_reuse")
     rb, rc = res.levels[1], res.levels[2]
@@ -307,3 +308,36 @@ def test_adaptive_level_continues_on_the_previous_problem(mission):
     assert rc.nlp_iterations_total == rc.eif_history[1].nlp_iterations >= 1   # only the re-optimisation
     assert rb.solution.nlp_iterations == rb.nlp_iterations_total               # level b's record untouched
     assert rc.solution is not rb.solution and s.n_samples == 21
+
+
+def test_intermediate_levels_get_the_coarse_grid(mission):
+    """level_grids: intermediate levels (their optimum only starts the next, different NLP) on
+    min(intermediate_segments, own grid); a level continued by the next and the continuing level keep
+    theirs; an explicit per-level sequence is taken as given."""
+    ch = mission.ladder                                   # 1-3 intermediate, 5 continues on 4's problem
+    assert A.level_grids(mission, ch, 6, intermediate_segments=3) == [3, 3, 3, 6, 6]
+    assert A.level_grids(mission, ch, 6, intermediate_segments=None) == [6] * 5
+    assert A.level_grids(mission, ch, 6, intermediate_segments=8) == [6] * 5      # never finer
+    assert A.level_grids(mission, ch, 6, reuse=False, intermediate_segments=3) == [3, 3, 3, 3, 6]
+    assert A.level_grids(mission, ch, [6, 5, 6, 6, 6], intermediate_segments=3) == [6, 5, 6, 6, 6]
+    assert A.level_grids(mission, ch[3:], 6, intermediate_segments=3) == [6, 6]  # the cold level 4-5 run
+    a, b = ch[3], dataclasses.replace(ch[3], name="b", adaptive=True)
+    assert A.level_grids(mission, [a, b, ch[0]], 6, intermediate_segments=3) == [6, 6, 6]
+    with pytest.raises(ValueError, match="intermediate_segments"):
+        A.level_grids(mission, ch, 6, intermediate_segments=-1)
+
+
+def test_ladder_solves_intermediate_levels_on_the_coarse_grid(mission):
+    """run_ladder(intermediate_segments=2) on a 4-segment ladder: level a on 2 segments, level b on 4,
+    warm started from a's coarse optimum (a few IPOPT iterations)."""
+    m = _two_level_mission(mission, max_iter=4, nseg=4)
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    res = A.run_ladder(m, surrogate=s, name="ladder_coarse", intermediate_segments=2)
+    ra, rb = res.solution.extra["levels"]
+    assert (ra["num_segments"], rb["num_segments"]) == (2, 4)
+    assert rb["guess"] == "warm: a"
+
+    def nodes(lv):
+        return int(np.sum(np.asarray(lv.solution.timeseries["phase"]) == "stage1"))
+    assert 2 * nodes(res.levels[0]) == nodes(res.levels[1])
+    assert ra["nlp_iterations"] >= 1 and rb["nlp_iterations"] >= 1
