@@ -502,12 +502,11 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
     prob.model.linear_solver = FeedForwardDirectSolver()
 
     if driver:
+        # W rows are dense over the phase (fwd coloring: every column of the phase its own color) and a free
+        # duration is a dense column (rev: every row its own color): only a bidirectional coloring is cheap.
+        # The driver's 'fast' coloring finds one (dense rows in reverse, the rest forward; seed, 6 segments:
+        # 45 solves, 0.8 s) where OpenMDAO's (53 solves) took 3.2 s.
         prob.driver = _make_driver(mission)
-        if stability and "coloring" in getattr(prob.driver, "options", {}):
-            # W rows are dense over the phase (fwd coloring: every column of the phase its own color) and a free
-            # duration is a dense column (rev: every row its own color): only a bidirectional coloring is cheap
-            # (seed, 10 segments: 63 solves instead of 341), which OpenMDAO's coloring computes.
-            prob.driver.options["coloring"] = "openmdao"
 
     if setup:
         prob.setup(check=False)

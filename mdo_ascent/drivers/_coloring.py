@@ -18,7 +18,7 @@ import datetime
 import time
 
 import numpy as np
-from scipy.sparse import coo_matrix, csc_matrix
+from scipy.sparse import coo_matrix, csc_matrix, csr_matrix
 
 from openmdao.utils import coloring as _cmod
 
@@ -73,16 +73,70 @@ def _nonzeros_per_column(J):
     return [Jc.indices[Jc.indptr[c]:Jc.indptr[c + 1]].tolist() for c in range(Jc.shape[1])]
 
 
+def _nonzeros_per_row_of_columns(Jc, n):
+    """Nonzero rows of each of the n columns of CSC matrix Jc (an empty list for an empty column)."""
+    Jc.sort_indices()
+    return [Jc.indices[Jc.indptr[c]:Jc.indptr[c + 1]].tolist() for c in range(n)]
+
+
+def dense_row_split(J, candidates=8):
+    """
+    The cheapest direct bidirectional coloring that solves the densest rows in reverse mode.
+
+    Rows with more than ``k`` nonzeros are colored by rows (reverse solves, structurally orthogonal within
+    those rows), all the other nonzeros by columns (forward solves, orthogonal within the other rows): a
+    direct coloring (no substitution), whatever ``k``. A few ``k`` from the upper row-count distribution are
+    tried; the one with the fewest solves is returned.
+
+    Parameters
+    ----------
+    J : scipy sparse matrix
+        Boolean sparsity pattern.
+    candidates : int
+        How many thresholds ``k`` to try.
+
+    Returns
+    -------
+    (int, list, list, ndarray) or None
+        (solves, forward column groups, reverse row groups, boolean mask of the reverse rows), or None if
+        no row is denser than the others.
+    """
+    Jr = csr_matrix(J, dtype=np.float64)
+    Jr.data[:] = 1.0
+    counts = np.diff(Jr.indptr)
+    levels = np.unique(counts)
+    levels = levels[levels > np.median(counts)]
+    if levels.size == 0:
+        return None
+    best = None
+    for k in np.unique(levels[np.linspace(0, levels.size - 1, min(candidates, levels.size)).astype(int)] - 1):
+        dense = counts > k
+        if not dense.any():
+            continue
+        Jf = Jr[~dense]
+        Jd = Jr[dense]
+        col_counts = np.diff(csc_matrix(Jf).indptr)
+        fwd = [g for g in greedy_column_groups(Jf) if col_counts[g].any()] if Jf.nnz else []
+        rev_local = greedy_column_groups(Jd.T)
+        rows = np.flatnonzero(dense)
+        rev = [rows[g].tolist() for g in rev_local]
+        solves = len(fwd) + len(rev)
+        if best is None or solves < best[0]:
+            best = (solves, fwd, rev, dense)
+    return best
+
+
 def coloring_from_sparsity(J, mode='auto'):
     """
-    Build an OpenMDAO Coloring (forward or reverse, whichever needs fewer solves).
+    Build an OpenMDAO Coloring: forward, reverse, or (mode 'auto') a dense-row bidirectional split,
+    whichever needs the fewest solves.
 
     Parameters
     ----------
     J : scipy sparse matrix
         Boolean total-Jacobian sparsity (rows: responses, columns: design variables).
     mode : str
-        'fwd', 'rev' or 'auto' (the cheaper of the two).
+        'fwd', 'rev' or 'auto' (the cheapest of forward, reverse and `dense_row_split`).
 
     Returns
     -------
@@ -94,10 +148,26 @@ def coloring_from_sparsity(J, mode='auto'):
     coloring = _cmod.Coloring(sparsity=J)
     fwd = greedy_column_groups(J) if mode in ('fwd', 'auto') else None
     rev = greedy_column_groups(J.T) if mode in ('rev', 'auto') else None
-    if rev is None or (fwd is not None and len(fwd) <= len(rev)):
+    split = dense_row_split(J) if mode == 'auto' else None
+    options = [(len(g), kind) for g, kind in ((fwd, 'fwd'), (rev, 'rev')) if g is not None]
+    if split is not None:
+        options.append((split[0], 'split'))
+    kind = min(options)[1]
+    if kind == 'fwd':
         coloring._fwd = (fwd, _nonzeros_per_column(J))
-    else:
+    elif kind == 'rev':
         coloring._rev = (rev, _nonzeros_per_column(J.T))
+    else:
+        _, fwd, rev, dense = split
+        Jr = csr_matrix(J)
+        keep = np.where(dense, 0.0, 1.0)
+        Jf = csc_matrix(csr_matrix(Jr.multiply(keep[:, None])))
+        Jf.eliminate_zeros()
+        Jd = csr_matrix(Jr.multiply((1.0 - keep)[:, None]))
+        Jd.eliminate_zeros()
+        coloring._fwd = (fwd, _nonzeros_per_row_of_columns(Jf, J.shape[1]))
+        coloring._rev = (rev, _nonzeros_per_row_of_columns(csc_matrix(Jd.T), J.shape[0]))
+        coloring._subtractions = None
     coloring._meta['coloring_time'] = time.perf_counter() - t0
     return coloring
 

@@ -81,3 +81,79 @@ def test_fast_coloring_matches_openmdao_sparsity():
     assert res['fast'][1] <= res['openmdao'][1] + 2
     assert abs(res['fast'][2] - 1.8016) < 2e-3
     assert abs(res['fast'][2] - res['openmdao'][2]) < 1e-6
+
+
+def _recover(coloring, vals):
+    """Rebuild a Jacobian from compressed forward and reverse products, as OpenMDAO's jac setters do."""
+    rebuilt = np.zeros_like(vals)
+    if coloring._fwd:
+        for cols in coloring.color_iter('fwd'):
+            compressed = vals[:, cols].sum(axis=1)
+            for c in cols:
+                rows = coloring.get_row_col_map('fwd')[c]
+                rebuilt[rows, c] = compressed[rows]
+    if coloring._rev:
+        for rows in coloring.color_iter('rev'):
+            compressed = vals[rows, :].sum(axis=0)
+            for r in rows:
+                cols = coloring.get_row_col_map('rev')[r]
+                rebuilt[r, cols] = compressed[cols]
+    return rebuilt
+
+
+def test_dense_rows_and_columns_get_a_cheap_bidirectional_coloring():
+    """A banded Jacobian plus two dense rows (like the stability criterion W) and one dense column (like a
+    free phase duration): forward needs ~n colors, reverse ~n, the dense-row split 3 + 1 + 2."""
+    n = 60
+    J = np.zeros((n + 2, n))
+    for k in (-1, 0, 1):
+        J[:n] += np.eye(n, k=k)
+    J[n:, :] = 1.0              # dense rows
+    J[:, 7] = 1.0               # a dense column
+    coloring = coloring_from_sparsity(J != 0, mode='auto')
+    assert coloring._fwd is not None and coloring._rev is not None
+    assert coloring.total_solves() <= 7
+    assert coloring_from_sparsity(J != 0, mode='fwd').total_solves() == n
+    vals = np.random.default_rng(4).uniform(1, 2, J.shape) * (J != 0)
+    assert np.array_equal(_recover(coloring, vals), vals)
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_split_coloring_recovers_random_jacobians(seed):
+    rng = np.random.default_rng(seed)
+    J = (sprandom(80, 70, density=0.04, random_state=seed).toarray() != 0)
+    J[rng.choice(80, 4, replace=False)] = rng.uniform(size=(4, 70)) < 0.8     # a few dense rows
+    J[:, rng.choice(70, 2, replace=False)] = True                          # and dense columns
+    coloring = coloring_from_sparsity(J, mode='auto')
+    vals = rng.uniform(1, 2, J.shape) * J
+    assert np.array_equal(_recover(coloring, vals), vals)
+    assert coloring.total_solves() <= min(coloring_from_sparsity(J, mode=m).total_solves() for m in ('fwd', 'rev'))
+
+
+def test_split_coloring_gives_the_uncolored_totals_of_the_seed_ascent():
+    """The seed ascent (stability rows, free durations) gets the split coloring from the driver, and its
+    colored totals equal OpenMDAO's totals computed without any coloring."""
+    from pathlib import Path
+    from mdo_ascent import trajectory as T
+    from mdo_ascent.mission import load_mission
+    m = load_mission(Path(__file__).resolve().parents[2] / 'problems' / 'seed_two_stage.toml')
+    prob = T.build_problem(m, num_segments=2, name='seed_split_coloring')
+    T.set_initial_guess(prob, m)
+    prob.driver.opt_settings['max_iter'] = 0
+    prob.run_driver()
+    drv = prob.driver
+    coloring = drv._coloring_info.coloring
+    assert coloring._fwd is not None and coloring._rev is not None and drv._sparse_totals is not None
+    x = drv._dv_array()
+    drv._x_jac = None
+    drv._ensure_totals(x, record=False)
+    J = prob.compute_totals(of=drv._nl_responses, wrt=drv._dv_names, return_format='array',
+                            driver_scaling=True, coloring_info=False)
+    np.testing.assert_allclose(drv._grad_f, J[0], rtol=1e-12, atol=1e-15)
+    ref = J.reshape(-1)[drv._jac_flat]
+    np.testing.assert_allclose(drv._jac_buffer[:drv._jac_nnz_nl], ref, rtol=1e-10, atol=1e-13 * np.max(np.abs(J)))
+    # and nothing outside the structure IPOPT was given
+    outside = np.ones(J.size, bool)
+    outside[drv._jac_flat] = False
+    outside[:J.shape[1]] = False
+    assert np.max(np.abs(J.reshape(-1)[outside])) == 0.0
