@@ -79,14 +79,19 @@ def _nonzeros_per_row_of_columns(Jc, n):
     return [Jc.indices[Jc.indptr[c]:Jc.indptr[c + 1]].tolist() for c in range(n)]
 
 
+#: a row is a candidate for the reverse part of `dense_row_split` when it has more than this many times the
+#: median row's nonzeros (Delta III: max 14 vs ~8, no split tried; seed: W rows ~100x the median)
+DENSE_ROW_FACTOR = 4.0
+
+
 def dense_row_split(J, candidates=8):
     """
     The cheapest direct bidirectional coloring that solves the densest rows in reverse mode.
 
     Rows with more than ``k`` nonzeros are colored by rows (reverse solves, structurally orthogonal within
     those rows), all the other nonzeros by columns (forward solves, orthogonal within the other rows): a
-    direct coloring (no substitution), whatever ``k``. A few ``k`` from the upper row-count distribution are
-    tried; the one with the fewest solves is returned.
+    direct coloring (no substitution), whatever ``k``. A few ``k`` above `DENSE_ROW_FACTOR` times the
+    median row count are tried; the one with the fewest solves is returned.
 
     Parameters
     ----------
@@ -104,10 +109,10 @@ def dense_row_split(J, candidates=8):
     Jr = csr_matrix(J, dtype=np.float64)
     Jr.data[:] = 1.0
     counts = np.diff(Jr.indptr)
+    if counts.size == 0 or counts.max() <= DENSE_ROW_FACTOR * max(np.median(counts), 1.0):
+        return None                 # no row much denser than the typical one: nothing to split off
     levels = np.unique(counts)
-    levels = levels[levels > np.median(counts)]
-    if levels.size == 0:
-        return None
+    levels = levels[levels > DENSE_ROW_FACTOR * max(np.median(counts), 1.0)]
     best = None
     for k in np.unique(levels[np.linspace(0, levels.size - 1, min(candidates, levels.size)).astype(int)] - 1):
         dense = counts > k
