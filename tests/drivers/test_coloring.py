@@ -7,6 +7,8 @@ from scipy.sparse import random as sprandom
 from mdo_ascent.drivers import IpoptDriver
 from mdo_ascent.drivers._coloring import greedy_column_groups, coloring_from_sparsity
 
+from .problems import assert_same_totals, brachistochrone, seed_at_start
+
 
 @pytest.fixture(autouse=True)
 def _in_tmp(tmp_path, monkeypatch):
@@ -44,28 +46,7 @@ def test_banded_matrix_needs_bandwidth_colors():
 
 
 def _brachistochrone(name, coloring):
-    import dymos as dm
-    from dymos.examples.brachistochrone import BrachistochroneODE
-    p = om.Problem(model=om.Group(), name=name, reports=False)
-    p.driver = IpoptDriver(print_results=False, coloring=coloring)
-    traj = p.model.add_subsystem('traj', dm.Trajectory())
-    phase = traj.add_phase('phase0', dm.Phase(ode_class=BrachistochroneODE,
-                                              transcription=dm.GaussLobatto(num_segments=8)))
-    phase.set_time_options(fix_initial=True, duration_bounds=(0.5, 10))
-    phase.add_state('x', fix_initial=True, fix_final=True)
-    phase.add_state('y', fix_initial=True, fix_final=True)
-    phase.add_state('v', fix_initial=True, fix_final=False)
-    phase.add_control('theta', continuity=True, rate_continuity=True, units='deg',
-                      lower=0.01, upper=179.9)
-    phase.add_parameter('g', units='m/s**2', val=9.80665, opt=False)
-    phase.add_objective('time', loc='final', scaler=10)
-    p.setup()
-    phase.set_time_val(initial=0.0, duration=2.0)
-    phase.set_state_val('x', [0, 10])
-    phase.set_state_val('y', [10, 5])
-    phase.set_state_val('v', [0, 9.9])
-    phase.set_control_val('theta', [5, 100.5])
-    return p
+    return brachistochrone(name, transcription='gauss-lobatto', num_segments=8, solver=False, coloring=coloring)
 
 
 def test_fast_coloring_matches_openmdao_sparsity():
@@ -133,25 +114,15 @@ def test_split_coloring_recovers_random_jacobians(seed):
 def test_split_coloring_gives_the_uncolored_totals_of_the_seed_ascent():
     """The seed ascent (stability rows, free durations) gets the split coloring from the driver, and its
     colored totals equal OpenMDAO's totals computed without any coloring."""
-    from pathlib import Path
-    from mdo_ascent import trajectory as T
-    from mdo_ascent.mission import load_mission
-    m = load_mission(Path(__file__).resolve().parents[2] / 'problems' / 'seed_two_stage.toml')
-    prob = T.build_problem(m, num_segments=2, name='seed_split_coloring')
-    T.set_initial_guess(prob, m)
-    prob.driver.opt_settings['max_iter'] = 0
-    prob.run_driver()
+    prob = seed_at_start('seed_split_coloring')
     drv = prob.driver
     coloring = drv._coloring_info.coloring
     assert coloring._fwd is not None and coloring._rev is not None and drv._sparse_totals is not None
-    x = drv._dv_array()
     drv._x_jac = None
-    drv._ensure_totals(x, record=False)
+    drv._ensure_totals(drv._dv_array(), record=False)
     J = prob.compute_totals(of=drv._nl_responses, wrt=drv._dv_names, return_format='array',
                             driver_scaling=True, coloring_info=False)
-    np.testing.assert_allclose(drv._grad_f, J[0], rtol=1e-12, atol=1e-15)
-    ref = J.reshape(-1)[drv._jac_flat]
-    np.testing.assert_allclose(drv._jac_buffer[:drv._jac_nnz_nl], ref, rtol=1e-10, atol=1e-13 * np.max(np.abs(J)))
+    assert_same_totals((drv._grad_f, drv._jac_buffer[:drv._jac_nnz_nl]), (J[0], J.reshape(-1)[drv._jac_flat]))
     # and nothing outside the structure IPOPT was given
     outside = np.ones(J.size, bool)
     outside[drv._jac_flat] = False

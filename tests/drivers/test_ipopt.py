@@ -11,6 +11,8 @@ from openmdao.utils.assert_utils import assert_near_equal
 from mdo_ascent.drivers import IpoptDriver, make_driver
 from mdo_ascent.drivers.ipopt import DEFAULT_OPT_SETTINGS
 
+from .problems import assert_same_totals, brachistochrone, seed_at_start, sparse_and_dense_totals
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
@@ -407,29 +409,7 @@ def test_default_settings_are_typed():
 # Dymos
 # ----------------------------------------------------------------------------------------------
 def test_dymos_brachistochrone():
-    import dymos as dm
-    from dymos.examples.brachistochrone import BrachistochroneODE
-
-    p = om.Problem(model=om.Group(), name='brach_ipopt', reports=False)
-    p.driver = IpoptDriver(print_results=False)
-    traj = p.model.add_subsystem('traj', dm.Trajectory())
-    phase = traj.add_phase('phase0', dm.Phase(ode_class=BrachistochroneODE,
-                                              transcription=dm.Radau(num_segments=10)))
-    phase.set_time_options(fix_initial=True, duration_bounds=(0.5, 10))
-    phase.add_state('x', fix_initial=True, fix_final=True)
-    phase.add_state('y', fix_initial=True, fix_final=True)
-    phase.add_state('v', fix_initial=True, fix_final=False)
-    phase.add_control('theta', continuity=True, rate_continuity=True, units='deg',
-                      lower=0.01, upper=179.9)
-    phase.add_parameter('g', units='m/s**2', val=9.80665, opt=False)
-    phase.add_objective('time', loc='final', scaler=10)
-    p.model.linear_solver = om.DirectSolver()
-    p.setup()
-    phase.set_time_val(initial=0.0, duration=2.0)
-    phase.set_state_val('x', [0, 10])
-    phase.set_state_val('y', [10, 5])
-    phase.set_state_val('v', [0, 9.9])
-    phase.set_control_val('theta', [5, 100.5])
+    p = brachistochrone('brach_ipopt')
     result = p.run_driver()
     assert result.success
     assert_near_equal(p.get_val('traj.phase0.timeseries.time')[-1, 0], 1.8016, 1e-3)
@@ -479,72 +459,24 @@ def test_fd_colored_hessian_hs71():
 def test_sparse_totals_equal_openmdao_dense_totals(units):
     """SparseTotals (the default) hands IPOPT the same gradient and Jacobian values as OpenMDAO's dense
     compute_totals + gather, on a Dymos problem with driver scaling (objective scaler, state refs) and,
-    with units=True, design variables and responses in units other than the model's (unit scaling)."""
-    import dymos as dm
-    from dymos.examples.brachistochrone import BrachistochroneODE
-
-    p = om.Problem(model=om.Group(), name=f'brach_sparse_totals_{units}', reports=False)
-    p.driver = IpoptDriver(print_results=False)
+    with units=True, a response in units other than the model's (unit scaling)."""
+    p = brachistochrone(f'brach_sparse_totals_{units}', num_segments=6, units=units)
     p.driver.opt_settings['max_iter'] = 0
-    traj = p.model.add_subsystem('traj', dm.Trajectory())
-    phase = traj.add_phase('phase0', dm.Phase(ode_class=BrachistochroneODE,
-                                              transcription=dm.Radau(num_segments=6)))
-    phase.set_time_options(fix_initial=True, duration_bounds=(0.5, 10), duration_ref=2.0,
-                           units='ms' if units else 's')
-    phase.add_state('x', fix_initial=True, fix_final=True, ref=10.0, units='cm' if units else 'm')
-    phase.add_state('y', fix_initial=True, fix_final=True, defect_ref=3.0)
-    phase.add_state('v', fix_initial=True, fix_final=False)
-    phase.add_control('theta', continuity=True, rate_continuity=True, units='deg', lower=0.01, upper=179.9)
-    phase.add_parameter('g', units='m/s**2', val=9.80665, opt=False)
-    phase.add_boundary_constraint('v', loc='final', upper=100.0, units='ft/s' if units else 'm/s', ref=7.0)
-    phase.add_objective('time', loc='final', scaler=10)
-    p.model.linear_solver = om.DirectSolver()
-    p.setup()
-    phase.set_time_val(initial=0.0, duration=2.0)
-    phase.set_state_val('x', [0, 10])
-    phase.set_state_val('y', [10, 5])
-    phase.set_state_val('v', [0, 9.9])
-    phase.set_control_val('theta', [5, 100.5])
     p.run_driver()
     drv = p.driver
-    assert drv._sparse_totals is not None
     assert bool(drv._sparse_totals[0]._tj._resp_unit_scalers) == units     # ft/s constraint on m/s
-    x = drv._dv_array()
-    drv._x_jac = None
-    drv._ensure_totals(x, record=False)
-    grad_sparse, jac_sparse = drv._grad_f.copy(), drv._jac_buffer[:drv._jac_nnz_nl].copy()
-    drv._sparse_totals = None
-    drv._x_jac = None
-    drv._ensure_totals(x, record=False)
-    assert np.count_nonzero(jac_sparse) > 100
-    scale = np.max(np.abs(drv._jac_buffer))
-    np.testing.assert_allclose(grad_sparse, drv._grad_f, rtol=1e-13, atol=1e-15)
-    np.testing.assert_allclose(jac_sparse, drv._jac_buffer[:drv._jac_nnz_nl], rtol=1e-12, atol=1e-14 * scale)
+    sparse, dense = sparse_and_dense_totals(drv)
+    assert np.count_nonzero(sparse[1]) > 100
+    assert_same_totals(sparse, dense)
 
 
 def test_sparse_totals_bidirectional_coloring_of_the_seed_ascent():
-    """The seed ascent (stability criterion: dense rows; free durations: dense columns) gets OpenMDAO's
-    bidirectional coloring: SparseTotals handles both modes and matches the dense path."""
-    from pathlib import Path
-    from mdo_ascent import trajectory as T
-    from mdo_ascent.mission import load_mission
-    m = load_mission(Path(__file__).resolve().parents[2] / 'problems' / 'seed_two_stage.toml')
-    prob = T.build_problem(m, num_segments=2, name='seed_sparse_totals_bidir')
-    T.set_initial_guess(prob, m)
-    prob.driver.opt_settings['max_iter'] = 0
-    prob.run_driver()
+    """The seed ascent (stability criterion: dense rows; free durations: dense columns) gets a bidirectional
+    coloring: SparseTotals handles both modes and matches the dense path."""
+    prob = seed_at_start('seed_sparse_totals_bidir')     # keep it: the driver only holds a weak reference
     drv = prob.driver
     coloring = drv._coloring_info.coloring
     assert coloring._fwd is not None and coloring._rev is not None
-    assert drv._sparse_totals is not None
-    x = drv._dv_array()
-    drv._x_jac = None
-    drv._ensure_totals(x, record=False)
-    grad_sparse, jac_sparse = drv._grad_f.copy(), drv._jac_buffer[:drv._jac_nnz_nl].copy()
-    drv._sparse_totals = None
-    drv._x_jac = None
-    drv._ensure_totals(x, record=False)
-    jac_dense = drv._jac_buffer[:drv._jac_nnz_nl]
-    assert np.count_nonzero(jac_sparse) > 500
-    np.testing.assert_allclose(grad_sparse, drv._grad_f, rtol=1e-13, atol=1e-15)
-    np.testing.assert_allclose(jac_sparse, jac_dense, rtol=1e-12, atol=1e-14 * np.max(np.abs(jac_dense)))
+    sparse, dense = sparse_and_dense_totals(drv)
+    assert np.count_nonzero(sparse[1]) > 500
+    assert_same_totals(sparse, dense)
