@@ -3,13 +3,14 @@
     /work/venv/bin/python bench/adaptive.py [--segments N] [--batch B] [--budget N] [--no-cold] [--quick]
                                             [--figures DIR] [--json FILE]
 
-Runs, on one grid (``--segments`` per phase, default the mission's ``[grid]``: 10):
+Runs, on one grid (``--segments`` per phase, default 6; 0: the mission's ``[grid]``, 10):
 
 1. the whole ladder (levels 1-5 of problems/seed_two_stage.toml; level 5 = 50 LHS + 20 EIF samples):
    levels 1-3 stop at `adaptive.INTERMEDIATE_IPOPT` (``--no-intermediate``: the mission's settings) on
    ``--early-segments`` segments (default `adaptive.INTERMEDIATE_SEGMENTS`, 3; 0: the ``--segments``
    grid), level 4 interpolates level 3's optimum onto its grid, and level 5 starts its EIF loop on
-   level 4's problem and optimum (``--no-reuse``: re-solves it);
+   level 4's problem and optimum (``--no-reuse``: re-solves it); levels 2-4 start IPOPT with
+   `adaptive.LEVEL_MU_INIT` (``--warm-mu``: trajectory.WARM_MU_INIT);
 2. level-5 physics with the exact aero functions (seed eqs. 13-14: "truth"), warm started from level 4;
 3. level-5 physics on a 70-sample LHS surface (same seed), warm started from level 4;
    (level 4 has the physics of level 5 on the initial 50-LHS surface: it is the "50 LHS" answer);
@@ -58,8 +59,8 @@ def solve_level(mission, level, *, nseg, surrogate=None, guess=None, wind=None, 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--segments", type=int, default=None,
-                    help="segments per phase of levels 4-5, truth, 70 LHS and cold (default: the mission's grid, 10)")
+    ap.add_argument("--segments", type=int, default=6,
+                    help="segments per phase of levels 4-5, truth, 70 LHS and cold (0: the mission's grid, 10)")
     ap.add_argument("--budget", type=int, default=None, help="adaptive budget (default: mission, 20)")
     ap.add_argument("--batch", type=int, default=None, help="samples per adaptive iteration (default: mission)")
     ap.add_argument("--max-iter", type=int, default=None, help="IPOPT max_iter (default: mission)")
@@ -72,6 +73,9 @@ def main(argv=None):
     ap.add_argument("--early-segments", type=int, default=A.INTERMEDIATE_SEGMENTS,
                     help="segments per phase of the intermediate levels 1-3 (run_ladder intermediate_segments, "
                          f"default {A.INTERMEDIATE_SEGMENTS}; 0: the --segments grid)")
+    ap.add_argument("--warm-mu", action="store_true",
+                    help="levels 2-4 with trajectory.WARM_MU_INIT (run_ladder level_mu_init=None) instead of "
+                         "adaptive.LEVEL_MU_INIT")
     ap.add_argument("--quick", action="store_true", help="untuned kernels, budget 3 (smoke run)")
     ap.add_argument("--figures", default=None, help="also draw the ladder figures into this directory")
     ap.add_argument("--json", default=None, help="write the figures as JSON here")
@@ -120,7 +124,8 @@ def main(argv=None):
         t_ladder = time.perf_counter()
         ladder = A.run_ladder(mission, num_segments=nseg, surrogate=copy.deepcopy(surr50), source=source,
                               wind=wind, progress=say, name="bench_ladder", reuse=not args.no_reuse,
-                              intermediate_options=inter, intermediate_segments=early)
+                              intermediate_options=inter, intermediate_segments=early,
+                              level_mu_init=None if args.warm_mu else A.LEVEL_MU_INIT)
         t_ladder = time.perf_counter() - t_ladder
         recs = ladder.solution.extra["levels"]
         lv4 = ladder.levels[-2].solution

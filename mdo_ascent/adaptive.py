@@ -392,9 +392,9 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
     # IPOPT leaves a duration at its upper bound plus a rounding hair: let the restart push it back inside
     prob.driver.options["invalid_desvar_behavior"] = "ignore"
     settings = getattr(prob.driver, "opt_settings", None)
-    if traj is T and settings is not None and "mu_init" not in settings:
+    if traj is T and settings is not None and "mu_init" not in mission.optimizer.options:
         # every re-solve restarts from the current optimum: a warm start (trajectory.set_initial_guess's
-        # rule), whether the first solve was warm or cold (a cold first solve left IPOPT's mu_init 0.1)
+        # rule), whatever the first solve used (a cold one or a ladder level: IPOPT's 0.1)
         settings["mu_init"] = T.WARM_MU_INIT
     if solution is None:
         ok, it, msg, secs = traj.run_problem(prob)
@@ -567,10 +567,18 @@ INTERMEDIATE_IPOPT = {"acceptable_obj_change_tol": 1e-4, "acceptable_iter": 3, "
 #: Segments per phase of the intermediate ladder levels (`run_ladder` ``intermediate_segments``): a coarse
 #: grid for the levels whose optimum only starts the next, different NLP (mesh sequencing: the next level
 #: interpolates the coarse optimum onto its own grid). Measured on the seed case with
-#: `INTERMEDIATE_IPOPT`: levels 1-3 on 3 segments took 59-61 iterations and 3.7-5.0 s (6 segments: 78
-#: iterations, 5.9-9.7 s), and level 4 from that guess reached its optimum (objective within 1e-5) after
-#: 25-43 iterations, against 69 (6 segments) and 127 (10 segments) from the automatic guess.
+#: `INTERMEDIATE_IPOPT`: levels 1-3 on 3 segments take 59-61 iterations and 2.9-5.0 s, on 6-10 segments
+#: 72-78 iterations and 4.9-12.5 s. What level 4 needs after them is not predictable: 58-329 iterations
+#: from the 3-segment optimum, 57-181 from the same-grid one, 91-212 cold (grids 5-10; docs/method.md).
 INTERMEDIATE_SEGMENTS = 3
+
+#: IPOPT's initial barrier parameter for a ladder level warm started from the previous level's optimum
+#: (`run_ladder` ``level_mu_init``): that point is the optimum of another NLP (level 4 adds q*alpha and
+#: W <= 1 and moves the optimum by ~1100 kg), not this one's, so IPOPT's own default 0.1 replaces
+#: trajectory.WARM_MU_INIT (1e-6, for a guess near this NLP's optimum). Level 4 from the 3-segment level 3
+#: on 5/6/7/8/10 segments: 95/131/127/126/83 iterations with 0.1, 71/172/99/107/300 (max_iter, not
+#: converged) with 1e-6.
+LEVEL_MU_INIT = 0.1
 
 
 def _continues(chosen, k, num_segments, mission):
@@ -612,7 +620,8 @@ def level_grids(mission, chosen, num_segments=None, *, reuse=True, intermediate_
 
 def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, threads=1,
-               reuse=True, intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=INTERMEDIATE_SEGMENTS):
+               reuse=True, intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=INTERMEDIATE_SEGMENTS,
+               level_mu_init=LEVEL_MU_INIT):
     """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
     level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
 
@@ -625,8 +634,10 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     max_cycles: cap on the adaptive iterations.
 
     reuse (default True): an adaptive level whose NLP is that of the level before it (`same_nlp`, same
-    grid), which converged, does not re-solve it: its EIF loop starts on that level's problem and
-    optimum (the first EIF is evaluated there; the optimizer runs only after each batch of samples).
+    grid) does not re-solve it: its EIF loop starts on that level's problem and optimum (the first EIF
+    is evaluated there; the optimizer runs only after each batch of samples). If that level did not
+    converge, the adaptive level first re-runs the optimizer from its last iterate (a new solve from the
+    same guess would repeat the same iterations).
     With reuse=False every level builds and solves its own problem (the previous behaviour).
 
     intermediate_options: IPOPT options (added to the mission's) for the levels whose optimum only serves
@@ -639,6 +650,10 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     coarse grid and the next level interpolates their optimum onto its grid. Ignored when
     ``num_segments`` is a per-level sequence; None or 0: every level on its own grid.
 
+    level_mu_init: IPOPT ``mu_init`` of every level warm started from the previous level's optimum (default
+    `LEVEL_MU_INIT`, IPOPT's 0.1; None: trajectory.WARM_MU_INIT as for any warm start), unless the
+    mission's optimizer options set one. A user ``guess`` of the first level keeps the warm value.
+
     Returns a `LadderResult`; its ``solution.extra`` holds ``levels`` and ``eif_history`` (JSON-ready
     records), its ``solution.figure_data`` the objects plots.py draws.
     """
@@ -646,12 +661,14 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
         return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
                            wind=wind, guess=guess, progress=progress, name=name,
                            adaptive_options=adaptive_options, max_cycles=max_cycles, reuse=reuse,
-                           intermediate_options=intermediate_options, intermediate_segments=intermediate_segments)
+                           intermediate_options=intermediate_options, intermediate_segments=intermediate_segments,
+                           level_mu_init=level_mu_init)
     with blas_threads(threads):
         return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
                            wind=wind, guess=guess, progress=progress, name=name,
                            adaptive_options=adaptive_options, max_cycles=max_cycles, reuse=reuse,
-                           intermediate_options=intermediate_options, intermediate_segments=intermediate_segments)
+                           intermediate_options=intermediate_options, intermediate_segments=intermediate_segments,
+                           level_mu_init=level_mu_init)
 
 
 def _hopeless(mission):
@@ -662,7 +679,7 @@ def _hopeless(mission):
 
 def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                 guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, reuse=True,
-                intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=None):
+                intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=None, level_mu_init=None):
     """`run_ladder` without the BLAS thread limit."""
     say = progress or (lambda msg: None)
     t_start = _time.perf_counter()
@@ -697,10 +714,23 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
             sol = prev_res.solution
             it = 0
             applied = prev_res.stability_applied
-            gtxt = f"optimum of: {prev_res.level.name} (same NLP, not re-solved)"
-            say(f"level {k + 1}/{len(chosen)} '{lv.name}': same NLP as '{prev_res.level.name}', "
-                f"EIF loop from its optimum ({sol.final_mass:.3f} kg)")
             t_setup = 0.0
+            if sol.converged:
+                gtxt = f"optimum of: {prev_res.level.name} (same NLP, not re-solved)"
+                say(f"level {k + 1}/{len(chosen)} '{lv.name}': same NLP as '{prev_res.level.name}', "
+                    f"EIF loop from its optimum ({sol.final_mass:.3f} kg)")
+            else:
+                # the same NLP from the same guess would fail the same way: go on from the last iterate
+                gtxt = f"last iterate of: {prev_res.level.name} (same NLP, not converged: re-solved from there)"
+                say(f"level {k + 1}/{len(chosen)} '{lv.name}': same NLP as '{prev_res.level.name}' (not "
+                    f"converged): re-solving from its last iterate")
+                prob.driver.options["invalid_desvar_behavior"] = "ignore"
+                if hasattr(prob.driver, "opt_settings") and "mu_init" not in mission.optimizer.options:
+                    prob.driver.opt_settings["mu_init"] = T.WARM_MU_INIT      # a guess of this very NLP
+                ok, it, msg, secs = T.run_problem(prob)
+                sol = T.extract_solution(prob, lm, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
+                say(f"level {k + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
+                    f"final mass {sol.final_mass:.3f} kg ({msg})")
         elif k == 0 and _hopeless(lm):
             # not even an ideal burn of all the propellant reaches orbit: trajectory.solve reports it
             # without optimising, and no level above can do better
@@ -717,6 +747,9 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
             prob = build_level_problem(lm, num_segments=nseg, aero_factory=factory,
                                        wind=wind if lv.wind else None, guess=prev, name=f"{base}_{k + 1}")
             t_setup = _time.perf_counter() - t0
+            if level_mu_init is not None and k > 0 and prev is not None and hasattr(prob.driver, "opt_settings") \
+                    and "mu_init" not in mission.optimizer.options:
+                prob.driver.opt_settings["mu_init"] = float(level_mu_init)
             if intermediate_options and _intermediate(chosen, k, num_segments, mission, reuse) \
                     and hasattr(prob.driver, "opt_settings"):
                 prob.driver.opt_settings.update(intermediate_options)
@@ -746,8 +779,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 sol.extra = dict(sol.extra)
             res.solution = sol
             res.n_aero_samples = surrogate.n_samples
-        if reuse and not lv.adaptive and sol.converged and _continues(chosen, k, num_segments, mission) \
-                and grids[k + 1] == nseg:
+        if reuse and not lv.adaptive and _continues(chosen, k, num_segments, mission) and grids[k + 1] == nseg:
             held = (prob, lv, nseg)                  # the next level's EIF loop starts on this problem
         else:
             prob.cleanup()

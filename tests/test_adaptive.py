@@ -341,3 +341,47 @@ def test_ladder_solves_intermediate_levels_on_the_coarse_grid(mission):
         return int(np.sum(np.asarray(lv.solution.timeseries["phase"]) == "stage1"))
     assert 2 * nodes(res.levels[0]) == nodes(res.levels[1])
     assert ra["nlp_iterations"] >= 1 and rb["nlp_iterations"] >= 1
+
+
+def test_adaptive_level_goes_on_from_an_unconverged_previous_level(mission):
+    """When the level before an adaptive level with its NLP stops unconverged (here: max_iter 4), the
+    adaptive level does not rebuild and repeat that solve: it re-runs the optimizer on the same problem from
+    the last iterate, then samples (2 segments)."""
+    m = _two_level_mission(mission, max_iter=4, nseg=2)   # acceptable exit needs 10 iterations: b fails
+    a, b = m.ladder
+    c = dataclasses.replace(b, name="c", adaptive=True)
+    m = dataclasses.replace(m, ladder=[a, b, c], adaptive=dataclasses.replace(m.adaptive, budget=1, batch=1))
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    res = A.run_ladder(m, surrogate=s, name="ladder_unconverged")
+    rb, rc = res.levels[1], res.levels[2]
+    assert not rb.solution.converged
+    assert rc.guess.startswith("last iterate of: b") and rc.setup_time_s == 0.0
+    first = rc.eif_history[0]
+    assert first.solution is not rb.solution and first.nlp_iterations >= 1
+    # iterations: the re-solve from b's last iterate plus the one after the sample
+    assert rc.nlp_iterations_total == first.nlp_iterations + rc.eif_history[1].nlp_iterations
+    assert rb.nlp_iterations_total == 4 and s.n_samples == 21
+
+
+@pytest.mark.parametrize("level_mu", [A.LEVEL_MU_INIT, None])
+def test_ladder_barrier_start_per_solve(mission, monkeypatch, level_mu):
+    """IPOPT's mu_init of each solve: none set for the automatic guess, ``level_mu_init`` (default IPOPT's
+    0.1; None: the warm-start value) for a level started from the previous level's optimum, and the
+    warm-start value for every EIF re-solve (2 segments, a few iterations)."""
+    from mdo_ascent import trajectory as T
+    seen = []
+    run = T.run_problem
+
+    def spy(prob):
+        seen.append(prob.driver.opt_settings.get("mu_init"))
+        return run(prob)
+    monkeypatch.setattr(T, "run_problem", spy)
+    m = _two_level_mission(mission, max_iter=4, nseg=2)
+    a, b = m.ladder
+    c = dataclasses.replace(b, name="c", adaptive=True)
+    m = dataclasses.replace(m, ladder=[a, b, c], adaptive=dataclasses.replace(m.adaptive, budget=1, batch=1))
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    A.run_ladder(m, surrogate=s, name="ladder_mu", level_mu_init=level_mu)
+    # a (automatic), b (warm from a), c: re-solve of b's unconverged last iterate, then the EIF re-solve
+    warm = T.WARM_MU_INIT
+    assert seen == [None, warm if level_mu is None else level_mu, warm, warm]
