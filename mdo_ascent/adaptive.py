@@ -368,6 +368,10 @@ class EIFIteration:
                 "rejected_candidates": self.rejected, "quality": self.quality, "stop": self.stop}
 
 
+#: EIF re-solves start IPOPT from the previous optimum's multipliers (IpoptDriver warm_start_multipliers)
+WARM_MULTIPLIERS = True
+
+
 def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, options=None, progress=None,
                       max_cycles=None):
     """The EIF outer loop on an already set-up (and, if ``solution`` is given, already solved) problem.
@@ -396,6 +400,9 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
         # every re-solve restarts from the current optimum: a warm start (trajectory.set_initial_guess's
         # rule), whatever the first solve used (a cold one or a ladder level: IPOPT's 0.1)
         settings["mu_init"] = T.WARM_MU_INIT
+    if WARM_MULTIPLIERS and "warm_start_multipliers" in prob.driver.options:
+        # and from the previous optimum's multipliers: only the surrogate changed
+        prob.driver.options["warm_start_multipliers"] = True
     if solution is None:
         ok, it, msg, secs = traj.run_problem(prob)
         solution = traj.extract_solution(prob, mission, converged=ok, nlp_iterations=it, wall_time=secs,

@@ -53,6 +53,17 @@ DEFAULT_OPT_SETTINGS = {
     'nlp_scaling_method': 'gradient-based',
 }
 
+#: IPOPT options of a multiplier warm start (`warm_start_multipliers`); opt_settings override them. The
+#: small pushes keep the previous optimum (and its active bounds) where it is.
+WARM_START_SETTINGS = {
+    'warm_start_init_point': 'yes',
+    'warm_start_bound_push': 1e-9,
+    'warm_start_bound_frac': 1e-9,
+    'warm_start_slack_bound_push': 1e-9,
+    'warm_start_slack_bound_frac': 1e-9,
+    'warm_start_mult_bound_push': 1e-9,
+}
+
 #: IPOPT return statuses treated as success (Solve_Succeeded, Solved_To_Acceptable_Level).
 SUCCESS_STATUSES = (0, 1)
 
@@ -184,6 +195,10 @@ class IpoptDriver(Driver):
                                   "dual_infeasibility, mu.")
         self.options.declare('progress_every', types=int, default=10, lower=1,
                              desc="Iterations between two progress calls.")
+        self.options.declare('warm_start_multipliers', types=bool, default=False,
+                             desc="Start IPOPT from the previous run's constraint and bound multipliers "
+                                  "(warm_start_init_point) when the NLP has the same sizes: for re-solves "
+                                  "of one problem after a small change (EIF surrogate update, new wind).")
         self.options.declare('print_results', types=bool, default=True,
                              desc='Print a one-line summary of the IPOPT result.')
 
@@ -249,6 +264,7 @@ class IpoptDriver(Driver):
         self.ipopt_message = ''
         self.ipopt_info = None
         self.ipopt_history = []
+        self.warm_started = False
         self._total_jac = None
         self._total_jac_linear = None
         self._sparse_totals = None
@@ -306,8 +322,9 @@ class IpoptDriver(Driver):
         self.timings['setup'] = time.perf_counter() - t_start
 
         t_solve = time.perf_counter()
+        warm = self._warm_multipliers(nlp)
         try:
-            x_opt, info = nlp.solve(x0)
+            x_opt, info = nlp.solve(x0, **warm)
         finally:
             nlp.close()
         self.timings['solve'] = time.perf_counter() - t_solve
@@ -317,6 +334,8 @@ class IpoptDriver(Driver):
             raise exc[1].with_traceback(exc[2])
 
         self.ipopt_info = info
+        self.multipliers = {'lagrange': np.array(info['mult_g']), 'zl': np.array(info['mult_x_L']),
+                            'zu': np.array(info['mult_x_U'])}
         self.ipopt_status = int(info['status'])
         msg = info['status_msg']
         self.ipopt_message = msg.decode() if isinstance(msg, bytes) else str(msg)
@@ -336,6 +355,20 @@ class IpoptDriver(Driver):
                   f"{self.ipopt_iterations} iterations, objective {info['obj_val']:.10g} "
                   f"(scaled), {self.timings['total']:.2f} s")
         return self.fail
+
+    def _warm_multipliers(self, nlp):
+        """With option warm_start_multipliers: the previous run's multipliers (same NLP sizes) for
+        nlp.solve and IPOPT's warm-start options; {} otherwise."""
+        prev = getattr(self, 'multipliers', None)
+        if not self.options['warm_start_multipliers'] or prev is None \
+                or prev['lagrange'].size != self._m or prev['zl'].size != self._n:
+            return {}
+        settings = dict(WARM_START_SETTINGS)
+        settings.update({k: v for k, v in self.opt_settings.items() if k in WARM_START_SETTINGS})
+        for key, val in settings.items():
+            nlp.add_option(key, val)
+        self.warm_started = True
+        return dict(prev)
 
     # ------------------------------------------------------------------------------------------
     # problem layout

@@ -97,6 +97,24 @@ def test_hs71_optimum(scaled):
     assert_near_equal(p.get_val('g2')[0], 40.0, 1e-8)
 
 
+def test_warm_start_multipliers_resolve_from_the_optimum_quickly():
+    """A re-solve that starts from the previous optimum (what the EIF loop does after a surrogate update):
+    with the previous run's multipliers (warm_start_multipliers) IPOPT needs fewer iterations than from the
+    point alone, and stays at the optimum; the first run (no multipliers yet) is an ordinary cold start."""
+    iters = {}
+    for warm in (False, True):
+        p = hs71_problem(f'hs71_warm_{warm}')
+        p.driver.options['warm_start_multipliers'] = warm
+        p.driver.opt_settings.update(tol=1e-9, mu_init=1e-6)
+        p.run_driver()
+        assert p.driver.warm_started is False and p.driver.ipopt_iterations > 5
+        p.run_driver()                                  # from the optimum the first run left
+        assert p.driver.warm_started is warm and p.driver.ipopt_status == 0
+        assert_near_equal(p.get_val('f')[0], HS71_F, 1e-7)
+        iters[warm] = p.driver.ipopt_iterations
+    assert iters[True] < iters[False], iters
+
+
 def test_hs71_caching_one_model_run_per_point():
     """IPOPT's separate f/g/grad/jac callbacks must not rerun the model at the same point."""
     p = hs71_problem('hs71_cache')
