@@ -595,14 +595,19 @@ def _promote_sizing_inputs(prob, plans, mission):
 #: found early and the dual infeasibility then stalls, noisy, for hundreds of iterations (measured-notes);
 #: the 'acceptable' exit is therefore: the driver-scaled constraints satisfied to 10 tol (1e-5: 65 m in
 #: radius, 6e-4 deg in inclination), complementarity 1e-4, and the objective changing by less than 1e-6
-#: (relative; 0.01 kg on 1e4 kg) over 10 consecutive iterations, whatever the dual infeasibility.
+#: (relative; 0.01 kg on 1e4 kg) over 5 consecutive iterations, whatever the dual infeasibility.
 #: Measured: the seed two-stage vehicle (10 segments) stops after 358 iterations at 9921.985 kg with
-#: 185.0000 km, e 2e-14, where the default criteria ran 500 iterations without stopping.
+#: 185.0000 km, e 2e-14, where the default criteria ran 500 iterations without stopping. 5 rather than 10
+#: consecutive iterations, measured over ensembles of 8 runs (the guess perturbed by 1e-7, relative: the
+#: iteration count is chaotic, single runs prove nothing): mean iterations Delta III 5 seg 141 vs 176,
+#: 10 seg 123 vs 170, seed 6 seg 127 vs 242 (one of the 8 runs with 10 hit max_iter 500); final masses in
+#: the same spread (Delta III 5 seg 7529.671-7529.677 vs 7529.675-7529.678 kg; seed 9911.71-9912.47 vs
+#: 9910.73-9912.46 kg).
 TRAJECTORY_IPOPT = {
     "acceptable_tol": 1e10,
     "acceptable_dual_inf_tol": 1e10,
     "acceptable_obj_change_tol": 1e-6,
-    "acceptable_iter": 10,
+    "acceptable_iter": 5,
     "acceptable_compl_inf_tol": 1e-4,
 }
 

@@ -145,9 +145,13 @@ def test_progress_every_10_iterations_and_the_problem_is_kept(d3_solution):
     m, sol = d3_solution
     assert [p["iteration"] for p in PROGRESS] == list(range(0, sol.nlp_iterations + 1, 10))
     assert all(p["stage"] == "5 seg" and set(p) >= {"objective", "infeasibility", "mu"} for p in PROGRESS)
-    assert PROGRESS[-1]["infeasibility"] < 1e-4 < PROGRESS[0]["infeasibility"]
     prob = sol.extra["problem"]
     assert isinstance(prob, om.Problem) and prob.driver.ipopt_iterations == sol.nlp_iterations
+    hist = {h[0]: h for h in prob.driver.ipopt_history}         # (iteration, objective, inf_pr, inf_du, mu)
+    for p in PROGRESS:
+        assert (p["objective"], p["infeasibility"], p["mu"]) == (hist[p["iteration"]][1], hist[p["iteration"]][2],
+                                                                  hist[p["iteration"]][4])
+    assert PROGRESS[0]["infeasibility"] > 0.1 > 1e-5 > prob.driver.ipopt_history[-1][2]     # guess -> optimum
 
 
 def test_delta3_explicit_simulation_agrees(d3_solution):
