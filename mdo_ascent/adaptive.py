@@ -368,8 +368,12 @@ class EIFIteration:
                 "rejected_candidates": self.rejected, "quality": self.quality, "stop": self.stop}
 
 
-#: EIF re-solves start IPOPT from the previous optimum's multipliers (IpoptDriver warm_start_multipliers)
-WARM_MULTIPLIERS = True
+#: Whether EIF re-solves start IPOPT from the previous optimum's multipliers (IpoptDriver
+#: warm_start_multipliers). Off: measured on the seed ladder (10 segments, batch 5, 3 perturbed runs each,
+#: ladder / cold wall seconds): with multipliers 31.9/33.0, 32.8/30.3, 40.1/27.1 (the first re-solve after
+#: level 4 took up to 174 iterations); without 24.5/36.0, 26.6/25.4, 52.9/35.3. Both are dominated by
+#: single re-solves that wander for hundreds of iterations (docs/method.md); the option stays available.
+WARM_MULTIPLIERS = False
 
 
 def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, options=None, progress=None,
