@@ -37,6 +37,7 @@ not give; `bench/adaptive.py` compares final masses against the optimum with the
 """
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
 import time as _time
@@ -541,7 +542,6 @@ def blas_threads(n=1):
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:                                   # pragma: no cover
-        import contextlib
         return contextlib.nullcontext()
     return threadpool_limits(limits=n, user_api="blas")
 
@@ -668,13 +668,7 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     Returns a `LadderResult`; its ``solution.extra`` holds ``levels`` and ``eif_history`` (JSON-ready
     records), its ``solution.figure_data`` the objects plots.py draws.
     """
-    if threads is None:
-        return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
-                           wind=wind, guess=guess, progress=progress, name=name,
-                           adaptive_options=adaptive_options, max_cycles=max_cycles, reuse=reuse,
-                           intermediate_options=intermediate_options, intermediate_segments=intermediate_segments,
-                           level_mu_init=level_mu_init)
-    with blas_threads(threads):
+    with contextlib.nullcontext() if threads is None else blas_threads(threads):
         return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
                            wind=wind, guess=guess, progress=progress, name=name,
                            adaptive_options=adaptive_options, max_cycles=max_cycles, reuse=reuse,
