@@ -10,7 +10,9 @@ Run from the repository root:
 Prints one line per sounding (GO/NO-GO, warm and cold iterations, ratio) and the totals. Not part of the
 test run.
 
-Measured (4 segments, spline wind, 2-core machine shared with other jobs):
+Measured in session 2 (4 segments, wind table, idle 2-core machine): planning optimum 9912.09 kg, 253 iterations,
+9.8 s; warm 606 vs cold 1484 iterations (0.41); serial 28.8 s, 2 workers 17.3 s (speed-up 1.67), cold 32.0 s.
+Session 1 (4 segments, spline wind, 2-core machine shared with other jobs):
     planning optimum: 9911.91 kg, 145 iterations, 12.5 s
     warm iterations 21 35 59 28 40 27 27 54 25 54 77 293 (s01..s12), cold 105 114 73 92 97 120 129 245 49 188 335 96
     total warm 740, cold 1643: warm/cold 0.45 (target <= 0.5 met), median per-sounding ratio 0.30
