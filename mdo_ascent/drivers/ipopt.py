@@ -148,6 +148,8 @@ class IpoptDriver(Driver):
         self.supports['gradients'] = True
 
         self.supports['multiple_objectives'] = False
+        #: the last run's multipliers {'lagrange', 'zl', 'zu'} (option warm_start_multipliers), None before
+        self.multipliers = None
         self.supports['active_set'] = False
         self.supports['integer_design_vars'] = False
         self.supports['distributed_design_vars'] = False
@@ -186,9 +188,9 @@ class IpoptDriver(Driver):
                              desc="Number of full total Jacobians used for the sparsity with "
                                   "coloring='fast'.")
         self.options.declare('sparse_totals', types=bool, default=True,
-                             desc="Compute a forward-colored total Jacobian straight into IPOPT's "
-                                  "sparse values (SparseTotals) instead of OpenMDAO's dense array "
-                                  "(same numbers; False for the dense path).")
+                             desc="Compute a colored total Jacobian (forward, reverse or bidirectional) "
+                                  "straight into IPOPT's sparse values (SparseTotals) instead of "
+                                  "OpenMDAO's dense array (same numbers; False for the dense path).")
         self.options.declare('progress', default=None, allow_none=True,
                              desc="Callable(dict) called every progress_every IPOPT iterations with "
                                   "keys iteration, objective (scaled), infeasibility (primal), "
@@ -359,7 +361,7 @@ class IpoptDriver(Driver):
     def _warm_multipliers(self, nlp):
         """With option warm_start_multipliers: the previous run's multipliers (same NLP sizes) for
         nlp.solve and IPOPT's warm-start options; {} otherwise."""
-        prev = getattr(self, 'multipliers', None)
+        prev = self.multipliers
         if not self.options['warm_start_multipliers'] or prev is None \
                 or prev['lagrange'].size != self._m or prev['zl'].size != self._n:
             return {}
@@ -511,6 +513,8 @@ class IpoptDriver(Driver):
         try:
             st = SparseTotals(self, self._nl_responses, self._dv_names)
         except NotApplicable:
+            return
+        if st.flat.size == 0:
             return
         pos = np.minimum(np.searchsorted(st.flat, self._jac_flat), st.flat.size - 1)
         if st.shape != (1 + self._m_nl, self._n) or not np.array_equal(st.flat[pos], self._jac_flat):
