@@ -8,8 +8,11 @@ which pivots away from that diagonal and fills the factors. Keeping the natural 
 the diagonal pivots is exact for such a matrix and much cheaper; measured on Delta III (5 segments, a
 9,926 x 9,926 system): factorisation 3.0 ms instead of 11.3 ms, one solve 0.18 ms instead of 0.42 ms.
 
-If a diagonal pivot is zero (an implicit component, a solver loop) or the factors do not solve the system
-to `residual_tol`, the solver falls back to OpenMDAO's own factorisation, so it is never less robust than
+Implicit components and solver loops break that structure. SuperLU still pivots off an exactly zero
+diagonal (tests/drivers/test_linear.py: a KKT-like component), but a tiny diagonal pivot can make the
+factors inaccurate: every factorisation is therefore checked (componentwise backward error of a random
+right-hand side below `residual_tol`), and if it fails, or SuperLU reports a singular matrix, the solver
+falls back to OpenMDAO's own factorisation (counted in `fallbacks`), so it is never less robust than
 `om.DirectSolver`.
 """
 import numpy as np
