@@ -2,6 +2,7 @@
 
 Run from the repository root:
     python bench/ascent.py [delta3] [seed] [--grids 5,10] [--study 5,10,20] [--compare 5,10] [--no-cli]
+                           [--ensemble 8@5]
 
 For each case:
 0. the whole `mdo-ascent run` in a fresh process, as a user types it (wall and CPU seconds; target < 10 s);
@@ -12,7 +13,9 @@ For each case:
 2. with ``--study``: the grid-refinement study, each grid warm started from the previous one: final mass,
    iterations, seconds and explicit-simulation error per grid (convergence in grid refinement);
 3. with ``--compare``: the same NLP solved with OpenMDAO's stock totals path (om.DirectSolver, dense
-   compute_totals) and with mdo_ascent's (FeedForwardDirectSolver, SparseTotals), in the same run: ratios.
+   compute_totals) and with mdo_ascent's (FeedForwardDirectSolver, SparseTotals), in the same run: ratios;
+4. with ``--ensemble N@SEG``: N solves from the automatic guess perturbed by 1e-7 (relative): the IPOPT
+   iteration count is chaotic, so a setting is judged on the ensemble's mean, never on one run.
 
 Not part of the default test run. The machine is shared: timings vary by up to 2x between runs.
 """
@@ -153,6 +156,34 @@ def cli_run(case):
     shutil.rmtree(out, ignore_errors=True)
 
 
+def ensemble(case, nseg, runs, scale=1e-7):
+    """The IPOPT iteration count is chaotic (a 1e-7 change of the guess moves it by +-30 %): compare settings
+    on ensembles. `runs` solves with the automatic guess's r and v multiplied by (1 + scale N(0, 1)), seeds
+    1..runs: mean, min and max iterations, final-mass range, failures."""
+    import numpy as np
+    m = _mission(case)
+    orig = T.automatic_guess
+    rows = []
+    try:
+        for seed in range(1, runs + 1):
+            def perturbed(*a, _seed=seed, **k):
+                g = orig(*a, **k)
+                rng = np.random.default_rng(_seed)
+                for key in ("r", "v"):
+                    g[key] = g[key] * (1.0 + scale * rng.standard_normal(g[key].shape))
+                return g
+            T.automatic_guess = perturbed
+            sol = T.solve(m, grids=[nseg], simulate=False, name=f"bench_{case}_ens")
+            rows.append((sol.nlp_iterations, sol.final_mass, sol.converged))
+    finally:
+        T.automatic_guess = orig
+    it = np.array([r[0] for r in rows])
+    mass = np.array([r[1] for r in rows])
+    print(f"{case}, {nseg} segments, {runs} runs (guess x (1 + {scale:g} N(0,1))): iterations mean {it.mean():.0f} "
+          f"median {np.median(it):.0f} min {it.min()} max {it.max()}; final mass {mass.min():.4f}-{mass.max():.4f} kg; "
+          f"not converged {sum(not r[2] for r in rows)}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("cases", nargs="*", default=["delta3", "seed"])
@@ -160,6 +191,8 @@ def main(argv=None):
     ap.add_argument("--study", default=None, help="grid-refinement study, e.g. 5,10,20")
     ap.add_argument("--compare", default=None, help="stock-vs-mdo_ascent totals path on these grids, e.g. 5,10")
     ap.add_argument("--no-cli", action="store_true", help="skip the timed `mdo-ascent run` subprocess")
+    ap.add_argument("--ensemble", default=None, metavar="N@SEG",
+                    help="N perturbed solves on SEG segments (iteration statistics), e.g. 8@5")
     args = ap.parse_args(argv)
     for case in args.cases:
         if not args.no_cli:
@@ -169,6 +202,9 @@ def main(argv=None):
             stock_vs_fast(case, n)
         if args.study:
             study(case, [int(x) for x in args.study.split(",")])
+        if args.ensemble:
+            runs, seg = (int(x) for x in args.ensemble.split("@"))
+            ensemble(case, seg, runs)
 
 
 if __name__ == "__main__":
