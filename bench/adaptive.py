@@ -59,13 +59,18 @@ def solve_level(mission, level, *, nseg, surrogate=None, guess=None, wind=None, 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--segments", type=int, default=6,
-                    help="segments per phase of levels 4-5, truth, 70 LHS and cold (0: the mission's grid, 10)")
+    ap.add_argument("--segments", type=int, default=0,
+                    help="segments per phase of level 5, truth, 70 LHS, 50 LHS and cold (0: the mission's grid, 10)")
+    ap.add_argument("--loop-segments", type=int, default=None,
+                    help="segments per phase of the ladder's EIF loop (run_ladder loop_segments; default: the "
+                         "mission's [adaptive] loop_segments, 6; 0: the level's grid)")
     ap.add_argument("--budget", type=int, default=None, help="adaptive budget (default: mission, 20)")
     ap.add_argument("--batch", type=int, default=None, help="samples per adaptive iteration (default: mission)")
     ap.add_argument("--max-iter", type=int, default=None, help="IPOPT max_iter (default: mission)")
     ap.add_argument("--ipopt", default=None, help="JSON of IPOPT options added to the mission's optimizer.options")
-    ap.add_argument("--no-cold", action="store_true", help="skip the cold level-5 solve")
+    ap.add_argument("--no-cold", action="store_true", help="skip the cold level-5 runs")
+    ap.add_argument("--no-cold-loop", action="store_true",
+                    help="skip the second cold run (level 5 alone with the ladder's coarse EIF loop)")
     ap.add_argument("--no-reuse", action="store_true",
                     help="level 5 builds and re-solves its own problem (run_ladder reuse=False)")
     ap.add_argument("--no-intermediate", action="store_true",
@@ -118,81 +123,109 @@ def main(argv=None):
 
         inter = None if args.no_intermediate else A.INTERMEDIATE_IPOPT
         early = args.early_segments or None
-        grids = A.level_grids(mission, levels, nseg, reuse=not args.no_reuse, intermediate_segments=early)
+        plan = A.ladder_plan(mission, levels, nseg, reuse=not args.no_reuse, intermediate_segments=early,
+                             loop_segments=args.loop_segments)
+        grids = [p.grid if p.grid == p.final_grid else f"{p.grid}->{p.final_grid}" for p in plan]
         print(f"== ladder, levels 1-5 (segments {grids}, reuse {not args.no_reuse}, intermediate levels' "
               f"IPOPT options {inter})", flush=True)
         t_ladder = time.perf_counter()
         ladder = A.run_ladder(mission, num_segments=nseg, surrogate=copy.deepcopy(surr50), source=source,
                               wind=wind, progress=say, name="bench_ladder", reuse=not args.no_reuse,
                               intermediate_options=inter, intermediate_segments=early,
-                              level_mu_init=None if args.warm_mu else A.LEVEL_MU_INIT)
+                              level_mu_init=None if args.warm_mu else A.LEVEL_MU_INIT,
+                              loop_segments=args.loop_segments)
         t_ladder = time.perf_counter() - t_ladder
         recs = ladder.solution.extra["levels"]
         lv4 = ladder.levels[-2].solution
-        m_eif, m_50 = ladder.solution.final_mass, lv4.final_mass
+        m_eif = ladder.solution.final_mass
         n_eval = sum(len(h["new_samples"]) for h in ladder.solution.extra["eif_history"])
+        start = f"warm from ladder level 4 ({plan[-2].grid} segments)"
 
-        print("== truth: level-5 physics, exact aero (eqs. 13-14), warm from level 4", flush=True)
+        print(f"== truth: level-5 physics, exact aero (eqs. 13-14), {start}", flush=True)
         truth, t_truth = solve_level(mission, truth_level, nseg=nseg, guess=lv4, wind=wind, name="bench_truth")
         say(f"truth: {'converged' if truth.converged else 'NOT converged'}, {truth.nlp_iterations} it, "
             f"{t_truth:.1f} s, {truth.final_mass:.3f} kg")
 
-        print("== 70 LHS: level-5 physics on a 70-sample LHS surface, warm from level 4", flush=True)
+        print(f"== 70 LHS: level-5 physics on a 70-sample LHS surface, {start}", flush=True)
         surr70 = A.initial_surrogate(mission, A.aero_source(mission),
                                      n=mission.surrogates.aero.initial_samples + mission.adaptive.budget)
         s70, t70 = solve_level(mission, phys5, nseg=nseg, surrogate=surr70, guess=lv4, wind=wind,
                                name="bench_lhs70")
         say(f"70 LHS: {'converged' if s70.converged else 'NOT converged'}, {s70.nlp_iterations} it, "
             f"{t70:.1f} s, {s70.final_mass:.3f} kg")
+        if plan[-2].grid == nseg and plan[-2].intermediate is False:
+            s50, label50 = lv4, f"{surr50.n_samples} LHS (ladder level 4)"
+        else:                               # level 4 was a continuation step on the loop grid
+            print(f"== 50 LHS: level-5 physics on the initial surface, {start}", flush=True)
+            s50, t50 = solve_level(mission, phys5, nseg=nseg, surrogate=surr50, guess=lv4, wind=wind,
+                                   name="bench_lhs50")
+            label50 = f"{surr50.n_samples} LHS (initial surface)"
+            say(f"50 LHS: {'converged' if s50.converged else 'NOT converged'}, {s50.nlp_iterations} it, "
+                f"{t50:.1f} s, {s50.final_mass:.3f} kg")
 
-        cold = None
+        colds = []
         if not args.no_cold:
-            print("== cold: level-5 physics + EIF from the automatic guess", flush=True)
-            t_cold = time.perf_counter()
-            cold = A.run_ladder(mission, levels=[len(levels)], num_segments=nseg, surrogate=copy.deepcopy(surr50),
-                                source=A.aero_source(mission), wind=wind, progress=say, name="bench_cold")
-            t_cold = time.perf_counter() - t_cold
+            runs = [("cold level 5, all on its grid", 0)]
+            if not args.no_cold_loop and plan[-1].coarse_loop:
+                runs.append((f"cold level 5, EIF loop on {plan[-1].grid} seg", args.loop_segments))
+            for label, loop in runs:
+                print(f"== {label}: level-5 physics + EIF from the automatic guess", flush=True)
+                t_cold = time.perf_counter()
+                cold = A.run_ladder(mission, levels=[len(levels)], num_segments=nseg, surrogate=copy.deepcopy(surr50),
+                                    source=A.aero_source(mission), wind=wind, progress=say, name="bench_cold",
+                                    loop_segments=loop)
+                colds.append((label, cold, time.perf_counter() - t_cold))
 
     m_true = truth.final_mass
     n0 = surr50.n_samples
     rows = [(f"{n0} LHS + {n_eval} EIF (ladder level 5)", m_eif, ladder.solution.converged),
             (f"{surr70.n_samples} LHS", s70.final_mass, s70.converged),
-            (f"{n0} LHS (ladder level 4)", m_50, lv4.converged)]
+            (label50, s50.final_mass, s50.converged)]
+    rows += [(f"{n0} LHS + EIF ({label})", c.solution.final_mass, c.solution.converged) for label, c, _ in colds]
     print()
     print(f"Final mass vs the exact-aero optimum ({m_true:.3f} kg, {'converged' if truth.converged else 'NOT converged'})"
           f", level-5 physics, {nseg} segments per phase")
-    print(f"| {'aero surfaces':34s} | {'final mass kg':>13s} | {'error kg':>9s} | conv |")
-    print(f"|{'-' * 36}|{'-' * 15}|{'-' * 11}|------|")
+    print(f"| {'aero surfaces':48s} | {'final mass kg':>13s} | {'error kg':>9s} | conv |")
+    print(f"|{'-' * 50}|{'-' * 15}|{'-' * 11}|------|")
     for label, m, ok in rows:
-        print(f"| {label:34s} | {m:13.3f} | {m - m_true:+9.3f} | {'yes' if ok else 'NO':4s} |")
+        print(f"| {label:48s} | {m:13.3f} | {m - m_true:+9.3f} | {'yes' if ok else 'NO':4s} |")
     e_eif, e_70 = abs(m_eif - m_true), abs(s70.final_mass - m_true)
     ratio = e_eif / e_70 if e_70 > 0 else float("inf")
     print(f"EIF error / 70-LHS error = {ratio:.3f} (target <= 1/3: {'met' if ratio <= 1 / 3 else 'NOT met'})")
     out["mass"] = {"truth": m_true, "truth_converged": truth.converged, "eif": m_eif, "lhs70": s70.final_mass,
-                   "lhs50": m_50, "error_ratio_eif_over_lhs70": ratio, "eif_samples": n_eval}
+                   "lhs50": s50.final_mass, "error_ratio_eif_over_lhs70": ratio, "eif_samples": n_eval,
+                   "cold": {label: c.solution.final_mass for label, c, _ in colds}}
 
     print()
     print("Ladder vs cold level 5")
-    print(f"| {'run':34s} | {'seg':>3s} | {'wall s':>8s} | {'NLP it':>7s} | {'final mass kg':>13s} | conv |")
-    print(f"|{'-' * 36}|-----|{'-' * 10}|{'-' * 9}|{'-' * 15}|------|")
+    print(f"| {'run':38s} | {'seg':>6s} | {'wall s':>8s} | {'NLP it':>7s} | {'final mass kg':>13s} | conv |")
+    print(f"|{'-' * 40}|--------|{'-' * 10}|{'-' * 9}|{'-' * 15}|------|")
     lad_it = sum(r["nlp_iterations"] for r in recs)
+
+    def seg_text(r):
+        return f"{r['loop_segments']}->{r['num_segments']}" if r.get("loop_segments") else str(r["num_segments"])
+
     for r in recs:
-        print(f"|   {r['name'][:32]:32s} | {r.get('num_segments', nseg):3d} | {r['wall_time_s']:8.1f} | "
+        print(f"|   {r['name'][:36]:36s} | {seg_text(r):>6s} | {r['wall_time_s']:8.1f} | "
               f"{r['nlp_iterations']:7d} | {r['final_mass_kg']:13.3f} | {'yes' if r['converged'] else 'NO':4s} |")
-    print(f"| {'ladder, levels 1-5':34s} |     | {ladder.wall_time_s:8.1f} | {lad_it:7d} | "
+    print(f"| {'ladder, levels 1-5':38s} |        | {ladder.wall_time_s:8.1f} | {lad_it:7d} | "
           f"{ladder.solution.final_mass:13.3f} | {'yes' if ladder.solution.converged else 'NO':4s} |")
     out["ladder"] = {"wall_time_s": ladder.wall_time_s, "call_wall_time_s": t_ladder, "nlp_iterations": lad_it,
                      "levels": recs, "converged": ladder.solution.converged, "grids": grids}
-    if cold is not None:
+    out["cold"] = []
+    for label, cold, t_cold in colds:
         (c,) = cold.solution.extra["levels"]
-        print(f"| {'cold level 5 (automatic guess)':34s} | {nseg:3d} | {cold.wall_time_s:8.1f} | "
+        print(f"| {label:38s} | {seg_text(c):>6s} | {cold.wall_time_s:8.1f} | "
               f"{c['nlp_iterations']:7d} | {c['final_mass_kg']:13.3f} | {'yes' if c['converged'] else 'NO':4s} |")
+        out["cold"].append({"run": label, "wall_time_s": cold.wall_time_s, "call_wall_time_s": t_cold,
+                            "nlp_iterations": c["nlp_iterations"], "converged": c["converged"],
+                            "final_mass_kg": c["final_mass_kg"]})
+    for label, cold, t_cold in colds:
+        (c,) = cold.solution.extra["levels"]
         ratio_w = ladder.wall_time_s / cold.wall_time_s
-        print(f"ladder / cold wall time = {ratio_w:.2f} (run_ladder calls: {t_ladder:.1f} s / {t_cold:.1f} s), "
-              f"NLP iterations = {lad_it / max(c['nlp_iterations'], 1):.2f} "
-              f"(target: wall time <= 1: {'met' if ratio_w <= 1 else 'NOT met'})")
-        out["cold"] = {"wall_time_s": cold.wall_time_s, "call_wall_time_s": t_cold, "nlp_iterations": c["nlp_iterations"],
-                       "converged": c["converged"], "final_mass_kg": c["final_mass_kg"]}
+        print(f"ladder / {label}: wall time {ratio_w:.2f} (run_ladder calls: {t_ladder:.1f} s / {t_cold:.1f} s), "
+              f"NLP iterations {lad_it / max(c['nlp_iterations'], 1):.2f}"
+              + (f" (target: wall time <= 1: {'met' if ratio_w <= 1 else 'NOT met'})" if label == runs[0][0] else ""))
     print(f"(surface fits outside these times: aero {t_surr:.1f} s, wind {t_wind:.1f} s; the ladder's time "
           "includes neither, the cold run neither; both include every build)")
     out["eif_history"] = ladder.solution.extra["eif_history"]

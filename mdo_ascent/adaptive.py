@@ -358,6 +358,7 @@ class EIFIteration:
     rejected: int
     quality: dict
     stop: str = ""                      # why the loop stopped after this iteration ("" if it did not)
+    num_segments: int = 0               # segments per phase of the optimum (0: not recorded)
     path: EIFPath = field(default=None, repr=False)
     solution: object = field(default=None, repr=False)
 
@@ -366,7 +367,8 @@ class EIFIteration:
         return {"iteration": self.iteration, "n_samples": self.n_samples, "final_mass_kg": self.final_mass_kg,
                 "converged": self.converged, "nlp_iterations": self.nlp_iterations,
                 "wall_time_s": self.wall_time_s, "eif_max": self.eif_max, "new_samples": self.new_samples,
-                "rejected_candidates": self.rejected, "quality": self.quality, "stop": self.stop}
+                "rejected_candidates": self.rejected, "quality": self.quality, "stop": self.stop,
+                "num_segments": self.num_segments}
 
 
 #: Whether EIF re-solves start IPOPT from the previous optimum's multipliers (IpoptDriver
@@ -477,6 +479,7 @@ class LevelResult:
     nlp_iterations_total: int = 0
     wall_time_s: float = 0.0
     num_segments: int = 0               # segments per phase of the level's grid
+    loop_segments: int = 0              # of its EIF loop, when coarser (`LevelPlan.coarse_loop`); else 0
 
     def record(self):
         sol = self.solution
@@ -489,6 +492,8 @@ class LevelResult:
                "q_alpha": lv.q_alpha, "stability_requested": self.stability_requested,
                "stability_applied": self.stability_applied, "adaptive": lv.adaptive,
                "final_time_s": sol.final_time, "message": sol.message}
+        if self.loop_segments:
+            out["loop_segments"] = self.loop_segments
         if self.stability_requested and not self.stability_applied:
             out["note"] = "stability constraint W <= 1 requested but not in the trajectory yet; q*alpha only"
         return out
@@ -592,47 +597,80 @@ INTERMEDIATE_SEGMENTS = 3
 LEVEL_MU_INIT = 0.1
 
 
-def _continues(chosen, k, num_segments, mission):
-    """Whether chosen level k + 1 continues on level k's problem (adaptive, `same_nlp`, same grid)."""
-    if k + 1 >= len(chosen):
-        return False
-    nxt = chosen[k + 1]
-    return bool(nxt.adaptive and same_nlp(chosen[k], nxt)
-                and _level_segments(num_segments, k + 1, nxt, mission)
-                == _level_segments(num_segments, k, chosen[k], mission))
+@dataclass
+class LevelPlan:
+    """How `run_ladder` solves one chosen level (`ladder_plan`)."""
+    grid: int                   # segments per phase of the problem the level builds (or continues on)
+    final_grid: int             # the level's own grid; > grid: after its EIF loop, one solve on this grid
+    intermediate: bool          # the solves on ``grid`` only start another solve: ``intermediate_options``
+    final_intermediate: bool    # the final solve (final_grid > grid) only starts the next level
+    continued: bool             # the next (adaptive, `same_nlp`) level runs its EIF loop on this problem
+
+    @property
+    def coarse_loop(self):
+        return self.final_grid > self.grid
 
 
-def _intermediate(chosen, k, num_segments, mission, reuse=True):
-    """Whether level k's optimum only starts a different NLP (the next level), i.e. gets
-    ``intermediate_options`` in `run_ladder`: not the last level, and not continued by the next one."""
-    return k + 1 < len(chosen) and not (reuse and _continues(chosen, k, num_segments, mission))
+def _check_segments(name, value):
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be a non-negative int (0: off), got {value!r}")
+    return int(value)
 
 
-def level_grids(mission, chosen, num_segments=None, *, reuse=True, intermediate_segments=None):
-    """Segments per phase of each chosen level in `run_ladder`: `_level_segments`, except that with
-    ``intermediate_segments`` (an int) and ``num_segments`` not a per-level sequence, every intermediate
-    level (`_intermediate`: its optimum only starts the next, different NLP) that does not continue on the
-    previous level's problem gets min(intermediate_segments, its grid). An explicit per-level sequence is
-    taken as given."""
-    grids = [_level_segments(num_segments, k, lv, mission) for k, lv in enumerate(chosen)]
+def ladder_plan(mission, chosen, num_segments=None, *, reuse=True, intermediate_segments=None, loop_segments=None):
+    """The grid and IPOPT options of each chosen level in `run_ladder` (a `LevelPlan` per level).
+
+    Every level's own grid is `_level_segments`. Then, unless ``num_segments`` is a per-level sequence
+    (taken as given):
+
+    * an adaptive level runs its EIF loop on min(loop_segments, own grid) segments per phase
+      (``loop_segments`` None: the mission's ``[adaptive] loop_segments``; 0: its own grid). On a coarser
+      grid than its own (a *coarse loop*) the loop's solves only place the samples: they get the
+      intermediate options, and one final solve on the level's own grid, warm started from the loop's
+      last optimum with the final surfaces, gives the level's answer;
+    * a level whose NLP the next, adaptive level shares (`same_nlp`, same own grid; ``reuse``) is
+      *continued*: it is solved on the next level's loop grid and the EIF loop starts on its problem and
+      optimum. It is intermediate when that loop is coarse;
+    * every other level but the last only starts the next, different NLP: intermediate, and (if not
+      adaptive) on min(intermediate_segments, its grid).
+    """
+    n_inter = _check_segments("intermediate_segments", intermediate_segments)
+    lp = _check_segments("loop_segments", mission.adaptive.loop_segments if loop_segments is None else loop_segments)
+    n = len(chosen)
+    own = [_level_segments(num_segments, k, lv, mission) for k, lv in enumerate(chosen)]
     explicit = num_segments is not None and not isinstance(num_segments, (int, np.integer))
-    if not intermediate_segments or explicit:
-        return grids
-    n = int(intermediate_segments)
-    if n < 1:
-        raise ValueError(f"intermediate_segments must be a positive int, got {intermediate_segments!r}")
-    out = list(grids)
-    for k in range(len(chosen)):
-        continued = reuse and k > 0 and _continues(chosen, k - 1, num_segments, mission)
-        if _intermediate(chosen, k, num_segments, mission, reuse) and not continued:
-            out[k] = min(n, grids[k])
-    return out
+    loop = [min(lp, own[k]) if lv.adaptive and lp and not explicit else own[k] for k, lv in enumerate(chosen)]
+    cont = [bool(reuse and k + 1 < n and chosen[k + 1].adaptive and same_nlp(lv, chosen[k + 1])
+                 and own[k] == own[k + 1]) for k, lv in enumerate(chosen)]
+    plans = []
+    for k, lv in enumerate(chosen):
+        last = k + 1 == n
+        if cont[k]:                 # solved on the next level's loop grid; its final solve is the next one's
+            grid = final = loop[k + 1]
+            inter = loop[k + 1] < own[k + 1]
+        else:
+            grid, final = loop[k], own[k]
+            inter = (lv.adaptive and loop[k] < own[k]) or not last
+            if not last and not lv.adaptive and n_inter and not explicit and not (k > 0 and cont[k - 1]):
+                grid = final = min(n_inter, grid)
+        plans.append(LevelPlan(grid, final, bool(inter), not last, cont[k]))
+    return plans
+
+
+def level_grids(mission, chosen, num_segments=None, *, reuse=True, intermediate_segments=None, loop_segments=None):
+    """Segments per phase of the problem each chosen level builds (or continues on) in `run_ladder`
+    (`ladder_plan` ``grid``: an adaptive level with a coarse EIF loop ends with one more solve on its own
+    grid, ``final_grid``)."""
+    return [p.grid for p in ladder_plan(mission, chosen, num_segments, reuse=reuse,
+                                        intermediate_segments=intermediate_segments, loop_segments=loop_segments)]
 
 
 def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, threads=1,
                reuse=True, intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=INTERMEDIATE_SEGMENTS,
-               level_mu_init=LEVEL_MU_INIT):
+               level_mu_init=LEVEL_MU_INIT, loop_segments=None):
     """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
     level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
 
@@ -665,6 +703,13 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     `LEVEL_MU_INIT`, IPOPT's 0.1; None: trajectory.WARM_MU_INIT as for any warm start), unless the
     mission's optimizer options set one. A user ``guess`` of the first level keeps the warm value.
 
+    loop_segments: segments per phase of the adaptive levels' EIF loops (None: the mission's
+    ``[adaptive] loop_segments``; 0: the level's own grid). A loop on a coarser grid than the level's
+    (a *coarse loop*: the seed mission's 6 of 10) solves with ``intermediate_options``, the level continued
+    into it too, and ends with one solve on the level's own grid from the loop's last optimum with the
+    final surfaces (its record is the last of the level's ``eif_history``). `ladder_plan` says which
+    level gets which grid and options.
+
     Returns a `LadderResult`; its ``solution.extra`` holds ``levels`` and ``eif_history`` (JSON-ready
     records), its ``solution.figure_data`` the objects plots.py draws.
     """
@@ -673,7 +718,31 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                            wind=wind, guess=guess, progress=progress, name=name,
                            adaptive_options=adaptive_options, max_cycles=max_cycles, reuse=reuse,
                            intermediate_options=intermediate_options, intermediate_segments=intermediate_segments,
-                           level_mu_init=level_mu_init)
+                           level_mu_init=level_mu_init, loop_segments=loop_segments)
+
+
+def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, name, say, iteration):
+    """The solve after a coarse EIF loop (`LevelPlan.coarse_loop`): the level's physics and final surfaces
+    on its own grid (``plan.final_grid``), warm started from the loop's last optimum ``guess``.
+    Returns (Solution, EIFIteration of that optimum: no sample added, ``stop`` says what it was)."""
+    t0 = _time.perf_counter()
+    prob = build_level_problem(mission, num_segments=plan.final_grid, aero_factory=kriging_aero_factory(surrogate),
+                               wind=wind if level.wind else None, guess=guess, name=name)
+    if options and hasattr(prob.driver, "opt_settings"):
+        prob.driver.opt_settings.update(options)
+    say(f"final solve on {plan.final_grid} segments (the EIF loop ran on {plan.grid}), "
+        f"{surrogate.n_samples} samples")
+    ok, it, msg, secs = T.run_problem(prob)
+    sol = T.extract_solution(prob, mission, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
+    prob.cleanup()
+    say(f"final solve: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
+        f"{_optimum_text(sol)} ({_time.perf_counter() - t0:.1f} s with the build)")
+    path = path_eif_along(sol, surrogate)
+    rec = EIFIteration(iteration, surrogate.n_samples, float(sol.final_mass), bool(sol.converged), int(it),
+                       float(secs), path.max_eif(), [], 0, surrogate_quality(surrogate, path, _truth_of(source)),
+                       stop=f"final solve on the level's grid ({plan.final_grid} segments per phase)",
+                       num_segments=plan.final_grid, path=path, solution=sol)
+    return sol, rec
 
 
 def _hopeless(mission):
@@ -684,12 +753,17 @@ def _hopeless(mission):
 
 def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                 guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, reuse=True,
-                intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=None, level_mu_init=None):
+                intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=None, level_mu_init=None,
+                loop_segments=None):
     """`run_ladder` without the BLAS thread limit."""
     say = progress or (lambda msg: None)
     t_start = _time.perf_counter()
     chosen = select_levels(mission, levels)
-    grids = level_grids(mission, chosen, num_segments, reuse=reuse, intermediate_segments=intermediate_segments)
+    if loop_segments is None:
+        loop_segments = (adaptive_options or mission.adaptive).loop_segments
+    plan = ladder_plan(mission, chosen, num_segments, reuse=reuse, intermediate_segments=intermediate_segments,
+                       loop_segments=loop_segments)
+    grids = [p.grid for p in plan]
     source = source if source is not None else aero_source(mission)
     if surrogate is None and any(lv.aero == "kriging" for lv in chosen):
         t0 = _time.perf_counter()
@@ -713,7 +787,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         t0 = _time.perf_counter()
         continue_on = held is not None
         if continue_on:
-            prob, held_nseg = held[0], held[2]
+            prob = held[0]
             held = None
             prev_res = results[-1]
             sol = prev_res.solution
@@ -755,8 +829,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
             if level_mu_init is not None and k > 0 and prev is not None and hasattr(prob.driver, "opt_settings") \
                     and "mu_init" not in mission.optimizer.options:
                 prob.driver.opt_settings["mu_init"] = float(level_mu_init)
-            if intermediate_options and _intermediate(chosen, k, num_segments, mission, reuse) \
-                    and hasattr(prob.driver, "opt_settings"):
+            if intermediate_options and plan[k].intermediate and hasattr(prob.driver, "opt_settings"):
                 prob.driver.opt_settings.update(intermediate_options)
             applied = stability_applied(prob)
             gtxt = "automatic" if prev is None else f"warm: {prev_name}"
@@ -769,7 +842,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 f"final mass {sol.final_mass:.3f} kg ({msg})")
         res = LevelResult(lv, sol, surrogate.n_samples if surrogate is not None and factory else 0, gtxt,
                           bool(lv.stability and lm.constraints.stability), applied, setup_time_s=t_setup,
-                          num_segments=held_nseg if continue_on else nseg)
+                          num_segments=plan[k].final_grid)
         if initial is not None:
             res.initial_eif = path_eif_along(sol, initial)
         total_it = it
@@ -777,14 +850,23 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
             sol, hist = adaptive_sampling(prob, lm, surrogate, source, solution=sol,
                                           options=adaptive_options or mission.adaptive, progress=say,
                                           max_cycles=max_cycles)
-            res.eif_history = hist
+            for h in hist:
+                h.num_segments = nseg
             total_it += sum(h.nlp_iterations for h in hist[1:])
+            if plan[k].coarse_loop:
+                res.loop_segments = nseg
+                sol, last = _final_solve(lm, lv, surrogate, source, wind, sol, plan[k],
+                                         intermediate_options if plan[k].final_intermediate else None,
+                                         f"{base}_{k + 1}_final", say, len(hist))
+                hist.append(last)
+                total_it += last.nlp_iterations
+            res.eif_history = hist
             if continue_on and sol is hist[0].solution:     # no re-optimisation: never relabel level k-1's
                 sol = copy.copy(sol)
                 sol.extra = dict(sol.extra)
             res.solution = sol
             res.n_aero_samples = surrogate.n_samples
-        if reuse and not lv.adaptive and _continues(chosen, k, num_segments, mission) and grids[k + 1] == nseg:
+        if plan[k].continued and not lv.adaptive:
             held = (prob, lv, nseg)                  # the next level's EIF loop starts on this problem
         else:
             prob.cleanup()

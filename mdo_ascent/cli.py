@@ -132,17 +132,22 @@ def format_levels(summary):
     levels = summary.get("levels") or []
     if not levels:
         return ""
-    lines = [f"{'level':52s} {'final mass kg':>14s} {'conv':>5s} {'NLP it':>7s} {'wall s':>8s} {'aero':>5s}"]
+    lines = [f"{'level':52s} {'seg':>6s} {'final mass kg':>14s} {'conv':>5s} {'NLP it':>7s} {'wall s':>8s} "
+             f"{'aero':>5s}"]
     for lv in levels:
-        lines.append(f"{str(lv.get('name'))[:52]:52s} {_num(lv.get('final_mass_kg'), '14.3f')} "
+        seg = (f"{lv['loop_segments']}->{lv.get('num_segments')}" if lv.get("loop_segments")
+               else str(lv.get("num_segments") or "-"))
+        lines.append(f"{str(lv.get('name'))[:52]:52s} {seg:>6s} {_num(lv.get('final_mass_kg'), '14.3f')} "
                      f"{'yes' if lv.get('converged') else 'NO':>5s} {lv.get('nlp_iterations', 0):7d} "
                      f"{_num(lv.get('wall_time_s'), '8.1f')} {lv.get('n_aero_samples', 0):5d}"
                      + (f"   ({lv['note']})" if lv.get("note") else ""))
     hist = summary.get("eif_history") or []
     added = sum(len(h.get("new_samples") or []) for h in hist)
     if hist:
-        lines.append(f"EIF adaptive sampling: {added} samples in {max(len(hist) - 1, 0)} iterations; "
-                     f"stop: {hist[-1].get('stop') or '-'}")
+        cycles = sum(1 for h in hist if h.get("new_samples"))
+        stops = [h["stop"] for h in hist if h.get("stop")]
+        lines.append(f"EIF adaptive sampling: {added} samples in {cycles} iterations; "
+                     f"stop: {'; then '.join(stops) or '-'}")
     return "\n".join(lines)
 
 

@@ -218,6 +218,7 @@ class AdaptiveOptions:
     eif_tol: float = 1e-6               # stop when the path's max EIF (normalised, see adaptive.py) is below
     min_distance: float = 0.01          # reject candidates closer than this to a sample (box-scaled units)
     retune: bool = False                # re-choose the kernels by SCVR after every refit
+    loop_segments: int = 0              # segments per phase of the ladder's EIF loop (0: the level's grid)
 
 
 @dataclass
@@ -648,6 +649,7 @@ _ADAPTIVE_KEYS = (
     _f("eif_tol", "eif_tol", "an EIF tolerance", lo=0),
     _f("min_distance", "min_distance", "a distance in sample-box units", lo=0, hi=1),
     _b("retune", "retune", "true or false (re-choose the kernels after each refit)"),
+    _i("loop_segments", "loop_segments", "a number of segments per phase (0: the level's grid)", lo=0, hi=1000),
 )
 _LEVEL_KEYS = (
     _s("name", "name", "a level name (text)", required=True),

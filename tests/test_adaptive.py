@@ -280,10 +280,35 @@ def test_level_grids_and_nlp_identity(mission):
         [3, mission.grid.num_segments, 4, mission.grid.num_segments, mission.grid.num_segments]
     assert A._level_segments(7, 2, l3, mission) == 7
     # level 5 continues on level 4's problem; levels 1-3 only start the next NLP (intermediate); 4 does not
-    assert [A._continues(ch, k, None, mission) for k in range(5)] == [False, False, False, True, False]
-    assert [A._intermediate(ch, k, None, mission) for k in range(5)] == [True, True, True, False, False]
-    assert A._intermediate(ch, 3, None, mission, reuse=False)
-    assert not A._continues(ch, 3, [6, 6, 6, 6, 3], mission)     # a different grid: a new problem
+    plan = A.ladder_plan(mission, ch, 6, loop_segments=0)
+    assert [p.continued for p in plan] == [False, False, False, True, False]
+    assert [p.intermediate for p in plan] == [True, True, True, False, False]
+    assert not any(p.coarse_loop for p in plan)
+    assert A.ladder_plan(mission, ch, 6, reuse=False, loop_segments=0)[3].intermediate
+    assert not A.ladder_plan(mission, ch, [6, 6, 6, 6, 3])[3].continued     # a different grid: a new problem
+
+
+def test_coarse_eif_loop_plan(mission):
+    """loop_segments coarser than the adaptive level's grid: level 4 (continued) and the loop on the loop
+    grid with the intermediate options, then one final solve of level 5 on its own grid."""
+    ch = mission.ladder
+    assert mission.adaptive.loop_segments == 6                     # the seed file's choice
+    plan = A.ladder_plan(mission, ch, 10, intermediate_segments=3)   # loop_segments from the mission
+    assert [(p.grid, p.final_grid) for p in plan] == [(3, 3), (3, 3), (3, 3), (6, 6), (6, 10)]
+    assert [p.intermediate for p in plan] == [True] * 5
+    assert [p.coarse_loop for p in plan] == [False] * 4 + [True]
+    assert not plan[4].final_intermediate and plan[3].continued
+    assert A.level_grids(mission, ch, 10, intermediate_segments=3) == [3, 3, 3, 6, 6]
+    # the loop never runs finer than the level's grid; 0 switches it off
+    assert [p.grid for p in A.ladder_plan(mission, ch, 5, intermediate_segments=3)] == [3, 3, 3, 5, 5]
+    assert not A.ladder_plan(mission, ch, 10, intermediate_segments=3, loop_segments=0)[4].coarse_loop
+    # level 5 alone (the cold run): the loop's first solve is cold on the loop grid
+    (p5,) = A.ladder_plan(mission, ch[4:], 10)
+    assert (p5.grid, p5.final_grid, p5.intermediate, p5.continued) == (6, 10, True, False)
+    # an explicit per-level sequence is taken as given
+    assert not A.ladder_plan(mission, ch, [3, 3, 3, 10, 10])[4].coarse_loop
+    with pytest.raises(ValueError, match="loop_segments"):
+        A.ladder_plan(mission, ch, 10, loop_segments=-2)
 
 
 def test_adaptive_level_continues_on_the_previous_problem(mission):
@@ -308,6 +333,37 @@ def test_adaptive_level_continues_on_the_previous_problem(mission):
     assert rc.nlp_iterations_total == rc.eif_history[1].nlp_iterations >= 1   # only the re-optimisation
     assert rb.solution.nlp_iterations == rb.nlp_iterations_total               # level b's record untouched
     assert rc.solution is not rb.solution and s.n_samples == 21
+
+
+def test_coarse_eif_loop_ends_with_a_solve_on_the_level_grid(mission):
+    """A coarse EIF loop (loop_segments 2 < the level's 3): level b continued on 2 segments, the loop adds
+    its sample on b's problem, and one final solve on 3 segments (warm from the loop's optimum, the new
+    surfaces) gives the level's answer; records say which grid each optimum is on."""
+    m = _two_level_mission(mission, max_iter=4, nseg=3)
+    a, b = m.ladder
+    c = dataclasses.replace(b, name="c", adaptive=True)
+    m = dataclasses.replace(m, ladder=[a, b, c],
+                            adaptive=dataclasses.replace(m.adaptive, budget=1, batch=1, loop_segments=2),
+                            optimizer=dataclasses.replace(m.optimizer, options=dict(
+                                m.optimizer.options, acceptable_iter=1, acceptable_constr_viol_tol=1e10,
+                                acceptable_obj_change_tol=1e10,
+                                acceptable_compl_inf_tol=1e10)))     # "converged" after a few iterations
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    res = A.run_ladder(m, surrogate=s, name="ladder_coarse_loop", intermediate_segments=None,
+                       intermediate_options={})      # the loose options above everywhere
+    rb, rc = res.levels[1], res.levels[2]
+    assert (rb.num_segments, rc.num_segments, rc.loop_segments) == (2, 3, 2)
+    hist = rc.eif_history
+    assert [h.num_segments for h in hist] == [2, 2, 3]
+    assert hist[0].solution is rb.solution and len(hist[0].new_samples) == 1 and s.n_samples == 21
+    assert hist[1].stop == "budget spent" and hist[2].stop.startswith("final solve on the level's grid")
+    final = hist[2].solution
+    assert rc.solution is final and final.final_mass == hist[2].final_mass_kg
+    assert len(final.timeseries["time"]) > len(hist[1].solution.timeseries["time"])   # a finer grid
+    assert rc.nlp_iterations_total == hist[1].nlp_iterations + hist[2].nlp_iterations
+    rec = res.solution.extra["levels"][2]
+    assert rec["num_segments"] == 3 and rec["loop_segments"] == 2 and "loop_segments" not in res.solution.extra["levels"][1]
+    assert [h["num_segments"] for h in res.solution.extra["eif_history"]] == [2, 2, 3]
 
 
 def test_intermediate_levels_get_the_coarse_grid(mission):
