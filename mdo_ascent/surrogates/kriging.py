@@ -139,7 +139,7 @@ def loo_closed_form(model):
     return e, np.maximum(s2, 0.0)
 
 
-def _scaled_theta(model, x_keep):
+def scaled_theta(model, x_keep):
     """The full-fit theta expressed for a model standardised on x_keep (same physical length scales)."""
     scale_new = standardization(x_keep.copy(), np.zeros((x_keep.shape[0], 1)))[4]
     ratio = scale_new / model.X_scale
@@ -162,7 +162,7 @@ def loo_refit(model, hold_theta=False, n_start=None):
         kw = dict(poly=o["poly"], corr=o["corr"], theta_bounds=o["theta_bounds"], nugget=o["nugget"],
                   n_start=o["n_start"] if n_start is None else n_start, seed=0)
         if hold_theta:
-            kw.update(theta0=_scaled_theta(model, x[keep]), hyper_opt="NoOp",
+            kw.update(theta0=scaled_theta(model, x[keep]), hyper_opt="NoOp",
                       theta_bounds=[1e-300, 1e300])
         m = fit_kriging(x[keep], y[keep], **kw)
         xi = x[i:i + 1]

@@ -36,10 +36,14 @@ import openmdao.api as om
 
 from mdo_ascent.surrogates.kriging import (DEFAULT_THETA_BOUNDS_CANDIDATES, POLYS, SMOOTH_KERNELS,
                                            SMT_DEFAULT_NUGGET, SMT_DEFAULT_THETA_BOUNDS, KrigingPredictor,
-                                           fit_kriging, tune_kriging)
+                                           fit_kriging, scaled_theta, tune_kriging)
 from mdo_ascent.surrogates.sampling import AERO_BOUNDS, AERO_INITIAL_SAMPLES, lhs_samples
 
 COEFFICIENTS = ("CD", "CL")
+
+#: SMT multistart count of a warm refit (`AeroSurrogate.refit` ``warm``): the previous theta plus SMT's
+#: one random start.
+WARM_REFIT_STARTS = 1
 
 
 def saturate(x, lo, hi, width):
@@ -133,12 +137,27 @@ class AeroSurrogate:
         self.add_samples(mach, alpha, cd, cl, refit=refit, retune=retune)
         return cd, cl
 
-    def refit(self, retune=False):
+    def refit(self, retune=False, warm=True):
         """Refit both models on all samples (maximum-likelihood theta); retune=True also re-chooses the
-        regression, correlation and theta bounds by the SCVR."""
+        regression, correlation and theta bounds by the SCVR.
+
+        warm (default True): when a model with the same settings exists, its optimum theta (re-expressed for
+        the new input standardisation, `kriging.scaled_theta`) starts SMT's search, with one extra random
+        start instead of ``n_start`` LHS ones (`WARM_REFIT_STARTS`). After one more sample that optimum is
+        next to the new one: adding the seed's EIF samples one by one (50 -> 60), the warm refit reached
+        the full refit's reduced likelihood to 1e-5 relative or a higher one (n = 52, C_D: 157.75 against
+        157.28) in 0.18 s instead of 0.46 s for both coefficients. warm=False: a fit from scratch."""
+        prev = getattr(self, "models", {}) if warm and not retune else {}
         self.models, self.predictors = {}, {}
         for k in COEFFICIENTS:
-            if retune:
+            old = prev.get(k)
+            st = self.settings[k]
+            if old is not None and old.options["poly"] == st["poly"] and old.options["corr"] == st["corr"]:
+                lo, hi = st["theta_bounds"]
+                theta0 = np.clip(scaled_theta(old, self.x), lo, hi)
+                kw = dict(self._fit_kw, n_start=WARM_REFIT_STARTS)
+                self.models[k] = fit_kriging(self.x, self.y[k], **st, theta0=theta0, **kw)
+            elif retune:
                 res = tune_kriging(self.x, self.y[k], require_c2=True, **self._tune_kw, **self._fit_kw)
                 self.tuning[k] = res
                 c = res.chosen

@@ -7,6 +7,7 @@ from openmdao.utils.assert_utils import assert_check_partials
 from mdo_ascent import constants as C
 from mdo_ascent.components.aero import seed_cd, seed_cl
 from mdo_ascent.surrogates.aero_data import AnalyticAeroSource
+from mdo_ascent.surrogates.kriging import fit_kriging
 from mdo_ascent.surrogates.kriging_aero import AeroSurrogate, KrigingAeroComp, saturate
 
 OUTS = ("CD", "CL", "CD_std", "CL_std", "CL_mach", "CL_alpha")
@@ -111,6 +112,29 @@ def test_retrain_in_place_without_new_setup():
     assert np.all(p.get_val("CD_std") < 1e-3 * std0)
     assert s.box[1, 1] == pytest.approx(np.radians(30.0))  # the box grew to the new sample
     assert_check_partials(p.check_partials(method="cs", out_stream=None), atol=1e-9, rtol=1e-9)
+
+
+@pytest.mark.parametrize("corr", ["squar_exp", "matern52"])
+def test_warm_refit_starts_from_the_previous_theta(corr):
+    """After new samples the warm refit starts SMT at the previous optimum (rescaled to the new input
+    standardisation) and reaches the likelihood of a fit from scratch (n_start 3)."""
+    src = AnalyticAeroSource()
+    s = AeroSurrogate.from_source(src, n=30, tune=False, poly="constant", corr=corr, n_start=3)
+    prev = {k: np.asarray(s.models[k].optimal_theta).copy() for k in ("CD", "CL")}
+    x_prev = s.x.copy()
+    s.sample(src, np.array([6.0, 0.05]), np.radians([4.0, 60.0]))      # two far outside the box
+    for k in ("CD", "CL"):
+        warm = s.models[k]
+        cold = fit_kriging(s.x, s.y[k], poly="constant", corr=corr, n_start=3)
+        # the start: the previous physical length scales in the new standardisation
+        power = 2.0 if corr == "squar_exp" else 1.0
+        ratio = np.std(s.x, axis=0, ddof=1) / np.std(x_prev, axis=0, ddof=1)
+        assert_allclose(warm.options["theta0"], np.clip(prev[k] * ratio**power, *warm.options["theta_bounds"]),
+                        rtol=1e-10)
+        assert warm.options["n_start"] == 1
+        assert float(warm.optimal_rlf_value) >= float(cold.optimal_rlf_value) - 1e-4 * abs(float(cold.optimal_rlf_value))
+    s.refit(warm=False)                                  # from scratch: SMT's default start, n_start 3
+    assert s.models["CD"].options["n_start"] == 3
 
 
 def test_bad_options():
