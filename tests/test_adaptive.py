@@ -254,6 +254,27 @@ def test_ladder_two_levels_converges_and_beats_cold(mission):
     assert b["final_mass_kg"] == pytest.approx(c["final_mass_kg"], rel=1e-3)
 
 
+@pytest.mark.slow
+def test_ladder_converges_where_cold_does_not_with_a_tight_q_alpha(mission):
+    """Seed case with q*alpha <= 20 kPa*deg (instead of 150), level 4 on the mission's 10 segments: levels
+    1-4 of the ladder converge, level 4 cold from the automatic guess takes more iterations (measured: the
+    ladder 266 iterations, cold not converged in 500; bench/ladder_variants.py)."""
+    m = copy.deepcopy(mission)
+    m.constraints.max_q_alpha = mission.constraints.max_q_alpha * 20.0 / 150.0
+    with A.blas_threads(1):
+        s = A.initial_surrogate(m)
+        wind = A.wind_model(m)
+        lad = A.run_ladder(m, levels=[1, 2, 3, 4], surrogate=copy.deepcopy(s), wind=wind, name="ladder_qa20")
+        cold = A.run_ladder(m, levels=[4], surrogate=copy.deepcopy(s), wind=wind, name="ladder_qa20_cold")
+    recs = lad.solution.extra["levels"]
+    assert [r["num_segments"] for r in recs] == [3, 3, 3, 10]
+    assert lad.solution.converged, recs[-1]["message"]
+    q_alpha = lad.solution.timeseries["q"] * np.abs(lad.solution.timeseries["alpha"])
+    assert q_alpha.max() <= m.constraints.max_q_alpha * (1 + 1e-3)       # the tight limit holds
+    (c,) = cold.solution.extra["levels"]
+    assert sum(r["nlp_iterations"] for r in recs) < c["nlp_iterations"]
+
+
 def test_cli_levels_option_and_table():
     from mdo_ascent import cli
     assert cli.parse_levels("all") is None and cli.parse_levels("none") == []
