@@ -94,12 +94,16 @@ def format_summary(summary, out_dir):
     s = summary.get("simulate_terminal_error") or {}
     if "crossrange_deg" in summary:                 # a reentry run (mdo_ascent.reentry)
         return _format_reentry_summary(summary, out_dir)
+    levels = summary.get("levels") or []
+    iterations = f"{summary.get('nlp_iterations')} NLP iterations"
+    if len(levels) > 1:                 # a ladder: the last level's count, the ladder's, the ladder's wall time
+        iterations += f" in the last level, {sum(lv.get('nlp_iterations', 0) for lv in levels)} in the ladder"
     lines = [
         f"mission      {summary['mission']}: {'converged' if summary['converged'] else 'NOT converged'}"
         + (f" ({summary['message']})" if summary.get("message") else ""),
         f"final mass   {_num(summary.get('final_mass_kg'), '.1f')} kg",
         f"final time   {_num(summary.get('final_time_s'), '.2f')} s"
-        f"   ({summary.get('nlp_iterations')} NLP iterations, {_num(summary.get('wall_time_s'), '.1f')} s wall)",
+        f"   ({iterations}, {_num(summary.get('wall_time_s'), '.1f')} s wall)",
         f"orbit        h {_num(t.get('altitude_km'), '.2f')} km, a {_num(t.get('a_km'), '.2f')} km,"
         f" e {_num(t.get('e'), '.5f')}, i {_num(t.get('i_deg'), '.3f')} deg,"
         f" RAAN {_num(t.get('raan_deg'), '.3f')} deg, argp {_num(t.get('argp_deg'), '.3f')} deg",

@@ -290,6 +290,14 @@ def test_cli_levels_option_and_table():
     assert "8751.400" in text and "NO" in text and "stability not applied" in text
     assert "2 samples in 1 iterations; stop: budget spent" in text
     assert cli.format_levels({}) == ""
+    summary = {"mission": "m", "converged": True, "final_mass_kg": 9819.4, "final_time_s": 454.9,
+               "nlp_iterations": 303, "wall_time_s": 43.3, "terminal": {},
+               "levels": [{"nlp_iterations": 100, "num_segments": 3}, {"nlp_iterations": 303, "num_segments": 10,
+                                                                       "loop_segments": 6}]}
+    text = cli.format_summary(summary, "out")
+    assert "303 NLP iterations in the last level, 403 in the ladder, 43.3 s wall" in text
+    assert "6->10" in cli.format_levels(summary)
+    assert "(303 NLP iterations, 43.3 s wall)" in cli.format_summary(dict(summary, levels=[]), "out")
 
 
 def test_level_grids_and_nlp_identity(mission):
