@@ -48,6 +48,7 @@ import numpy as np
 from . import constants as C
 from . import trajectory as T
 from .eif import path_eif
+from .checkpoint import LadderCheckpoint
 from .mission import AdaptiveOptions
 from .surrogates import (AeroSurrogate, AnalyticAeroSource, KrigingAeroComp, KrigingWindProfile,
                          TableAeroSource, loo_scvr)
@@ -380,7 +381,7 @@ WARM_MULTIPLIERS = False
 
 
 def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, options=None, progress=None,
-                      max_cycles=None):
+                      max_cycles=None, on_cycle=None):
     """The EIF outer loop on an already set-up (and, if ``solution`` is given, already solved) problem.
 
     Each cycle: EIF along the current optimum -> ``select_samples`` -> evaluate ``source`` there ->
@@ -389,7 +390,9 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
     combined EIF is below ``options.eif_tol``, no admissible candidate is left, or after ``max_cycles``.
 
     Returns (final Solution, [EIFIteration]); the last iteration evaluates the EIF of the final optimum
-    and adds no sample (its ``stop`` says why the loop ended).
+    and adds no sample (its ``stop`` says why the loop ended). ``on_cycle(history)``, if given, is called
+    with the list of EIFIteration so far as soon as each batch of samples is in the surrogate (before the
+    re-optimisation) and at the stop: the ladder's checkpoint.
 
     A reentry mission (``type = "reentry"``, a `reentry.build_problem` problem with a Kriging
     ``aero_factory``) is run and extracted by `reentry` instead of `trajectory`; without ``options`` it
@@ -434,12 +437,16 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
             rec.stop = "max_cycles reached"
         if rec.stop:
             say(f"adaptive: stop ({rec.stop}) with {surrogate.n_samples} samples")
+            if on_cycle is not None:
+                on_cycle(history)
             break
         pts, idx, rej = select_samples(path, surrogate, min(int(opt.batch), remaining), float(opt.min_distance))
         rec.rejected = rej
         if pts.shape[0] == 0:
             rec.stop = "no admissible candidate (all maxima too close to samples)"
             say(f"adaptive: stop ({rec.stop})")
+            if on_cycle is not None:
+                on_cycle(history)
             break
         cd, cl = surrogate.sample(source, pts[:, 0], pts[:, 1], retune=bool(opt.retune))
         added += pts.shape[0]
@@ -449,6 +456,8 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
                                     "phase": str(path.dense_phase[i]),
                                     "eif_CD": float(path.dense_eif["CD"][i]),
                                     "eif_CL": float(path.dense_eif["CL"][i])})
+        if on_cycle is not None:
+            on_cycle(history)           # the new (expensive) samples are on disk before the re-solve
         say(f"adaptive {cycle + 1}: +{pts.shape[0]} sample(s) at " + ", ".join(
             f"(M {p[0]:.3f}, alpha {p[1] / C.DEG:.2f} deg)" for p in pts)
             + f", max EIF CD {emax['CD']:.3g}, CL {emax['CL']:.3g}; re-optimising")
@@ -670,7 +679,7 @@ def level_grids(mission, chosen, num_segments=None, *, reuse=True, intermediate_
 def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, threads=1,
                reuse=True, intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=INTERMEDIATE_SEGMENTS,
-               level_mu_init=LEVEL_MU_INIT, loop_segments=None):
+               level_mu_init=LEVEL_MU_INIT, loop_segments=None, checkpoint=None):
     """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
     level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
 
@@ -710,6 +719,11 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     final surfaces (its record is the last of the level's ``eif_history``). `ladder_plan` says which
     level gets which grid and options.
 
+    checkpoint: a directory (created if needed) where `checkpoint.LadderCheckpoint` keeps
+    ``ladder_progress.json`` (status, the finished levels' records, the EIF history so far) and
+    ``aero_samples.csv`` (every aero sample, written as soon as it is taken) up to date; on an exception
+    the status says "failed: ..." before the exception propagates. None: nothing written.
+
     Returns a `LadderResult`; its ``solution.extra`` holds ``levels`` and ``eif_history`` (JSON-ready
     records), its ``solution.figure_data`` the objects plots.py draws.
     """
@@ -718,7 +732,7 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                            wind=wind, guess=guess, progress=progress, name=name,
                            adaptive_options=adaptive_options, max_cycles=max_cycles, reuse=reuse,
                            intermediate_options=intermediate_options, intermediate_segments=intermediate_segments,
-                           level_mu_init=level_mu_init, loop_segments=loop_segments)
+                           level_mu_init=level_mu_init, loop_segments=loop_segments, checkpoint=checkpoint)
 
 
 def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, name, say, iteration):
@@ -754,7 +768,7 @@ def _hopeless(mission):
 def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                 guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, reuse=True,
                 intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=None, level_mu_init=None,
-                loop_segments=None):
+                loop_segments=None, checkpoint=None):
     """`run_ladder` without the BLAS thread limit."""
     say = progress or (lambda msg: None)
     t_start = _time.perf_counter()
@@ -780,107 +794,126 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     prev, prev_name = guess, "given" if guess is not None else None
     base = name or f"ladder_{T._phase_id(mission.name).lower()}_{int(_time.time() * 1e3) % 100000}"
     held = None                 # (problem, level, segments) of the previous level, kept for reuse
-    for k, lv in enumerate(chosen):
-        lm = level_mission(mission, lv)
-        nseg = grids[k]
-        factory = kriging_aero_factory(surrogate) if lv.aero == "kriging" else None
-        t0 = _time.perf_counter()
-        continue_on = held is not None
-        if continue_on:
-            prob = held[0]
-            held = None
-            prev_res = results[-1]
-            sol = prev_res.solution
-            it = 0
-            applied = prev_res.stability_applied
-            t_setup = 0.0
-            if sol.converged:
-                gtxt = f"optimum of: {prev_res.level.name} (same NLP, not re-solved)"
-                say(f"level {k + 1}/{len(chosen)} '{lv.name}': same NLP as '{prev_res.level.name}', "
-                    f"EIF loop from its optimum ({sol.final_mass:.3f} kg)")
+    ckpt = LadderCheckpoint(checkpoint) if checkpoint is not None else None
+    live = {"hist": []}              # EIF iterations of the running level, for the checkpoint
+
+    def save(status="running"):
+        if ckpt is not None:
+            ckpt.write(results, live["hist"], surrogate=surrogate,
+                       n_initial=initial.n_samples if initial is not None else 0, status=status)
+
+    def on_cycle(hist):
+        live["hist"] = hist
+        save()
+
+    try:
+        for k, lv in enumerate(chosen):
+            lm = level_mission(mission, lv)
+            nseg = grids[k]
+            factory = kriging_aero_factory(surrogate) if lv.aero == "kriging" else None
+            t0 = _time.perf_counter()
+            continue_on = held is not None
+            if continue_on:
+                prob = held[0]
+                held = None
+                prev_res = results[-1]
+                sol = prev_res.solution
+                it = 0
+                applied = prev_res.stability_applied
+                t_setup = 0.0
+                if sol.converged:
+                    gtxt = f"optimum of: {prev_res.level.name} (same NLP, not re-solved)"
+                    say(f"level {k + 1}/{len(chosen)} '{lv.name}': same NLP as '{prev_res.level.name}', "
+                        f"EIF loop from its optimum ({sol.final_mass:.3f} kg)")
+                else:
+                    # the same NLP from the same guess would fail the same way: go on from the last iterate
+                    gtxt = f"last iterate of: {prev_res.level.name} (same NLP, not converged: re-solved from there)"
+                    say(f"level {k + 1}/{len(chosen)} '{lv.name}': same NLP as '{prev_res.level.name}' (not "
+                        f"converged): re-solving from its last iterate")
+                    prob.driver.options["invalid_desvar_behavior"] = "ignore"
+                    if hasattr(prob.driver, "opt_settings") and "mu_init" not in mission.optimizer.options:
+                        prob.driver.opt_settings["mu_init"] = T.WARM_MU_INIT      # a guess of this very NLP
+                    ok, it, msg, secs = T.run_problem(prob)
+                    sol = T.extract_solution(prob, lm, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
+                    say(f"level {k + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
+                        f"final mass {sol.final_mass:.3f} kg ({msg})")
+            elif k == 0 and _hopeless(lm):
+                # not even an ideal burn of all the propellant reaches orbit: trajectory.solve reports it
+                # without optimising, and no level above can do better
+                sol = T.solve(lm, grids=[nseg or lm.grid.num_segments], simulate=False, name=f"{base}_{k + 1}",
+                              aero_factory=factory, wind=wind if lv.wind else None)
+                say(f"level {k + 1}: {sol.message}")
+                res = LevelResult(lv, sol, 0, "automatic", bool(lv.stability and lm.constraints.stability), False,
+                                  setup_time_s=0.0, num_segments=nseg)
+                res.nlp_iterations_total = 0
+                res.wall_time_s = _time.perf_counter() - t0
+                results.append(res)
+                break
             else:
-                # the same NLP from the same guess would fail the same way: go on from the last iterate
-                gtxt = f"last iterate of: {prev_res.level.name} (same NLP, not converged: re-solved from there)"
-                say(f"level {k + 1}/{len(chosen)} '{lv.name}': same NLP as '{prev_res.level.name}' (not "
-                    f"converged): re-solving from its last iterate")
-                prob.driver.options["invalid_desvar_behavior"] = "ignore"
-                if hasattr(prob.driver, "opt_settings") and "mu_init" not in mission.optimizer.options:
-                    prob.driver.opt_settings["mu_init"] = T.WARM_MU_INIT      # a guess of this very NLP
+                prob = build_level_problem(lm, num_segments=nseg, aero_factory=factory,
+                                           wind=wind if lv.wind else None, guess=prev, name=f"{base}_{k + 1}")
+                t_setup = _time.perf_counter() - t0
+                if level_mu_init is not None and k > 0 and prev is not None and hasattr(prob.driver, "opt_settings") \
+                        and "mu_init" not in mission.optimizer.options:
+                    prob.driver.opt_settings["mu_init"] = float(level_mu_init)
+                if intermediate_options and plan[k].intermediate and hasattr(prob.driver, "opt_settings"):
+                    prob.driver.opt_settings.update(intermediate_options)
+                applied = stability_applied(prob)
+                gtxt = "automatic" if prev is None else f"warm: {prev_name}"
+                say(f"level {k + 1}/{len(chosen)} '{lv.name}': {nseg} segments, {gtxt} guess"
+                    + (" (stability W <= 1 requested, not in the trajectory yet: q*alpha only)"
+                       if lv.stability and lm.constraints.stability and not applied else ""))
                 ok, it, msg, secs = T.run_problem(prob)
                 sol = T.extract_solution(prob, lm, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
                 say(f"level {k + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
                     f"final mass {sol.final_mass:.3f} kg ({msg})")
-        elif k == 0 and _hopeless(lm):
-            # not even an ideal burn of all the propellant reaches orbit: trajectory.solve reports it
-            # without optimising, and no level above can do better
-            sol = T.solve(lm, grids=[nseg or lm.grid.num_segments], simulate=False, name=f"{base}_{k + 1}",
-                          aero_factory=factory, wind=wind if lv.wind else None)
-            say(f"level {k + 1}: {sol.message}")
-            res = LevelResult(lv, sol, 0, "automatic", bool(lv.stability and lm.constraints.stability), False,
-                              setup_time_s=0.0, num_segments=nseg)
-            res.nlp_iterations_total = 0
+            res = LevelResult(lv, sol, surrogate.n_samples if surrogate is not None and factory else 0, gtxt,
+                              bool(lv.stability and lm.constraints.stability), applied, setup_time_s=t_setup,
+                              num_segments=plan[k].final_grid)
+            if initial is not None:
+                res.initial_eif = path_eif_along(sol, initial)
+            total_it = it
+            if lv.adaptive:
+                sol, hist = adaptive_sampling(prob, lm, surrogate, source, solution=sol,
+                                              options=adaptive_options or mission.adaptive, progress=say,
+                                              max_cycles=max_cycles, on_cycle=on_cycle)
+                for h in hist:
+                    h.num_segments = nseg
+                total_it += sum(h.nlp_iterations for h in hist[1:])
+                if plan[k].coarse_loop:
+                    res.loop_segments = nseg
+                    sol, last = _final_solve(lm, lv, surrogate, source, wind, sol, plan[k],
+                                             intermediate_options if plan[k].final_intermediate else None,
+                                             f"{base}_{k + 1}_final", say, len(hist))
+                    hist.append(last)
+                    total_it += last.nlp_iterations
+                res.eif_history = hist
+                if continue_on and sol is hist[0].solution:     # no re-optimisation: never relabel level k-1's
+                    sol = copy.copy(sol)
+                    sol.extra = dict(sol.extra)
+                res.solution = sol
+                res.n_aero_samples = surrogate.n_samples
+            if plan[k].continued and not lv.adaptive:
+                held = (prob, lv, nseg)                  # the next level's EIF loop starts on this problem
+            else:
+                prob.cleanup()
+            res.nlp_iterations_total = total_it
             res.wall_time_s = _time.perf_counter() - t0
+            sol.nlp_iterations = total_it
             results.append(res)
-            break
-        else:
-            prob = build_level_problem(lm, num_segments=nseg, aero_factory=factory,
-                                       wind=wind if lv.wind else None, guess=prev, name=f"{base}_{k + 1}")
-            t_setup = _time.perf_counter() - t0
-            if level_mu_init is not None and k > 0 and prev is not None and hasattr(prob.driver, "opt_settings") \
-                    and "mu_init" not in mission.optimizer.options:
-                prob.driver.opt_settings["mu_init"] = float(level_mu_init)
-            if intermediate_options and plan[k].intermediate and hasattr(prob.driver, "opt_settings"):
-                prob.driver.opt_settings.update(intermediate_options)
-            applied = stability_applied(prob)
-            gtxt = "automatic" if prev is None else f"warm: {prev_name}"
-            say(f"level {k + 1}/{len(chosen)} '{lv.name}': {nseg} segments, {gtxt} guess"
-                + (" (stability W <= 1 requested, not in the trajectory yet: q*alpha only)"
-                   if lv.stability and lm.constraints.stability and not applied else ""))
-            ok, it, msg, secs = T.run_problem(prob)
-            sol = T.extract_solution(prob, lm, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
-            say(f"level {k + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
-                f"final mass {sol.final_mass:.3f} kg ({msg})")
-        res = LevelResult(lv, sol, surrogate.n_samples if surrogate is not None and factory else 0, gtxt,
-                          bool(lv.stability and lm.constraints.stability), applied, setup_time_s=t_setup,
-                          num_segments=plan[k].final_grid)
-        if initial is not None:
-            res.initial_eif = path_eif_along(sol, initial)
-        total_it = it
-        if lv.adaptive:
-            sol, hist = adaptive_sampling(prob, lm, surrogate, source, solution=sol,
-                                          options=adaptive_options or mission.adaptive, progress=say,
-                                          max_cycles=max_cycles)
-            for h in hist:
-                h.num_segments = nseg
-            total_it += sum(h.nlp_iterations for h in hist[1:])
-            if plan[k].coarse_loop:
-                res.loop_segments = nseg
-                sol, last = _final_solve(lm, lv, surrogate, source, wind, sol, plan[k],
-                                         intermediate_options if plan[k].final_intermediate else None,
-                                         f"{base}_{k + 1}_final", say, len(hist))
-                hist.append(last)
-                total_it += last.nlp_iterations
-            res.eif_history = hist
-            if continue_on and sol is hist[0].solution:     # no re-optimisation: never relabel level k-1's
-                sol = copy.copy(sol)
-                sol.extra = dict(sol.extra)
-            res.solution = sol
-            res.n_aero_samples = surrogate.n_samples
-        if plan[k].continued and not lv.adaptive:
-            held = (prob, lv, nseg)                  # the next level's EIF loop starts on this problem
-        else:
-            prob.cleanup()
-        res.nlp_iterations_total = total_it
-        res.wall_time_s = _time.perf_counter() - t0
-        sol.nlp_iterations = total_it
-        results.append(res)
-        if not sol.converged and (sol.infeasibility or {}).get("verdict") == "insufficient performance":
-            say(f"level {k + 1}: insufficient performance: the ladder stops here")
-            break
-        if sol.converged or prev is None or not getattr(prev, "converged", True):
-            prev, prev_name = sol, lv.name
-    if held is not None:
-        held[0].cleanup()
+            live["hist"] = []
+            save()
+            if not sol.converged and (sol.infeasibility or {}).get("verdict") == "insufficient performance":
+                say(f"level {k + 1}: insufficient performance: the ladder stops here")
+                break
+            if sol.converged or prev is None or not getattr(prev, "converged", True):
+                prev, prev_name = sol, lv.name
+        if held is not None:
+            held[0].cleanup()
+    except BaseException as err:
+        save(f"failed: {type(err).__name__}: {err}")
+        raise
+    save("done")
     out = LadderResult(results, surrogate, initial, source, wind, _time.perf_counter() - t_start,
                        mission=mission, truth=_truth_of(source))
     final = out.solution

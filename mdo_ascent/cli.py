@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import re
+import shutil
 import sys
 import traceback
 from pathlib import Path
@@ -230,21 +231,28 @@ def cmd_run(args):
 
     levels = getattr(args, "levels", None)
     ladder = bool(getattr(mission, "ladder", None)) and levels != []
+    progress_dir = None
     print(f"mdo-ascent: {mission.name}: optimizer {mission.optimizer.name}, "
           f"{mission.grid.num_segments} segments per phase"
           + (f", fidelity ladder ({'all' if levels is None else len(levels)} of {len(mission.ladder)} levels)"
              if ladder else ""), flush=True)
     try:
         if ladder:
-            from . import adaptive
+            from . import adaptive, checkpoint
             try:
                 adaptive.select_levels(mission, levels)
             except ValueError as err:
                 _err(f"error: --levels: {_one_line(err)}")
                 return EXIT_BAD_INPUT
             say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", flush=True))
-            solution = adaptive.run_ladder(mission, levels=levels, num_segments=args.segments,
-                                           progress=say).solution
+            progress_dir = out_dir.with_name(out_dir.name + ".progress")
+            try:
+                solution = adaptive.run_ladder(mission, levels=levels, num_segments=args.segments,
+                                               progress=say, checkpoint=progress_dir).solution
+            except BaseException:
+                _err(f"the ladder stopped: its levels, EIF history and aero samples so far are in "
+                     f"{progress_dir}/ ({checkpoint.PROGRESS}, {checkpoint.AERO_SAMPLES})")
+                raise
         elif getattr(mission, "type", "ascent") == "reentry":
             from . import reentry
             say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", flush=True))
@@ -263,6 +271,8 @@ def cmd_run(args):
     except Exception as err:  # noqa: BLE001
         _err(f"error: cannot write the results to {out_dir}: {type(err).__name__}: {_one_line(err)}")
         return EXIT_FAILED
+    if progress_dir is not None:
+        shutil.rmtree(progress_dir, ignore_errors=True)     # all of it is in the results now
     summary = read_summary(out)
     print(format_summary(summary, out))
     if format_levels(summary):

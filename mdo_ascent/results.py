@@ -10,6 +10,7 @@ Layout of ``DIR``::
     timeseries.csv    one row per node, phases concatenated; the header carries the units
     plots/*.png       see plots.py
     n2.html           OpenMDAO N2 diagram of the problem (when a problem is given)
+    aero_samples.csv  a fidelity-ladder run: every aero sample, initial design and EIF (checkpoint.py)
 """
 from __future__ import annotations
 
@@ -26,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .checkpoint import AERO_SAMPLES, write_aero_samples
 from .plots import airspeed, plot_all
 
 SUMMARY = "summary.json"
@@ -199,6 +201,11 @@ def _write_contents(solution, d, mission, problem):
     files = {"timeseries": TIMESERIES}
     write_timeseries_csv(solution, d / TIMESERIES)
     files["plots"] = [p.relative_to(d).as_posix() for p in plot_all(solution, d / PLOTS)]
+    ladder = solution.figure_data
+    if getattr(ladder, "surrogate", None) is not None:       # a ladder run (adaptive.LadderResult)
+        initial = getattr(ladder, "initial_surrogate", None)
+        write_aero_samples(ladder.surrogate, d / AERO_SAMPLES, initial.n_samples if initial is not None else 0)
+        files["aero_samples"] = AERO_SAMPLES
     if problem is not None:
         err = _write_n2(problem, d / N2)
         files["n2"] = N2 if err is None else None

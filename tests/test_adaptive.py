@@ -364,6 +364,43 @@ def test_adaptive_level_continues_on_the_previous_problem(mission):
     assert rc.solution is not rb.solution and s.n_samples == 21
 
 
+def test_ladder_checkpoint_keeps_levels_and_samples_when_a_run_fails(mission, tmp_path):
+    """The aero source fails on the second EIF sample: run_ladder raises, and its checkpoint holds the
+    finished levels, the EIF history so far and every sample taken (the first EIF sample included)."""
+    from mdo_ascent.checkpoint import read_progress
+    from mdo_ascent.surrogates import CallableAeroSource
+    from mdo_ascent.surrogates.aero_data import read_aero_csv
+
+    m = _two_level_mission(mission, max_iter=4, nseg=2)
+    a, b = m.ladder
+    c = dataclasses.replace(b, name="c", adaptive=True)
+    m = dataclasses.replace(m, ladder=[a, b, c], adaptive=dataclasses.replace(m.adaptive, budget=3, batch=1))
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    exact = AnalyticAeroSource()
+    calls = []
+
+    def cfd(mach, alpha):
+        calls.append(mach.size)
+        if len(calls) == 2:
+            raise RuntimeError("CFD job 2 crashed")
+        return exact.evaluate(mach, alpha)
+
+    ckpt = tmp_path / "progress"
+    with pytest.raises(RuntimeError, match="CFD job 2 crashed"):
+        A.run_ladder(m, surrogate=s, source=CallableAeroSource(cfd), name="ladder_ckpt", checkpoint=ckpt)
+    prog = read_progress(ckpt)
+    assert prog["status"] == "failed: RuntimeError: CFD job 2 crashed"
+    assert [lv["name"] for lv in prog["levels"]] == ["a", "b"]
+    assert prog["n_aero_samples"] == 21 and len(prog["eif_history"]) == 2
+    first = prog["eif_history"][0]["new_samples"]
+    assert len(first) == 1
+    mach, alpha, cd, cl = read_aero_csv(ckpt / "aero_samples.csv")
+    assert mach.size == 21
+    assert mach[-1] == pytest.approx(first[0]["mach"]) and cd[-1] == pytest.approx(first[0]["CD"])
+    assert_allclose(cd, s.y["CD"], rtol=1e-15) and (ckpt / "aero_samples.csv").read_text().startswith(
+        "# mdo_ascent aero samples: rows 1-20 the initial design, rows 21-21 adaptive (EIF) samples")
+
+
 def test_coarse_eif_loop_ends_with_a_solve_on_the_level_grid(mission):
     """A coarse EIF loop (loop_segments 2 < the level's 3): level b continued on 2 segments, the loop adds
     its sample on b's problem, and one final solve on 3 segments (warm from the loop's optimum, the new

@@ -32,3 +32,37 @@ def test_payload_50t_is_insufficient_performance_exit_2(tmp_path, capsys, levels
     assert summary["converged"] is False
     assert summary["infeasibility"]["verdict"] == "insufficient performance"
     assert summary["infeasibility"]["ideal_delta_v_m_s"] < summary["infeasibility"]["orbit_speed_m_s"]
+    assert not (tmp_path / "out.progress").exists()           # the ladder's checkpoint is gone with results
+    if levels == []:
+        from mdo_ascent.surrogates.aero_data import read_aero_csv
+        assert summary["files"]["aero_samples"] == "aero_samples.csv"
+        mach, alpha, cd, cl = read_aero_csv(out / "aero_samples.csv")
+        assert mach.size == 50 and (out / "aero_samples.csv").read_text().startswith(
+            "# mdo_ascent aero samples: rows 1-50 the initial design, no adaptive samples")
+
+
+def test_a_failing_ladder_keeps_its_progress(tmp_path, capsys, monkeypatch):
+    """An exception inside the ladder: exit 1, no results directory, and DIR.progress/ says what failed and
+    holds the aero samples taken so far."""
+    from mdo_ascent import adaptive
+    from mdo_ascent import trajectory as T
+    from mdo_ascent.checkpoint import read_progress
+    from mdo_ascent.surrogates import AeroSurrogate, AnalyticAeroSource
+
+    def small_surrogate(mission, source=None, **kw):           # fast: no SCVR tuning
+        return AeroSurrogate.from_source(source or AnalyticAeroSource(), n=12, tune=False, n_start=1)
+
+    def crash(prob):
+        raise RuntimeError("node lost")
+
+    monkeypatch.setattr(adaptive, "initial_surrogate", small_surrogate)
+    monkeypatch.setattr(T, "run_problem", crash)
+    out = tmp_path / "out"
+    code = main(["run", str(ROOT / "problems" / "seed_two_stage.toml"), "--out", str(out), "--no-n2", "-q",
+                 "--segments", "2", "--levels", "1"])
+    err = capsys.readouterr().err
+    assert code == 1 and not out.exists()
+    assert "out.progress" in err and "ladder_progress.json" in err
+    prog = read_progress(tmp_path / "out.progress")
+    assert prog["status"] == "failed: RuntimeError: node lost" and prog["levels"] == []
+    assert prog["n_aero_samples"] == 12 and (tmp_path / "out.progress" / "aero_samples.csv").exists()

@@ -1,0 +1,102 @@
+"""What a running fidelity ladder has done so far, on disk: nothing is lost when a run fails.
+
+Every aero sample of the EIF loop stands for a CFD run or a wind-tunnel test, and a ladder runs for
+minutes. `adaptive.run_ladder(checkpoint=DIR)` keeps two files in DIR up to date, each replaced
+atomically (written to a temporary file, then renamed):
+
+* ``ladder_progress.json``: ``status`` ("running", "done" or "failed: <error>"), ``levels`` (the records of
+  the finished levels, as in summary.json), ``eif_history`` (every EIF iteration so far, the running
+  level's included) and ``n_aero_samples``; rewritten after each level and each EIF iteration;
+* ``aero_samples.csv``: every sample of the aero surfaces, ``mach,alpha_deg,CD,CL`` (the format of
+  `surrogates.aero_data.TableAeroSource`, so it can be read back with ``read_aero_csv``), with a
+  comment line saying which rows are the initial design and which the adaptive samples.
+
+`mdo-ascent run` keeps them in ``<results dir>.progress/`` while a ladder runs and removes that
+directory once the results are written (summary.json and aero_samples.csv then hold everything).
+"""
+from __future__ import annotations
+
+import json
+import os
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+from . import constants as C
+
+PROGRESS = "ladder_progress.json"
+AERO_SAMPLES = "aero_samples.csv"
+
+
+def _replace(path, text):
+    """Write ``text`` to ``path`` atomically (temporary sibling, then os.replace)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{uuid.uuid4().hex[:8]}")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def aero_samples_text(surrogate, n_initial):
+    """The samples of an `AeroSurrogate` as ``mach,alpha_deg,CD,CL`` CSV text (the first ``n_initial`` rows
+    are the initial design, the rest adaptive samples, in the order they were added)."""
+    n = surrogate.n_samples
+    n_initial = min(int(n_initial), n)
+    lines = [f"# mdo_ascent aero samples: rows 1-{n_initial} the initial design, "
+             + (f"rows {n_initial + 1}-{n} adaptive (EIF) samples" if n > n_initial else "no adaptive samples"),
+             "mach,alpha_deg,CD,CL"]
+    x = surrogate.x
+    for i in range(n):
+        vals = (x[i, 0], x[i, 1] / C.DEG, surrogate.y["CD"][i], surrogate.y["CL"][i])
+        lines.append(",".join(repr(float(v)) for v in vals))           # repr: round-trips exactly
+    return "\n".join(lines) + "\n"
+
+
+def write_aero_samples(surrogate, path, n_initial):
+    """Write `aero_samples_text` to ``path`` (atomically); returns the path."""
+    _replace(path, aero_samples_text(surrogate, n_initial))
+    return Path(path)
+
+
+class LadderCheckpoint:
+    """The two progress files of a running ladder in ``directory`` (created if needed)."""
+
+    def __init__(self, directory):
+        self.dir = Path(directory)
+        self.dir.mkdir(parents=True, exist_ok=True)
+
+    @property
+    def progress_path(self):
+        return self.dir / PROGRESS
+
+    @property
+    def samples_path(self):
+        return self.dir / AERO_SAMPLES
+
+    def write(self, levels, eif_history=(), *, surrogate=None, n_initial=0, status="running"):
+        """levels: `adaptive.LevelResult` of the finished levels; eif_history: EIF iterations of the running
+        level (`adaptive.EIFIteration`) not yet in a LevelResult; surrogate: the aero surfaces (their
+        samples go to aero_samples.csv)."""
+        hist = [h.record() for lv in levels for h in lv.eif_history] + [h.record() for h in eif_history]
+        data = {"status": str(status), "levels": [lv.record() for lv in levels], "eif_history": hist,
+                "n_aero_samples": int(surrogate.n_samples) if surrogate is not None else 0}
+        _replace(self.progress_path, json.dumps(data, indent=1, default=_jsonable, allow_nan=True) + "\n")
+        if surrogate is not None:
+            write_aero_samples(surrogate, self.samples_path, n_initial)
+
+
+def _jsonable(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)
+
+
+def read_progress(directory):
+    """The ``ladder_progress.json`` of ``directory`` as a dict."""
+    return json.loads((Path(directory) / PROGRESS).read_text(encoding="utf-8"))
