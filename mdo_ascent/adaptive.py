@@ -800,7 +800,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     def save(status="running"):
         if ckpt is not None:
             ckpt.write(results, live["hist"], surrogate=surrogate,
-                       n_initial=initial.n_samples if initial is not None else 0, status=status)
+                       n_initial=initial.n_samples if initial is not None else 0, status=status,
+                       extra_samples=source.unused() if hasattr(source, "unused") else None)
 
     def on_cycle(hist):
         live["hist"] = hist
@@ -921,6 +922,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     final.extra["eif_history"] = [h.record() for r in results for h in r.eif_history]
     final.extra["ladder_wall_time_s"] = out.wall_time_s
     final.wall_time = out.wall_time_s          # summary.json wall_time_s: the whole ladder, not its last solve
-    final.extra["aero_samples_evaluated"] = int(getattr(source, "n_evaluations", 0))
+    final.extra["aero_samples_evaluated"] = int(getattr(getattr(source, "inner", source), "n_evaluations", 0))
+    if hasattr(source, "n_cached"):             # a resumed run (aero_data.CachedAeroSource)
+        final.extra["aero_samples_from_cache"] = int(source.n_cached)
     final.figure_data = out        # plots.py draws the ladder figures from it
     return out

@@ -13,6 +13,10 @@ atomically (written to a temporary file, then renamed):
 
 `mdo-ascent run` keeps them in ``<results dir>.progress/`` while a ladder runs and removes that
 directory once the results are written (summary.json and aero_samples.csv then hold everything).
+``mdo-ascent run --resume`` after a failure puts the mission's aero source behind that file
+(`surrogates.aero_data.CachedAeroSource`): a rerun of the same mission and code asks for the same points
+(the LHS design is seeded, the solves are deterministic), so they come from the file and only the points
+after the failure are evaluated. The file keeps the earlier run's rows not asked for yet.
 """
 from __future__ import annotations
 
@@ -41,24 +45,35 @@ def _replace(path, text):
             tmp.unlink()
 
 
-def aero_samples_text(surrogate, n_initial):
+def aero_samples_text(surrogate, n_initial, extra=None):
     """The samples of an `AeroSurrogate` as ``mach,alpha_deg,CD,CL`` CSV text (the first ``n_initial`` rows
-    are the initial design, the rest adaptive samples, in the order they were added)."""
+    are the initial design, the rest adaptive samples, in the order they were added), followed by the
+    ``extra`` samples, (mach, alpha rad, CD, CL) arrays (a resumed run's samples not asked for yet)."""
     n = surrogate.n_samples
     n_initial = min(int(n_initial), n)
     lines = [f"# mdo_ascent aero samples: rows 1-{n_initial} the initial design, "
              + (f"rows {n_initial + 1}-{n} adaptive (EIF) samples" if n > n_initial else "no adaptive samples"),
              "mach,alpha_deg,CD,CL"]
-    x = surrogate.x
-    for i in range(n):
-        vals = (x[i, 0], x[i, 1] / C.DEG, surrogate.y["CD"][i], surrogate.y["CL"][i])
-        lines.append(",".join(repr(float(v)) for v in vals))           # repr: round-trips exactly
+    rows = [surrogate.x[:, 0], surrogate.x[:, 1], surrogate.y["CD"], surrogate.y["CL"]]
+    if extra is not None:               # drop rows the surrogate holds (read_aero_csv rejects duplicates)
+        extra = [np.atleast_1d(np.asarray(a, dtype=float)) for a in extra]
+        have = {(round(float(m), 12), round(float(a) / C.DEG, 12)) for m, a in surrogate.x}
+        keep = np.array([(round(float(m), 12), round(float(a) / C.DEG, 12)) not in have
+                         for m, a in zip(extra[0], extra[1])], dtype=bool)
+        extra = [a[keep] for a in extra] if keep.size else extra
+    if extra is not None and np.size(extra[0]):
+        lines.append(f"# rows {n + 1}-{n + np.size(extra[0])}: samples of an earlier run not used yet (--resume)")
+    for block in ([rows] + ([list(extra)] if extra is not None else [])):
+        mach, alpha, cd, cl = (np.atleast_1d(np.asarray(a, dtype=float)) for a in block)
+        for i in range(mach.size):
+            vals = (mach[i], alpha[i] / C.DEG, cd[i], cl[i])
+            lines.append(",".join(repr(float(v)) for v in vals))       # repr: round-trips exactly
     return "\n".join(lines) + "\n"
 
 
-def write_aero_samples(surrogate, path, n_initial):
+def write_aero_samples(surrogate, path, n_initial, extra=None):
     """Write `aero_samples_text` to ``path`` (atomically); returns the path."""
-    _replace(path, aero_samples_text(surrogate, n_initial))
+    _replace(path, aero_samples_text(surrogate, n_initial, extra))
     return Path(path)
 
 
@@ -77,16 +92,16 @@ class LadderCheckpoint:
     def samples_path(self):
         return self.dir / AERO_SAMPLES
 
-    def write(self, levels, eif_history=(), *, surrogate=None, n_initial=0, status="running"):
+    def write(self, levels, eif_history=(), *, surrogate=None, n_initial=0, status="running", extra_samples=None):
         """levels: `adaptive.LevelResult` of the finished levels; eif_history: EIF iterations of the running
         level (`adaptive.EIFIteration`) not yet in a LevelResult; surrogate: the aero surfaces (their
-        samples go to aero_samples.csv)."""
+        samples go to aero_samples.csv, then ``extra_samples``: `aero_data.CachedAeroSource.unused`)."""
         hist = [h.record() for lv in levels for h in lv.eif_history] + [h.record() for h in eif_history]
         data = {"status": str(status), "levels": [lv.record() for lv in levels], "eif_history": hist,
                 "n_aero_samples": int(surrogate.n_samples) if surrogate is not None else 0}
         _replace(self.progress_path, json.dumps(data, indent=1, default=_jsonable, allow_nan=True) + "\n")
         if surrogate is not None:
-            write_aero_samples(surrogate, self.samples_path, n_initial)
+            write_aero_samples(surrogate, self.samples_path, n_initial, extra_samples)
 
 
 def _jsonable(obj):

@@ -232,6 +232,9 @@ def cmd_run(args):
     levels = getattr(args, "levels", None)
     ladder = bool(getattr(mission, "ladder", None)) and levels != []
     progress_dir = None
+    if getattr(args, "resume", False) and not ladder:
+        _err("error: --resume: only a fidelity-ladder run (the mission's [[ladder]]) leaves samples to resume")
+        return EXIT_BAD_INPUT
     print(f"mdo-ascent: {mission.name}: optimizer {mission.optimizer.name}, "
           f"{mission.grid.num_segments} segments per phase"
           + (f", fidelity ladder ({'all' if levels is None else len(levels)} of {len(mission.ladder)} levels)"
@@ -246,9 +249,22 @@ def cmd_run(args):
                 return EXIT_BAD_INPUT
             say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", flush=True))
             progress_dir = out_dir.with_name(out_dir.name + ".progress")
+            source = None
+            cached = progress_dir / checkpoint.AERO_SAMPLES
+            if getattr(args, "resume", False):
+                if not cached.is_file():
+                    _err(f"error: --resume: no {cached} (no failed ladder run to resume)")
+                    return EXIT_BAD_INPUT
+                from .surrogates import CachedAeroSource
+                source = CachedAeroSource(adaptive.aero_source(mission), cached)
+                say(f"resuming: {source.table.mach.size} aero samples of the failed run from {cached}")
+            elif cached.is_file():          # never overwrite samples a failed run paid for
+                _err(f"error: {progress_dir}/ holds the aero samples of a failed run: --resume reuses them "
+                     "(only new points are evaluated); delete that directory to start afresh")
+                return EXIT_BAD_INPUT
             try:
                 solution = adaptive.run_ladder(mission, levels=levels, num_segments=args.segments,
-                                               progress=say, checkpoint=progress_dir).solution
+                                               progress=say, checkpoint=progress_dir, source=source).solution
             except BaseException:
                 _err(f"the ladder stopped: its levels, EIF history and aero samples so far are in "
                      f"{progress_dir}/ ({checkpoint.PROGRESS}, {checkpoint.AERO_SAMPLES})")
@@ -310,6 +326,9 @@ def build_parser():
     run.add_argument("--levels", type=parse_levels, default=None, metavar="LIST",
                      help="fidelity-ladder levels to run, e.g. '1,2,5' or level names (default: all "
                           "[[ladder]] levels of the mission; 'none': solve the mission's [physics] once)")
+    run.add_argument("--resume", action="store_true",
+                     help="after a failed fidelity-ladder run: take the aero samples it left in DIR.progress/ "
+                          "instead of evaluating them again (only new points are evaluated)")
     run.add_argument("--no-n2", action="store_true", help="do not write the n2.html diagram")
     run.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress lines")
     run.set_defaults(func=cmd_run)

@@ -204,7 +204,9 @@ def _write_contents(solution, d, mission, problem):
     ladder = solution.figure_data
     if getattr(ladder, "surrogate", None) is not None:       # a ladder run (adaptive.LadderResult)
         initial = getattr(ladder, "initial_surrogate", None)
-        write_aero_samples(ladder.surrogate, d / AERO_SAMPLES, initial.n_samples if initial is not None else 0)
+        source = getattr(ladder, "source", None)
+        write_aero_samples(ladder.surrogate, d / AERO_SAMPLES, initial.n_samples if initial is not None else 0,
+                           source.unused() if hasattr(source, "unused") else None)
         files["aero_samples"] = AERO_SAMPLES
     if problem is not None:
         err = _write_n2(problem, d / N2)

@@ -399,6 +399,16 @@ def test_ladder_checkpoint_keeps_levels_and_samples_when_a_run_fails(mission, tm
     assert mach[-1] == pytest.approx(first[0]["mach"]) and cd[-1] == pytest.approx(first[0]["CD"])
     assert_allclose(cd, s.y["CD"], rtol=1e-15) and (ckpt / "aero_samples.csv").read_text().startswith(
         "# mdo_ascent aero samples: rows 1-20 the initial design, rows 21-21 adaptive (EIF) samples")
+    # the rerun (same mission, same surfaces) asks for the same first EIF point: it comes from the file
+    from mdo_ascent.surrogates import CachedAeroSource
+    inner = AnalyticAeroSource()
+    src = CachedAeroSource(inner, ckpt / "aero_samples.csv")
+    s2 = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    res = A.run_ladder(m, surrogate=s2, source=src, name="ladder_ckpt_resume", checkpoint=ckpt)
+    assert src.n_cached == 1 and inner.n_evaluations == 2 and s2.n_samples == 23
+    assert s2.x[20, 0] == pytest.approx(first[0]["mach"], rel=1e-12)
+    assert res.solution.extra["aero_samples_from_cache"] == 1 and res.solution.extra["aero_samples_evaluated"] == 2
+    assert read_progress(ckpt)["status"] == "done" and read_aero_csv(ckpt / "aero_samples.csv")[0].size == 23
 
 
 def test_coarse_eif_loop_ends_with_a_solve_on_the_level_grid(mission):

@@ -66,3 +66,38 @@ def test_a_failing_ladder_keeps_its_progress(tmp_path, capsys, monkeypatch):
     prog = read_progress(tmp_path / "out.progress")
     assert prog["status"] == "failed: RuntimeError: node lost" and prog["levels"] == []
     assert prog["n_aero_samples"] == 12 and (tmp_path / "out.progress" / "aero_samples.csv").exists()
+
+
+def test_resume_takes_the_samples_of_the_failed_run(tmp_path, capsys, monkeypatch):
+    """After a failed ladder run: a plain rerun refuses to overwrite its samples (exit 2); --resume answers
+    the same points from the file (no new evaluation), finishes, and removes DIR.progress/."""
+    from mdo_ascent import adaptive
+    from mdo_ascent import trajectory as T
+    from mdo_ascent.surrogates import AeroSurrogate, AnalyticAeroSource
+
+    def small_surrogate(mission, source=None, **kw):
+        return AeroSurrogate.from_source(source or AnalyticAeroSource(), n=12, tune=False, n_start=1)
+
+    run_problem = T.run_problem
+
+    def crash(prob):
+        raise RuntimeError("node lost")
+
+    monkeypatch.setattr(adaptive, "initial_surrogate", small_surrogate)
+    monkeypatch.setattr(T, "run_problem", crash)
+    out = tmp_path / "out"
+    argv = ["run", str(ROOT / "problems" / "seed_two_stage.toml"), "--out", str(out), "--no-n2", "-q",
+            "--segments", "2", "--levels", "1"]
+    assert main(argv) == 1
+    monkeypatch.setattr(T, "run_problem", run_problem)
+    capsys.readouterr()
+    assert main(argv) == 2
+    assert "--resume reuses them" in capsys.readouterr().err and not out.exists()
+    assert main([*argv, "--resume"]) in (0, 1)                # converged or not: results written
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["extra"]["aero_samples_from_cache"] == 12 and summary["extra"]["aero_samples_evaluated"] == 0
+    assert not (tmp_path / "out.progress").exists()
+    assert main([*argv, "--resume"]) == 2                     # nothing left to resume
+    assert "no failed ladder run to resume" in capsys.readouterr().err
+    assert main(["run", str(ROOT / "problems" / "delta3_gto.toml"), "--out", str(tmp_path / "d3"), "--resume"]) == 2
+    assert "only a fidelity-ladder run" in capsys.readouterr().err

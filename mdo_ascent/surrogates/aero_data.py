@@ -17,6 +17,8 @@ results; ``samples()`` concatenates them), so an adaptive loop can report its sa
   Mach x alpha grid (ValueError otherwise, and outside the grid), for tables that are already a
   trusted, dense aero database.
 * `CallableAeroSource(fn)`: any user callable ``fn(mach, alpha[, re]) -> (CD, CL)``.
+* `CachedAeroSource(inner, csv)`: ``inner`` behind the samples of an earlier run (``mdo-ascent run
+  --resume``): only points not in the file are evaluated.
 """
 from __future__ import annotations
 
@@ -31,6 +33,7 @@ from mdo_ascent.tables import read_numeric_rows
 
 AERO_CSV_COLUMNS = ("mach", "alpha_deg", "CD", "CL")
 TABLE_MODES = ("exact", "grid")
+TABLE_MATCH_TOL = 1e-9          # a query matches a tabulated point within this (box-scaled) distance
 
 
 class AeroDataSource:
@@ -150,13 +153,52 @@ class TableAeroSource(AeroDataSource):
                 raise ValueError(f"{self.path}: point M={mach[i]:g}, alpha={alpha[i] / C.DEG:g} deg is "
                                  "outside the tabulated grid")
             return cd, cl
+        idx, hit = self.lookup(mach, alpha)
+        if not np.all(hit):
+            i = int(np.argmin(hit))
+            raise ValueError(f"{self.path}: point M={mach[i]:g}, alpha={alpha[i] / C.DEG:g} deg is not "
+                             "tabulated (mode 'exact' returns only the tabulated samples)")
+        return self.cd[idx], self.cl[idx]
+
+    def lookup(self, mach, alpha):
+        """(idx, hit): for each point the nearest tabulated row and whether it is that row (to
+        `TABLE_MATCH_TOL` in box-scaled units); does not count as an evaluation."""
+        mach = np.atleast_1d(np.asarray(mach, dtype=float))
+        alpha = np.atleast_1d(np.asarray(alpha, dtype=float))
         scale = np.array([max(np.ptp(self.mach), 1.0), max(np.ptp(self.alpha), C.DEG)])
         d = (np.abs(mach[:, None] - self.mach[None, :]) / scale[0]
              + np.abs(alpha[:, None] - self.alpha[None, :]) / scale[1])
         idx = np.argmin(d, axis=1)
-        miss = d[np.arange(mach.size), idx] > 1e-9
+        return idx, d[np.arange(mach.size), idx] <= TABLE_MATCH_TOL
+
+
+class CachedAeroSource(AeroDataSource):
+    """``inner`` behind the samples of an earlier run (a ``mach,alpha_deg,CD,CL`` CSV, e.g. the
+    aero_samples.csv a failed ladder left in its checkpoint): a point found there (`TableAeroSource.lookup`)
+    is answered from the file, any other by ``inner``, the only expensive evaluations
+    (``inner.n_evaluations``; ``n_cached`` counts the answers from the file). ``unused()``: the file's rows
+    not asked for yet (a checkpoint keeps them)."""
+
+    def __init__(self, inner, path):
+        super().__init__()
+        self.inner = inner
+        self.uses_re = inner.uses_re
+        self.table = TableAeroSource(path)
+        self.n_cached = 0
+        self._used = np.zeros(self.table.mach.size, dtype=bool)
+
+    def _evaluate(self, mach, alpha, re):
+        idx, hit = self.table.lookup(mach, alpha)
+        cd, cl = np.empty(mach.size), np.empty(mach.size)
+        cd[hit], cl[hit] = self.table.cd[idx[hit]], self.table.cl[idx[hit]]
+        self._used[idx[hit]] = True
+        self.n_cached += int(np.count_nonzero(hit))
+        miss = ~hit
         if np.any(miss):
-            i = int(np.argmax(miss))
-            raise ValueError(f"{self.path}: point M={mach[i]:g}, alpha={alpha[i] / C.DEG:g} deg is not "
-                             "tabulated (mode 'exact' returns only the tabulated samples)")
-        return self.cd[idx], self.cl[idx]
+            cd[miss], cl[miss] = self.inner.evaluate(mach[miss], alpha[miss], None if re is None else re[miss])
+        return cd, cl
+
+    def unused(self):
+        """(mach, alpha rad, CD, CL) of the file's rows no evaluation has asked for yet."""
+        keep = ~self._used
+        return self.table.mach[keep], self.table.alpha[keep], self.table.cd[keep], self.table.cl[keep]

@@ -100,3 +100,35 @@ def test_table_source_grid_needs_a_grid(tmp_path):
         TableAeroSource(path, mode="grid")
     with pytest.raises(ValueError, match="option 'mode'"):
         TableAeroSource(path, mode="nearest")
+
+
+def test_cached_source_answers_known_points_from_the_file(tmp_path):
+    """CachedAeroSource: points of the file are not evaluated again (to the table tolerance), the others
+    go to the inner source; unused() lists the file's rows nobody asked for; the checkpoint text puts them
+    after the new surrogate's samples."""
+    from mdo_ascent.checkpoint import aero_samples_text
+    from mdo_ascent.surrogates import AeroSurrogate, CachedAeroSource, read_aero_csv
+
+    exact = AnalyticAeroSource()
+    old = AeroSurrogate.from_source(exact, n=10, tune=False, n_start=1)        # the failed run: 10 LHS
+    old.sample(exact, np.array([4.0, 6.0]), np.radians([12.0, 3.0]))          # + 2 EIF samples
+    path = tmp_path / "aero_samples.csv"
+    path.write_text(aero_samples_text(old, 10))
+    inner = AnalyticAeroSource()
+    src = CachedAeroSource(inner, path)
+    new = AeroSurrogate.from_source(src, n=10, tune=False, n_start=1)         # the rerun: same LHS
+    assert inner.n_evaluations == 0 and src.n_cached == 10
+    assert np.array_equal(new.y["CD"], old.y["CD"][:10])                      # from the file, bit for bit
+    m, a = np.array([4.0 * (1 + 1e-12), 2.5]), np.radians([12.0, 5.0])      # one known, one new point
+    cd, cl = src.evaluate(m, a)
+    assert inner.n_evaluations == 1 and src.n_cached == 11 and src.n_evaluations == 12
+    assert cd[0] == old.y["CD"][10]
+    assert_allclose(cd[1], seed_cd(m[1:], a[1:])[0], rtol=1e-12)
+    assert_allclose(cl, seed_cl(m, a), rtol=1e-9)
+    um, ua, ucd, ucl = src.unused()
+    assert um.size == 1 and um[0] == pytest.approx(6.0) and ua[0] == pytest.approx(np.radians(3.0))
+    text = aero_samples_text(new, 10, extra=src.unused())
+    assert "# rows 11-11: samples of an earlier run not used yet (--resume)" in text
+    path2 = tmp_path / "merged.csv"
+    path2.write_text(text)
+    assert read_aero_csv(path2)[0].size == 11
