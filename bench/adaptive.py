@@ -1,25 +1,30 @@
 """Benchmark of the seed's multi-fidelity claims (seed Secs. V-VI) on the seed two-stage case.
 
-    /work/venv/bin/python bench/adaptive.py [--segments N] [--batch B] [--budget N] [--no-cold] [--quick]
-                                            [--figures DIR] [--json FILE]
+    /work/venv/bin/python bench/adaptive.py [--segments N] [--loop-segments N] [--batch B] [--budget N]
+                                            [--no-cold] [--no-cold-loop] [--quick] [--figures DIR] [--json FILE]
 
-Runs, on one grid (``--segments`` per phase, default 6; 0: the mission's ``[grid]``, 10):
+Runs, on one grid (``--segments`` per phase; default 0: the mission's ``[grid]``, 10):
 
 1. the whole ladder (levels 1-5 of problems/seed_two_stage.toml; level 5 = 50 LHS + 20 EIF samples):
    levels 1-3 stop at `adaptive.INTERMEDIATE_IPOPT` (``--no-intermediate``: the mission's settings) on
    ``--early-segments`` segments (default `adaptive.INTERMEDIATE_SEGMENTS`, 3; 0: the ``--segments``
-   grid), level 4 interpolates level 3's optimum onto its grid, and level 5 starts its EIF loop on
-   level 4's problem and optimum (``--no-reuse``: re-solves it); levels 2-4 start IPOPT with
-   `adaptive.LEVEL_MU_INIT` (``--warm-mu``: trajectory.WARM_MU_INIT);
+   grid); level 4 and level 5's EIF loop run on the loop grid (``--loop-segments``, default the
+   mission's ``[adaptive] loop_segments``, 6; 0: the ``--segments`` grid), then one solve on
+   ``--segments`` (`adaptive.ladder_plan`); ``--no-reuse``: level 5 re-solves level 4; levels 2-4 start
+   IPOPT with `adaptive.LEVEL_MU_INIT` (``--warm-mu``: trajectory.WARM_MU_INIT);
 2. level-5 physics with the exact aero functions (seed eqs. 13-14: "truth"), warm started from level 4;
-3. level-5 physics on a 70-sample LHS surface (same seed), warm started from level 4;
-   (level 4 has the physics of level 5 on the initial 50-LHS surface: it is the "50 LHS" answer);
-4. level 5 cold: level-5 physics (50 LHS + 20 EIF) from the automatic guess (``--no-cold`` skips it).
+3. level-5 physics on a 70-sample LHS surface (same seed), and on the initial 50-LHS surface (unless
+   level 4 already is that solve on this grid), warm started from level 4;
+4. level 5 cold: level-5 physics (50 LHS + 20 EIF) from the automatic guess, everything on
+   ``--segments`` (the baseline of the issue's target), and level 5 cold with the ladder's coarse EIF
+   loop (``--no-cold-loop`` skips that one, ``--no-cold`` both).
 
 and prints two tables: the final-mass error of each surface against the truth (target of the seed:
 EIF error at most one third of the 70-LHS error), and the ladder's wall time and NLP iterations against
-the cold level 5 (target: no slower, and converging where cold may not). ``--quick`` uses untuned
-kernels and a 3-sample budget (a smoke run). BLAS is limited to one thread (see adaptive.blas_threads).
+the cold runs (target: no slower than the first; bench/ladder_variants.py shows where the cold start does
+not converge). ``--quick`` uses untuned kernels, a 3-sample budget and max_iter 60 (a smoke run of the code paths;
+its solves do not converge and its figures mean nothing). BLAS is limited to
+one thread (see adaptive.blas_threads).
 """
 import os
 
@@ -81,7 +86,9 @@ def main(argv=None):
     ap.add_argument("--warm-mu", action="store_true",
                     help="levels 2-4 with trajectory.WARM_MU_INIT (run_ladder level_mu_init=None) instead of "
                          "adaptive.LEVEL_MU_INIT")
-    ap.add_argument("--quick", action="store_true", help="untuned kernels, budget 3 (smoke run)")
+    ap.add_argument("--quick", action="store_true",
+                    help="untuned kernels, budget 3, max_iter 60 (a smoke run of the code paths: its figures "
+                         "mean nothing)")
     ap.add_argument("--figures", default=None, help="also draw the ladder figures into this directory")
     ap.add_argument("--json", default=None, help="write the figures as JSON here")
     args = ap.parse_args(argv)
@@ -91,6 +98,7 @@ def main(argv=None):
         mission.surrogates.aero.tune = False
         mission.surrogates.wind.tune = False
         mission.adaptive.budget = 3
+        mission.optimizer.max_iter = 60     # the untuned surfaces do not converge: bound the smoke run
     if args.budget is not None:
         mission.adaptive.budget = args.budget
     if args.batch is not None:

@@ -876,12 +876,24 @@ def extract_solution(prob, mission, *, converged=None, nlp_iterations=None, wall
     return sol
 
 
+#: Driver-scaled violation above which `infeasibility_report` counts a constraint as violated.
+VERDICT_VIOLATION = 1e-4
+
+
+def _is_terminal(name):
+    """Whether a constraint is a final boundary constraint of a phase (Dymos ``var[final]``: the orbit
+    elements, a burnout alpha), not a defect, linkage, path or initial condition."""
+    return "[final]" in name
+
+
 def infeasibility_report(prob, mission, sol=None):
     """Why the NLP did not converge: worst constraint violation and a verdict.
 
-    'insufficient performance' when a constraint (normally the terminal orbit) is still violated with every
-    free burn at its propellant-depletion bound, or when even an ideal (Tsiolkovsky) burn of all the
-    propellant cannot reach the orbital speed; 'not converged' otherwise.
+    'insufficient performance' when only terminal constraints (the orbit) are still violated (driver-scaled,
+    > `VERDICT_VIOLATION`) with every free burn at its propellant-depletion bound, or when even an ideal
+    (Tsiolkovsky) burn of all the propellant cannot reach the orbital speed; 'not converged' otherwise
+    (e.g. a run stopped by max_iter with defects or path constraints still violated: a max-burnout-mass
+    optimum also burns to depletion).
     """
     drv = prob.driver
     details = []
@@ -912,10 +924,11 @@ def infeasibility_report(prob, mission, sol=None):
             dur = float(_phase(prob, plan.pid).get_val("t_duration", units="s")[0])
             at_depletion.append(dur >= plan.dur_max * (1.0 - 1e-3))
     dv_ideal, dv_needed = ideal_delta_v(mission)
-    terminal_bad = any(("final" in d.get("constraint", "") or "boundary" in d.get("constraint", ""))
-                       and d.get("scaled", 0) > 1e-4 for d in details)
-    insufficient = (dv_ideal < dv_needed) or (at_depletion and all(at_depletion) and worst_scaled > 1e-4) \
-        or (terminal_bad and at_depletion and all(at_depletion))
+    violated = [d for d in details if d.get("scaled", 0.0) > VERDICT_VIOLATION]
+    only_terminal = bool(violated) and all(_is_terminal(d.get("constraint", "")) for d in violated)
+    # every burn at depletion is also where a converging max-burnout-mass run goes: without the dynamics and
+    # path constraints met, an unfinished run (max_iter) is "not converged", never "insufficient performance"
+    insufficient = (dv_ideal < dv_needed) or (only_terminal and bool(at_depletion) and all(at_depletion))
     return {"verdict": "insufficient performance" if insufficient else "not converged",
             "max_violation": worst_raw, "max_violation_scaled": worst_scaled, "worst_constraint": worst,
             "burns_at_propellant_depletion": bool(at_depletion and all(at_depletion)),

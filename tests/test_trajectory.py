@@ -363,3 +363,24 @@ def test_grid_verdict_thresholds():
     assert ok["adequate"] and ok["threshold_position_m"] == pytest.approx(1e-4 * rad)
     assert ok["threshold_velocity_m_s"] == pytest.approx(1e-4 * speed)
     assert not T.grid_verdict(m, {"position_m": 17e3, "velocity_m_s": 84.0})["adequate"]
+
+
+def test_an_unfinished_run_is_not_called_insufficient_performance():
+    """The seed vehicle stopped by max_iter while every burn sits at propellant depletion (where its
+    max-burnout-mass optimum also is) and defects / |u| = 1 are still violated: 'not converged', not
+    'insufficient performance' (that needs only final boundary constraints violated, or the ideal delta-v)."""
+    from mdo_ascent import adaptive as A
+    m = load_mission(PROBLEMS / "seed_two_stage.toml")
+    m.optimizer.max_iter = 60
+    m.surrogates.aero.tune = False
+    lm = A.level_mission(m, m.ladder[0])               # ladder level 1 on untuned 50-LHS surfaces
+    prob = A.build_level_problem(lm, num_segments=3, aero_factory=A.kriging_aero_factory(A.initial_surrogate(m)),
+                                 name="t_traj_unfinished")
+    ok, it, msg, _ = T.run_problem(prob)
+    assert not ok and it == 60
+    rep = T.infeasibility_report(prob, lm)
+    assert rep["burns_at_propellant_depletion"] and rep["ideal_delta_v_m_s"] > rep["orbit_speed_m_s"]
+    assert not T._is_terminal(rep["worst_constraint"]) and rep["max_violation_scaled"] > T.VERDICT_VIOLATION
+    assert rep["verdict"] == "not converged"
+    assert T._is_terminal("traj.stage2.r_mag[final]")
+    assert not T._is_terminal("traj.linkages.stage1:r_final|staging:r_initial")
