@@ -320,6 +320,33 @@ def _regression(poly, z, order):
     return out
 
 
+class PointCache:
+    """The last ``size`` results of a pure function of arrays, keyed by exact array contents.
+
+    The ODE components call the same predictor several times at the same nodes (compute, then
+    compute_partials at the same point; the three phases in turn; speed, its slope and curvature): a hit
+    returns the stored result, which callers must not modify."""
+
+    def __init__(self, size=8):
+        self.size = int(size)
+        self._items = {}
+
+    @staticmethod
+    def key(*parts):
+        """A hashable key: arrays by dtype, shape and bytes, anything else as is."""
+        return tuple((a.dtype.str, a.shape, a.tobytes()) if isinstance(a, np.ndarray) else a for a in parts)
+
+    def get(self, key):
+        return self._items.get(key)
+
+    def put(self, key, value):
+        self._items.pop(key, None)
+        self._items[key] = value                    # dicts keep insertion order: the oldest goes first
+        while len(self._items) > self.size:
+            self._items.pop(next(iter(self._items)))
+        return value
+
+
 class KrigingPredictor:
     """A fitted SMT KRG model's predictor in NumPy, with derivatives (physical input units).
 

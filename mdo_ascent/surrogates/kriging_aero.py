@@ -36,10 +36,13 @@ import openmdao.api as om
 
 from mdo_ascent.surrogates.kriging import (DEFAULT_THETA_BOUNDS_CANDIDATES, POLYS, SMOOTH_KERNELS,
                                            SMT_DEFAULT_NUGGET, SMT_DEFAULT_THETA_BOUNDS, KrigingPredictor,
-                                           fit_kriging, scaled_theta, tune_kriging)
+                                           PointCache, fit_kriging, scaled_theta, tune_kriging)
 from mdo_ascent.surrogates.sampling import AERO_BOUNDS, AERO_INITIAL_SAMPLES, lhs_samples
 
 COEFFICIENTS = ("CD", "CL")
+
+#: Predictions kept by `AeroSurrogate.predict` (three phases, compute and compute_partials of each).
+PREDICT_CACHE_SIZE = 8
 
 #: SMT multistart count of a warm refit (`AeroSurrogate.refit` ``warm``): the previous theta plus SMT's
 #: one random start.
@@ -98,6 +101,7 @@ class AeroSurrogate:
         self.settings = {k: dict(poly=poly, corr=corr, theta_bounds=tuple(theta_bounds)) for k in COEFFICIENTS}
         self.tuning = {}
         self.version = 0
+        self._cache = PointCache(PREDICT_CACHE_SIZE)
         self.x = np.zeros((0, 2))
         self.y = {k: np.zeros(0) for k in COEFFICIENTS}
         self._append(mach, alpha, cd, cl)
@@ -170,6 +174,7 @@ class AeroSurrogate:
         hi = np.maximum(self.bounds[:, 1], self.x.max(axis=0))
         self.box = np.column_stack([lo, hi])
         self.version += 1
+        self._cache = PointCache(PREDICT_CACHE_SIZE)
 
     @property
     def n_samples(self):
@@ -184,9 +189,15 @@ class AeroSurrogate:
         """Everything `KrigingAeroComp` outputs, with derivatives, at real points (1-D arrays).
 
         Returns a dict: for each name in CD, CL, CD_std, CL_std, CL_mach, CL_alpha a tuple
-        (value, d/dmach, d/dalpha)."""
+        (value, d/dmach, d/dalpha). The last few results are kept (`kriging.PointCache`, cleared by a
+        refit): do not modify them."""
         mach = np.atleast_1d(np.asarray(mach, dtype=float)).ravel()
         alpha = np.atleast_1d(np.asarray(alpha, dtype=float)).ravel()
+        key = PointCache.key(self.version, mach, alpha)
+        hit = self._cache.get(key)
+        return hit if hit is not None else self._cache.put(key, self._predict(mach, alpha))
+
+    def _predict(self, mach, alpha):
         xs, s1, s2 = self._saturated(mach, alpha)
         x_raw = np.column_stack([mach, alpha])
         out = {}

@@ -28,10 +28,14 @@ import numpy as np
 from mdo_ascent.components.wind import (TableWindProfile, WindProfile, check_convention, circular_mean,
                                         representative_profile)
 from mdo_ascent.surrogates.kriging import (DEFAULT_THETA_BOUNDS_CANDIDATES, SMOOTH_KERNELS,
-                                           SMT_DEFAULT_THETA_BOUNDS, KrigingPredictor, fit_kriging,
+                                           SMT_DEFAULT_THETA_BOUNDS, KrigingPredictor, PointCache, fit_kriging,
                                            tune_kriging)
 
 WIND_TUNE_POLYS = ("constant", "linear")
+
+#: [value, d/dh, d2/dh2, d3/dh3] arrays kept per quantity (`kriging.PointCache`): the wind and stability
+#: components ask for the speed, its slope and curvature (and the direction's) at the same altitudes.
+DERIVS_CACHE_SIZE = 16
 
 
 def _hermite_to_constant_derivs(t, v0, m0, c):
@@ -108,6 +112,13 @@ class KrigingWindProfile(WindProfile):
 
     # --- real evaluation: [value, d/dh, d2/dh2, d3/dh3] ------------------------------------------
     def _derivs(self, name, h):
+        hr = np.asarray(h, dtype=float)
+        cache = self.__dict__.setdefault("_cache", PointCache(DERIVS_CACHE_SIZE))
+        key = PointCache.key(name, id(self.predictors[name]), hr)
+        hit = cache.get(key)
+        return hit if hit is not None else cache.put(key, self._derivs_uncached(name, hr))
+
+    def _derivs_uncached(self, name, h):
         p = self.predictors[name]
         lo, hi, b = self.h_bottom, self.h_top, self.blend_m
         hr = np.asarray(h, dtype=float).ravel()
@@ -128,7 +139,7 @@ class KrigingWindProfile(WindProfile):
             d = self._derivs(name, np.real(h))
             return d[k] + 1j * np.imag(h) * d[k + 1]
         d = self._derivs(name, np.asarray(h, dtype=float))
-        return d[k]
+        return d[k].copy()                  # the cached array stays untouched
 
     def speed(self, h):
         return self._cs("speed", h, 0)

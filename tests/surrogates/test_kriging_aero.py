@@ -137,6 +137,30 @@ def test_warm_refit_starts_from_the_previous_theta(corr):
     assert s.models["CD"].options["n_start"] == 3
 
 
+def test_predictions_are_cached_until_a_refit():
+    """AeroSurrogate.predict keeps its last results (compute, then compute_partials at the same nodes):
+    a repeat is the same object, other points or a refit compute anew, and the values are those of an
+    uncached prediction."""
+    from mdo_ascent.surrogates.kriging import PointCache
+    src = AnalyticAeroSource()
+    s = AeroSurrogate.from_source(src, n=12, tune=False, n_start=1)
+    m, a = np.array([0.5, 1.5, 4.0]), np.radians([2.0, 8.0, 30.0])
+    p1 = s.predict(m, a)
+    assert s.predict(m.copy(), a.copy()) is p1
+    fresh = s._predict(m, a)
+    for k in p1:
+        for x, y in zip(p1[k], fresh[k]):
+            assert np.array_equal(x, y)
+    assert s.predict(m + 1e-9, a) is not p1
+    s.sample(src, np.array([2.0]), np.radians([5.0]))
+    p2 = s.predict(m, a)
+    assert p2 is not p1 and not np.array_equal(p2["CD"][0], p1["CD"][0])
+    c = PointCache(2)
+    for i in range(3):
+        c.put(c.key(np.array([i])), i)
+    assert c.get(c.key(np.array([0]))) is None and c.get(c.key(np.array([2]))) == 2
+
+
 def test_bad_options():
     x = np.linspace(0.1, 2.9, 6)
     with pytest.raises(ValueError, match="option 'corr'"):

@@ -87,3 +87,16 @@ def test_from_csv_and_tuned_fit(tmp_path):
         KrigingWindProfile.from_csv(bad)
     with pytest.raises(ValueError, match="option 'corr'"):
         KrigingWindProfile(alt * 1e3, 5 + alt, 10 + alt, tune=False, corr="abs_exp")
+
+
+def test_repeated_queries_come_from_the_cache_and_stay_intact(prof):
+    """speed, its slope and curvature at the same altitudes share one evaluation (`PointCache`); the
+    returned arrays are copies, so changing one leaves the next answer intact."""
+    h = np.array([500.0, 9e3, 11.5e3, 30e3])
+    v = prof.speed(h)
+    d = prof._derivs_uncached("speed", h)
+    assert np.array_equal(v, d[0]) and np.array_equal(prof.dspeed_dh(h), d[1])
+    assert np.array_equal(prof.d2speed_dh2(h), d[2])
+    v *= 0.0                                        # a caller writing into its result
+    assert np.array_equal(prof.speed(h), d[0])
+    assert prof._derivs("speed", h) is prof._derivs("speed", h.copy())
