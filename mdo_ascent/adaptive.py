@@ -912,7 +912,10 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         if held is not None:
             held[0].cleanup()
     except BaseException as err:
-        save(f"failed: {type(err).__name__}: {err}")
+        try:
+            save(f"failed: {type(err).__name__}: {err}")
+        except Exception:  # noqa: BLE001 - a checkpoint that cannot be written never hides the error
+            pass
         raise
     save("done")
     out = LadderResult(results, surrogate, initial, source, wind, _time.perf_counter() - t_start,
