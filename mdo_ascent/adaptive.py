@@ -47,8 +47,8 @@ import numpy as np
 
 from . import constants as C
 from . import trajectory as T
-from .eif import path_eif
 from .checkpoint import LadderCheckpoint
+from .eif import path_eif
 from .mission import AdaptiveOptions
 from .surrogates import (AeroSurrogate, AnalyticAeroSource, KrigingAeroComp, KrigingWindProfile,
                          TableAeroSource, loo_scvr)
@@ -400,6 +400,7 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
     ``final_mass_kg`` is the constant vehicle mass: the figure of merit is ``solution.extra["crossrange_deg"]``.
     """
     say = progress or (lambda msg: None)
+    notify = on_cycle or (lambda history: None)
     opt = options or getattr(mission, "adaptive", None) or AdaptiveOptions()
     truth = _truth_of(source)
     traj = _trajectory_module(mission)
@@ -437,16 +438,14 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
             rec.stop = "max_cycles reached"
         if rec.stop:
             say(f"adaptive: stop ({rec.stop}) with {surrogate.n_samples} samples")
-            if on_cycle is not None:
-                on_cycle(history)
+            notify(history)
             break
         pts, idx, rej = select_samples(path, surrogate, min(int(opt.batch), remaining), float(opt.min_distance))
         rec.rejected = rej
         if pts.shape[0] == 0:
             rec.stop = "no admissible candidate (all maxima too close to samples)"
             say(f"adaptive: stop ({rec.stop})")
-            if on_cycle is not None:
-                on_cycle(history)
+            notify(history)
             break
         cd, cl = surrogate.sample(source, pts[:, 0], pts[:, 1], retune=bool(opt.retune))
         added += pts.shape[0]
@@ -456,8 +455,7 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
                                     "phase": str(path.dense_phase[i]),
                                     "eif_CD": float(path.dense_eif["CD"][i]),
                                     "eif_CL": float(path.dense_eif["CL"][i])})
-        if on_cycle is not None:
-            on_cycle(history)           # the new (expensive) samples are on disk before the re-solve
+        notify(history)                 # the new (expensive) samples are on disk before the re-solve
         say(f"adaptive {cycle + 1}: +{pts.shape[0]} sample(s) at " + ", ".join(
             f"(M {p[0]:.3f}, alpha {p[1] / C.DEG:.2f} deg)" for p in pts)
             + f", max EIF CD {emax['CD']:.3g}, CL {emax['CL']:.3g}; re-optimising")

@@ -101,7 +101,6 @@ class AeroSurrogate:
         self.settings = {k: dict(poly=poly, corr=corr, theta_bounds=tuple(theta_bounds)) for k in COEFFICIENTS}
         self.tuning = {}
         self.version = 0
-        self._cache = PointCache(PREDICT_CACHE_SIZE)
         self.x = np.zeros((0, 2))
         self.y = {k: np.zeros(0) for k in COEFFICIENTS}
         self._append(mach, alpha, cd, cl)
@@ -193,7 +192,7 @@ class AeroSurrogate:
         refit): do not modify them."""
         mach = np.atleast_1d(np.asarray(mach, dtype=float)).ravel()
         alpha = np.atleast_1d(np.asarray(alpha, dtype=float)).ravel()
-        key = PointCache.key(self.version, mach, alpha)
+        key = PointCache.key(mach, alpha)           # refit() starts a new cache
         hit = self._cache.get(key)
         return hit if hit is not None else self._cache.put(key, self._predict(mach, alpha))
 

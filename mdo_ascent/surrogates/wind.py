@@ -86,6 +86,7 @@ class KrigingWindProfile(WindProfile):
         self.direction_mean = circular_mean(psi)
         top = self.direction_mean + 2.0 * math.pi * round((psi[-1] - self.direction_mean) / (2.0 * math.pi))
         self._ends = {"speed": (self.speed_m_s[0], self.speed_m_s[-1]), "direction": (psi[0], top)}
+        self._cache = PointCache(DERIVS_CACHE_SIZE)
         self.models, self.predictors, self.tuning = {}, {}, {}
         for name, y in (("speed", self.speed_m_s), ("direction", psi)):
             if tune:
@@ -113,10 +114,9 @@ class KrigingWindProfile(WindProfile):
     # --- real evaluation: [value, d/dh, d2/dh2, d3/dh3] ------------------------------------------
     def _derivs(self, name, h):
         hr = np.asarray(h, dtype=float)
-        cache = self.__dict__.setdefault("_cache", PointCache(DERIVS_CACHE_SIZE))
-        key = PointCache.key(name, id(self.predictors[name]), hr)
-        hit = cache.get(key)
-        return hit if hit is not None else cache.put(key, self._derivs_uncached(name, hr))
+        key = PointCache.key(name, hr)
+        hit = self._cache.get(key)
+        return hit if hit is not None else self._cache.put(key, self._derivs_uncached(name, hr))
 
     def _derivs_uncached(self, name, h):
         p = self.predictors[name]
