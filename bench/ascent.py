@@ -161,22 +161,14 @@ def ensemble(case, nseg, runs, scale=1e-7):
     on ensembles. `runs` solves with the automatic guess's r and v multiplied by (1 + scale N(0, 1)), seeds
     1..runs: mean, min and max iterations, final-mass range, failures."""
     import numpy as np
+
+    from mdo_ascent.guess import perturbed_automatic_guess
     m = _mission(case)
-    orig = T.automatic_guess
     rows = []
-    try:
-        for seed in range(1, runs + 1):
-            def perturbed(*a, _seed=seed, **k):
-                g = orig(*a, **k)
-                rng = np.random.default_rng(_seed)
-                for key in ("r", "v"):
-                    g[key] = g[key] * (1.0 + scale * rng.standard_normal(g[key].shape))
-                return g
-            T.automatic_guess = perturbed
+    for seed in range(1, runs + 1):
+        with perturbed_automatic_guess(seed, scale):
             sol = T.solve(m, grids=[nseg], simulate=False, name=f"bench_{case}_ens")
-            rows.append((sol.nlp_iterations, sol.final_mass, sol.converged))
-    finally:
-        T.automatic_guess = orig
+        rows.append((sol.nlp_iterations, sol.final_mass, sol.converged))
     it = np.array([r[0] for r in rows])
     mass = np.array([r[1] for r in rows])
     print(f"{case}, {nseg} segments, {runs} runs (guess x (1 + {scale:g} N(0,1))): iterations mean {it.mean():.0f} "

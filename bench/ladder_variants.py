@@ -21,22 +21,20 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")     # before NumPy: the Kriging solves are tiny
 
 import argparse                                         # noqa: E402
+import contextlib                                       # noqa: E402
 import copy                                             # noqa: E402
 import dataclasses                                      # noqa: E402
 import json                                             # noqa: E402
 import time                                             # noqa: E402
 from pathlib import Path                                # noqa: E402
 
-import numpy as np                                      # noqa: E402
-
 from mdo_ascent import adaptive as A                    # noqa: E402
-from mdo_ascent import trajectory as T                  # noqa: E402
+from mdo_ascent.guess import perturbed_automatic_guess  # noqa: E402
 from mdo_ascent.mission import load_mission             # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED = ROOT / "problems" / "seed_two_stage.toml"
 DEFAULT_VARIANTS = "qa=150,qa=60,qa=20,w=0.3,w=0.1,qa=30+w=0.3"
-PERTURBATION = 1e-7
 
 
 def variant_mission(base, text):
@@ -56,17 +54,6 @@ def variant_mission(base, text):
     return m
 
 
-def perturbed_guess(seed, original=T.automatic_guess):
-    """trajectory.automatic_guess with r and v scaled by (1 + 1e-7 N(0, 1)) (numpy seed ``seed``)."""
-    def guess(*args, **kwargs):
-        g = original(*args, **kwargs)
-        rng = np.random.default_rng(seed)
-        for key in ("r", "v"):
-            g[key] = g[key] * (1.0 + PERTURBATION * rng.standard_normal(g[key].shape))
-        return g
-    return guess
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--segments", type=int, default=0, help="segments per phase of level 4 (0: the mission's, 10)")
@@ -81,35 +68,31 @@ def main(argv=None):
     seeds = [int(s) for s in args.seeds.split(",")]
     print(f"seed case, level 4 on {nseg} segments per phase, {base.optimizer.name} max_iter "
           f"{base.optimizer.max_iter}, seeds {seeds}", flush=True)
-    original = T.automatic_guess
     rows = []
     with A.blas_threads(1):
         source = A.aero_source(base)
         surr50 = A.initial_surrogate(base, source)
         wind = A.wind_model(base)
-        try:
-            for variant in args.variants.split(","):
-                mission = variant_mission(base, variant)
-                for seed in seeds:
-                    T.automatic_guess = perturbed_guess(seed, original) if seed else original
-                    row = {"variant": variant, "seed": seed}
-                    for label, levels in (("ladder", ladder_levels), ("cold", [top])):
-                        t0 = time.perf_counter()
+        for variant in args.variants.split(","):
+            mission = variant_mission(base, variant)
+            for seed in seeds:
+                row = {"variant": variant, "seed": seed}
+                for label, levels in (("ladder", ladder_levels), ("cold", [top])):
+                    t0 = time.perf_counter()
+                    with perturbed_automatic_guess(seed) if seed else contextlib.nullcontext():
                         res = A.run_ladder(mission, levels=levels, num_segments=nseg, surrogate=copy.deepcopy(surr50),
                                            source=source, wind=wind, name=f"variants_{label}_{len(rows)}")
-                        recs = res.solution.extra["levels"]
-                        row[label] = {"converged": res.solution.converged,
-                                      "nlp_iterations": sum(r["nlp_iterations"] for r in recs),
-                                      "wall_time_s": time.perf_counter() - t0,
-                                      "final_mass_kg": res.solution.final_mass}
-                    rows.append(row)
-                    lad, cold = row["ladder"], row["cold"]
-                    print(f"  {variant} seed {seed}: ladder {'converged' if lad['converged'] else 'NOT converged'} "
-                          f"{lad['nlp_iterations']} it {lad['wall_time_s']:.1f} s; cold "
-                          f"{'converged' if cold['converged'] else 'NOT converged'} {cold['nlp_iterations']} it "
-                          f"{cold['wall_time_s']:.1f} s", flush=True)
-        finally:
-            T.automatic_guess = original
+                    recs = res.solution.extra["levels"]
+                    row[label] = {"converged": res.solution.converged,
+                                  "nlp_iterations": sum(r["nlp_iterations"] for r in recs),
+                                  "wall_time_s": time.perf_counter() - t0,
+                                  "final_mass_kg": res.solution.final_mass}
+                rows.append(row)
+                lad, cold = row["ladder"], row["cold"]
+                print(f"  {variant} seed {seed}: ladder {'converged' if lad['converged'] else 'NOT converged'} "
+                      f"{lad['nlp_iterations']} it {lad['wall_time_s']:.1f} s; cold "
+                      f"{'converged' if cold['converged'] else 'NOT converged'} {cold['nlp_iterations']} it "
+                      f"{cold['wall_time_s']:.1f} s", flush=True)
     print()
     print("Levels 1-4 (ladder) vs level 4 cold from the automatic guess")
     print(f"| {'variant':14s} | seed | {'ladder it':>9s} | {'ladder s':>8s} | {'ladder kg':>9s} | "

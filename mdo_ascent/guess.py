@@ -48,6 +48,7 @@ hits the ground or ends far from the target orbit.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -230,3 +231,29 @@ def simulated_guess(mission, plans=None, *, reference=None, aero_factory=None, w
     ts = {key: np.array(val, dtype=object if key == "phase" else float) for key, val in out.items()}
     ts["miss"] = miss
     return ts
+
+
+#: Relative size of the perturbation of `perturbed_automatic_guess`.
+PERTURBATION = 1e-7
+
+
+@contextlib.contextmanager
+def perturbed_automatic_guess(seed, scale=PERTURBATION):
+    """While the block runs, `trajectory.automatic_guess` returns r and v multiplied by (1 + scale N(0, 1))
+    (numpy seed ``seed``). IPOPT's L-BFGS iteration counts are chaotic (a 1e-7 change of the guess moves
+    them by +-30 %): the benchmarks compare settings over such ensembles, never on one run."""
+    from . import trajectory as T
+    original = T.automatic_guess
+
+    def guess(*args, **kwargs):
+        g = original(*args, **kwargs)
+        rng = np.random.default_rng(seed)
+        for key in ("r", "v"):
+            g[key] = g[key] * (1.0 + scale * rng.standard_normal(g[key].shape))
+        return g
+
+    T.automatic_guess = guess
+    try:
+        yield
+    finally:
+        T.automatic_guess = original

@@ -85,3 +85,24 @@ def test_lag_rate_is_tangent():
         u /= np.sqrt(u @ u)
         w = G.lag_rate(u, rng.standard_normal(3), 4.0)
         assert abs(w @ u) < 1e-14
+
+
+def test_perturbed_automatic_guess_is_small_reproducible_and_restored(delta3):
+    """The benchmarks' ensemble perturbation: r and v within a few 1e-7 of the automatic guess, the same for
+    the same seed, another for another seed, the original function back after the block (even on error)."""
+    plans = T.plan_phases(delta3)
+    base = T.automatic_guess(delta3, plans)
+    original = T.automatic_guess
+    with G.perturbed_automatic_guess(3):
+        a, b = T.automatic_guess(delta3, plans), T.automatic_guess(delta3, plans)
+    with G.perturbed_automatic_guess(4):
+        c = T.automatic_guess(delta3, plans)
+    assert T.automatic_guess is original
+    for key in ("r", "v"):
+        rel = np.abs(a[key] / base[key] - 1.0)[base[key] != 0]
+        assert 0.0 < rel.max() < 1e-6
+        assert np.array_equal(a[key], b[key]) and not np.array_equal(a[key], c[key])
+    assert np.array_equal(a["m"], base["m"])
+    with pytest.raises(RuntimeError), G.perturbed_automatic_guess(1):
+        raise RuntimeError("solve failed")
+    assert T.automatic_guess is original
