@@ -161,7 +161,7 @@ def main(argv=None):
                                name="bench_lhs70")
         say(f"70 LHS: {'converged' if s70.converged else 'NOT converged'}, {s70.nlp_iterations} it, "
             f"{t70:.1f} s, {s70.final_mass:.3f} kg")
-        if plan[-2].grid == nseg and plan[-2].intermediate is False:
+        if plan[-2].grid == nseg and not plan[-2].intermediate:
             s50, label50 = lv4, f"{surr50.n_samples} LHS (ladder level 4)"
         else:                               # level 4 was a continuation step on the loop grid
             print(f"== 50 LHS: level-5 physics on the initial surface, {start}", flush=True)
@@ -233,7 +233,7 @@ def main(argv=None):
         ratio_w = ladder.wall_time_s / cold.wall_time_s
         print(f"ladder / {label}: wall time {ratio_w:.2f} (run_ladder calls: {t_ladder:.1f} s / {t_cold:.1f} s), "
               f"NLP iterations {lad_it / max(c['nlp_iterations'], 1):.2f}"
-              + (f" (target: wall time <= 1: {'met' if ratio_w <= 1 else 'NOT met'})" if label == runs[0][0] else ""))
+              + (f" (target: wall time <= 1: {'met' if ratio_w <= 1 else 'NOT met'})" if label == colds[0][0] else ""))
     print(f"(surface fits outside these times: aero {t_surr:.1f} s, wind {t_wind:.1f} s; the ladder's time "
           "includes neither, the cold run neither; both include every build)")
     out["eif_history"] = ladder.solution.extra["eif_history"]
