@@ -188,13 +188,26 @@ def format_infeasibility(report):
 # --- run --------------------------------------------------------------------------------------
 
 def _apply_overrides(mission, args):
+    from .mission import check_run_options
     if args.optimizer is not None:
         mission = dataclasses.replace(
             mission, optimizer=dataclasses.replace(mission.optimizer, name=args.optimizer))
+    check_run_options(mission, levels=getattr(args, "levels", None), segments=args.segments)
     if args.segments is not None:
         mission = dataclasses.replace(
             mission, grid=dataclasses.replace(mission.grid, num_segments=args.segments, segments={}, refine=[]))
     return mission
+
+
+def _load_error(path, err):
+    """The one line (exit 2) for a mission file that cannot be used: a MissionError, or anything else that
+    reading it raised (never a traceback)."""
+    from .mission import MissionError
+    if isinstance(err, (MissionError, OSError)):
+        msg = _one_line(err)
+    else:
+        msg = f"cannot read the mission file ({type(err).__name__}: {_one_line(err)})"
+    return f"error: {msg}" if str(path) in msg else f"error: {path}: {msg}"
 
 
 def _n2_problem(solution, mission, args):
@@ -216,16 +229,14 @@ def _n2_problem(solution, mission, args):
 
 
 def cmd_run(args):
-    from .mission import MissionError, load_mission
+    from .mission import load_mission
     from .results import read_summary, write_results
 
     try:
-        mission = load_mission(args.mission)
-    except (MissionError, OSError) as err:
-        msg = _one_line(err)
-        _err(f"error: {msg}" if str(args.mission) in msg else f"error: {args.mission}: {msg}")
+        mission = _apply_overrides(load_mission(args.mission), args)
+    except Exception as err:  # noqa: BLE001 - bad input: one line, exit 2, nothing started
+        _err(_load_error(args.mission, err))
         return EXIT_BAD_INPUT
-    mission = _apply_overrides(mission, args)
     from . import trajectory            # after the mission check: a bad file fails fast
     out_dir = Path(args.out) if args.out else default_out_dir(mission.name)
 

@@ -122,8 +122,9 @@ def check_soundings(paths, convention="from"):
         except (ValueError, OSError) as err:
             msg = str(err)
             errors.append(msg if str(p) in msg else f"{p}: {msg}")
-    if errors:
-        raise SoundingError("bad sounding file" + ("s" if len(errors) > 1 else "") + ":\n  " + "\n  ".join(errors))
+    if errors:                      # one line (the CLI's error line): every bad file, "; "-separated
+        raise SoundingError(("bad sounding file: " if len(errors) == 1 else f"{len(errors)} bad sounding files: ")
+                            + "; ".join(" ".join(e.split()) for e in errors))
 
 
 def sounding_wind(mission, path, *, model=None, tune=None):
@@ -1047,8 +1048,8 @@ def format_table(rows):
 
 
 def cmd_launch_window(args):
-    from .cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, _err, _one_line, default_out_dir
-    from .mission import MissionError, load_mission
+    from .cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, _err, _load_error, _one_line, default_out_dir
+    from .mission import load_mission
     comm = mpi_world() if args.mpi != "off" else None
     rank = comm.rank if comm is not None else 0
     if args.mpi == "require" and comm is None:
@@ -1056,10 +1057,9 @@ def cmd_launch_window(args):
         return EXIT_BAD_INPUT
     try:
         mission = load_mission(args.mission)
-    except (MissionError, OSError) as err:
-        msg = _one_line(err)
+    except Exception as err:  # noqa: BLE001 - bad input: one line, exit 2, nothing started
         if rank == 0:
-            _err(f"error: {msg}" if str(args.mission) in msg else f"error: {args.mission}: {msg}")
+            _err(_load_error(args.mission, err))
         return EXIT_BAD_INPUT
     out = Path(args.out) if args.out else default_out_dir(mission.name) / "launch_window"
     say = (lambda s: None) if args.quiet or rank != 0 else (lambda s: print(f"  {s}", flush=True))
@@ -1079,7 +1079,7 @@ def cmd_launch_window(args):
                                     start_method=args.start_method, **kw)
     except SoundingError as err:
         if rank == 0:
-            _err(f"error: {err}")
+            _err(f"error: {_one_line(err)}")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         _err(f"interrupted: the soundings already done are in {out}/{SOUNDINGS_SUBDIR}/ and the table")

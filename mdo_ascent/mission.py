@@ -15,6 +15,7 @@ import difflib
 import math
 import os
 import re
+import stat
 from dataclasses import dataclass, field
 from datetime import date as _date, datetime as _datetime
 from typing import Optional
@@ -619,6 +620,7 @@ _GRID_KEYS = (
     _i("order", "order", "a transcription order", lo=1, hi=50),
 )
 _SEGMENTS = _i("", "", "a number of segments", lo=1, hi=1000)
+MAX_REFINE = 10                 # grids of a mesh sequence (grid.refine)
 _OPTIMIZER_KEYS = (
     _c("name", "name", "the optimizer",
        ("ipopt", "slsqp", "pyoptsparse:SNOPT", "pyoptsparse:IPOPT")),
@@ -667,6 +669,14 @@ _TOP_KEYS = ("mission", "planet", "physics", "atmosphere", "msis", "wind", "laun
              "vehicle", "phases", "constraints", "grid", "optimizer", "surrogates", "adaptive", "ladder")
 
 
+def _finite(x):
+    """True for a finite int or float; False for NaN, inf and an int too large for a float (10**400)."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
+
 def _join(path, key):
     return f"{path}.{key}" if path else key
 
@@ -678,7 +688,7 @@ def _value(ctx, path, value, k):
             ctx.fail(path, value, f"a number: {k.expected()}")
         if k.kind == "int" and not isinstance(value, int):
             ctx.fail(path, value, f"an integer: {k.expected()}")
-        if not math.isfinite(value):
+        if not _finite(value):
             ctx.fail(path, value, f"a finite number: {k.expected()}")
         low_bad = k.lo is not None and (value <= k.lo if k.lo_open else value < k.lo)
         high_bad = k.hi is not None and (value >= k.hi if k.hi_open else value > k.hi)
@@ -749,21 +759,107 @@ def _array_of_tables(ctx, d, path, required=False, expected="an array of tables"
     return value
 
 
+#: Largest mission file read (bytes): a mission is a few kB; this refuses /dev/zero-like inputs early.
+MAX_MISSION_BYTES = 4 * 2 ** 20
+#: Deepest nesting of tables and arrays accepted (a mission needs 3: [[vehicle.engines]] values).
+MAX_NESTING = 16
+_BOM = b"\xef\xbb\xbf"
+
+
+def read_mission_text(path, what="mission file"):
+    """The text of a small UTF-8 file (a UTF-8 BOM is dropped). MissionError, one line naming the file,
+    for a missing file, anything but a regular file (FIFO, device, directory: refused before reading),
+    a file over MAX_MISSION_BYTES, and bytes that are not UTF-8 (with their offset and line)."""
+    path = os.fspath(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+    except FileNotFoundError:
+        raise MissionError(f"{path}: {what} not found") from None
+    except IsADirectoryError:
+        raise MissionError(f"{path}: a directory, not a {what}") from None
+    except OSError as exc:
+        raise MissionError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO (named pipe)" if stat.S_ISFIFO(st.st_mode)
+                    else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)
+                    else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
+            raise MissionError(f"{path}: {kind}, not a {what}; expected a regular TOML file")
+        if st.st_size > MAX_MISSION_BYTES:
+            raise MissionError(f"{path}: {st.st_size} bytes, larger than a {what} may be "
+                               f"({MAX_MISSION_BYTES // 2 ** 20} MiB)")
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            data = fh.read(MAX_MISSION_BYTES + 1)
+    except OSError as exc:
+        raise MissionError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+    finally:
+        os.close(fd)
+    if len(data) > MAX_MISSION_BYTES:
+        raise MissionError(f"{path}: larger than a {what} may be ({MAX_MISSION_BYTES // 2 ** 20} MiB)")
+    if data.startswith(_BOM):
+        data = data[len(_BOM):]
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        hint = " (gzip-compressed data?)" if data[:2] == b"\x1f\x8b" else ""
+        raise MissionError(f"{path}: not UTF-8 text{hint}: byte 0x{data[exc.start]:02x} at offset {exc.start} "
+                           f"(line {line}); a {what} is TOML, which must be UTF-8") from None
+
+
+def _parse_toml(path, text):
+    try:
+        data = _toml.loads(text)
+    except _toml.TOMLDecodeError as exc:
+        raise MissionError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise MissionError(f"{path}: line {_deep_line(text)}: arrays or inline tables nested too deeply to parse; "
+                           f"a mission file needs at most 3 levels (limit {MAX_NESTING})") from None
+    _check_nesting(_Ctx(path), data)
+    return data
+
+
+def _deep_line(text):
+    """The line where brackets ([ {) first nest deeper than MAX_NESTING (a rough scan: ignores strings)."""
+    depth, line = 0, 1
+    for ch in text:
+        if ch == "\n":
+            line += 1
+        elif ch in "[{":
+            depth += 1
+            if depth > MAX_NESTING:
+                return line
+        elif ch in "]}":
+            depth -= 1
+    return line
+
+
+def _check_nesting(ctx, data):
+    """MissionError naming the key path of the first value nested more than MAX_NESTING levels deep
+    (iterative: no recursion on hostile input)."""
+    stack = [(data, "", 0)]
+    while stack:
+        value, path, depth = stack.pop()
+        if isinstance(value, (dict, list)):
+            if depth > MAX_NESTING:
+                where = path if len(path) <= 80 else path[:77] + "..."
+                ctx.message(where or "(top level)", f"tables and arrays nested more than {MAX_NESTING} levels deep; "
+                            "a mission file needs at most 3")
+            items = value.items() if isinstance(value, dict) else enumerate(value)
+            for k, v in items:
+                if isinstance(v, (dict, list)):
+                    sub = f"{path}[{k}]" if isinstance(value, list) else _join(path, str(k))
+                    stack.append((v, sub, depth + 1))
+
+
 def load_mission(path):
     """Read, validate and resolve a TOML mission file (MissionError naming the key on a bad value).
 
     Returns a `Mission` (ascent), or a `ReentryMission` when ``[mission] type = "reentry"``.
     """
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            data = _toml.load(fh)
-    except FileNotFoundError:
-        raise MissionError(f"{path}: mission file not found") from None
-    except OSError as exc:
-        raise MissionError(f"{path}: cannot read the mission file ({exc})") from None
-    except _toml.TOMLDecodeError as exc:
-        raise MissionError(f"{path}: not valid TOML: {exc}") from None
+    data = _read_toml(path)
     head = data.get("mission") if isinstance(data, dict) else None
     if isinstance(head, dict) and head.get("type") == "reentry":
         return reentry_mission_from_dict(data, source=path)     # docs/reentry.md
@@ -780,6 +876,7 @@ def mission_from_dict(d: dict, source: Optional[str] = None) -> Mission:
     ctx = _Ctx(source)
     if not isinstance(d, dict):
         ctx.fail("(top level)", d, "a table")
+    _check_nesting(ctx, d)
     for key in d:
         if key not in _TOP_KEYS:
             ctx.unknown("", key, list(_TOP_KEYS))
@@ -802,6 +899,7 @@ def mission_from_dict(d: dict, source: Optional[str] = None) -> Mission:
     target = _read_target(ctx, _subtable(ctx, d, "target", True,
                                          "a table [target] with kind = \"elements\" or \"circular\""),
                           planet)
+    _check_reachable_inclination(ctx, target, launch)
     constraints = _read_constraints(ctx, _subtable(ctx, d, "constraints"), phases)
     grid = _read_grid(ctx, _subtable(ctx, d, "grid"), names)
     optimizer = _read_optimizer(ctx, _subtable(ctx, d, "optimizer"))
@@ -831,15 +929,55 @@ def _read_msis(ctx, d):
     return MsisOptions(**out)
 
 
+#: Largest data file (wind sounding, aero table) a mission may name, bytes.
+MAX_DATA_BYTES = 64 * 2 ** 20
+
+
+def _load_wind_csv(path, convention):
+    from .components.wind import TableWindProfile
+    TableWindProfile.from_csv(path, convention=convention)
+
+
+def _load_aero_csv(path):
+    from .surrogates.aero_data import read_aero_csv
+    mach, _, _, _ = read_aero_csv(path)
+    if mach.size < 2:
+        raise ValueError(f"{path}: at least 2 samples are needed, got {mach.size}")
+
+
+def _data_file(ctx, key, raw, source, what, load):
+    """The absolute path of the data file `raw` named at `key` (relative to the mission file), checked now:
+    an existing regular file of at most MAX_DATA_BYTES that `load(path)` reads (its ValueError, naming the
+    file and line, becomes the MissionError's text)."""
+    f = raw
+    if not os.path.isabs(f) and source:
+        f = os.path.join(os.path.dirname(os.path.abspath(source)), f)
+    try:
+        st = os.stat(f)
+    except FileNotFoundError:
+        ctx.fail(key, raw, f"an existing CSV file (looked for {f})")
+    except OSError as exc:
+        ctx.fail(key, raw, f"a readable CSV file ({f}: {exc.strerror or exc})")
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO, device or socket"
+        ctx.fail(key, raw, f"{what} (a regular file; {f} is {kind})")
+    if st.st_size > MAX_DATA_BYTES:
+        ctx.fail(key, raw, f"{what} of at most {MAX_DATA_BYTES // 2 ** 20} MiB ({f}: {st.st_size} bytes)")
+    try:
+        load(f)
+    except (ValueError, OSError) as exc:        # UnicodeDecodeError is a ValueError
+        msg = " ".join(str(exc).split())
+        ctx.fail(key, raw, f"{what}: {msg if str(f) in msg else f'{f}: {msg}'}")
+    return f
+
+
 def _read_wind(ctx, d, source):
     out = _table(ctx, d, "wind", _WIND_KEYS)
     if out.get("file"):
-        f = out["file"]
-        if not os.path.isabs(f) and source:
-            f = os.path.join(os.path.dirname(os.path.abspath(source)), f)
-        if not os.path.isfile(f):
-            ctx.fail("wind.file", out["file"], f"an existing CSV file (looked for {f})")
-        out["file"] = f
+        conv = out.get("direction_convention", "from")
+        out["file"] = _data_file(ctx, "wind.file", out["file"], source,
+                                 "a wind sounding CSV (altitude_km,speed_m_s,direction_deg)",
+                                 lambda f: _load_wind_csv(f, conv))
     return WindOptions(**out)
 
 
@@ -965,6 +1103,19 @@ def _read_target(ctx, d, planet):
     return target
 
 
+def _check_reachable_inclination(ctx, target, launch):
+    """A direct ascent flies in a plane through the launch site: |lat| <= i <= 180 deg - |lat|."""
+    if target.i is None:
+        return
+    lat = abs(launch.latitude)
+    tol = 1e-9                                  # rad: i_deg = latitude_deg is reachable (due east)
+    if not lat - tol <= target.i <= math.pi - lat + tol:
+        ctx.fail("target.i_deg", target.i / _DEG,
+                 f"an inclination in [{lat / _DEG:.6g}, {180.0 - lat / _DEG:.6g}] deg: a direct ascent from "
+                 f"launch.latitude_deg = {launch.latitude / _DEG:.6g} cannot reach an orbit inclined less than "
+                 "the launch latitude (nor more than 180 deg minus it)")
+
+
 def _read_constraints(ctx, d, phases):
     names = [p.name for p in phases]
     out = _table(ctx, d, "constraints", _CONSTRAINT_KEYS,
@@ -1019,9 +1170,12 @@ def _read_grid(ctx, d, names):
             grid.segments[ph_name] = _value(ctx, path, v, _SEGMENTS)
     if "refine" in d:
         r = d["refine"]
-        if (not isinstance(r, list) or not all(isinstance(x, int) and not isinstance(x, bool)
-                                               and x >= 1 for x in r)):
-            ctx.fail("grid.refine", r, "a list of segment counts >= 1, e.g. [20, 40]")
+        if not isinstance(r, list) or len(r) > MAX_REFINE:
+            ctx.fail("grid.refine", r, f"a list of at most {MAX_REFINE} segment counts, e.g. [20, 40]")
+        for j, x in enumerate(r):           # each as grid.num_segments: an integer in [1, 1000]
+            if isinstance(x, bool) or not isinstance(x, int) or not 1 <= x:
+                ctx.fail("grid.refine", r, "a list of segment counts >= 1, e.g. [20, 40]")
+            _value(ctx, f"grid.refine[{j}]", x, _SEGMENTS)
         grid.refine = list(r)
     return grid
 
@@ -1040,12 +1194,8 @@ def _read_surrogates(ctx, d, source):
     if aero.source == "file":
         if not aero.file:
             ctx.missing("surrogates.aero.file", "a CSV path (mach, alpha_deg, CD, CL) for source = \"file\"")
-        f = aero.file
-        if not os.path.isabs(f) and source:
-            f = os.path.join(os.path.dirname(os.path.abspath(source)), f)
-        if not os.path.isfile(f):
-            ctx.fail("surrogates.aero.file", aero.file, f"an existing CSV file (looked for {f})")
-        aero.file = f
+        aero.file = _data_file(ctx, "surrogates.aero.file", aero.file, source,
+                               "an aero table CSV (mach,alpha_deg,CD,CL)", _load_aero_csv)
     if aero.mach_min >= aero.mach_max:
         ctx.fail("surrogates.aero.mach_min", aero.mach_min, "a Mach number < surrogates.aero.mach_max")
     if aero.alpha_min >= aero.alpha_max:
@@ -1076,11 +1226,47 @@ def _read_optimizer(ctx, d):
         opts = d["options"]
         if not isinstance(opts, dict):
             ctx.fail("optimizer.options", opts, "a table of optimizer settings")
+        if len(opts) > MAX_OPTIMIZER_OPTIONS:
+            ctx.message("optimizer.options", f"{len(opts)} settings; at most {MAX_OPTIMIZER_OPTIONS} "
+                        "(IPOPT has about 270 options)")
         for key, v in opts.items():
             if not isinstance(v, (str, int, float, bool)):
                 ctx.fail(f"optimizer.options.{key}", v, "a string, number or boolean")
         out["options"] = dict(opts)
-    return Optimizer(**out)
+    optimizer = Optimizer(**out)
+    optimizer.options = _checked_options(ctx, optimizer)
+    return optimizer
+
+
+#: Most settings an [optimizer] options table may hold.
+MAX_OPTIMIZER_OPTIONS = 1000
+
+
+def _checked_options(ctx, optimizer):
+    """optimizer.options checked against IPOPT's own option list when the optimizer is IPOPT
+    (`ipopt_options.check_ipopt_options`: name, type, range, valid strings; an int for a real option
+    becomes a float). Other optimizers' options are passed through as they are."""
+    if optimizer.name != "ipopt" or not optimizer.options:
+        return optimizer.options
+    from .ipopt_options import IpoptOptionError, check_ipopt_options
+    try:
+        return check_ipopt_options(optimizer.options, "optimizer.options")
+    except IpoptOptionError as exc:
+        raise MissionError(f"{ctx._prefix()}{exc}") from None
+
+
+def check_run_options(mission, *, levels=None, segments=None):
+    """Check what a command line adds to a loaded mission, before anything starts (MissionError, one line):
+    the optimizer options against the (possibly overridden) optimizer, ``segments`` (at most what
+    grid.num_segments allows) and ``levels`` (a level list needs a fidelity ladder)."""
+    ctx = _Ctx(mission.source)
+    mission.optimizer.options = _checked_options(ctx, mission.optimizer)
+    if segments is not None and not 1 <= segments <= _SEGMENTS.hi:
+        raise MissionError(f"--segments {segments}: expected a number of segments per phase in "
+                           f"[1, {_SEGMENTS.hi:g}] (as grid.num_segments)")
+    if levels and not getattr(mission, "ladder", None):
+        raise MissionError(f"{ctx._prefix()}--levels {','.join(str(x) for x in levels)}: the mission has no "
+                           "[[ladder]] levels; drop --levels (or give --levels none)")
 
 
 # ================================================================================================
@@ -1352,7 +1538,7 @@ def _read_coeffs(ctx, path, value, required):
                               "e.g. [-0.20704, 0.029244]")
         return None
     if (not isinstance(value, list) or not value or not all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)):
+            isinstance(x, (int, float)) and not isinstance(x, bool) and _finite(x) for x in value)):
         ctx.fail(path, value, "a non-empty list of finite numbers (coefficients in ascending powers of "
                               "alpha in deg)")
     return [float(x) for x in value]
@@ -1362,7 +1548,7 @@ def _read_pair(ctx, path, value, lo, hi):
     """A number or a [start, end] list of numbers in deg within [lo, hi] -> [start, end] in rad."""
     vals = value if isinstance(value, list) else [value, value]
     if (len(vals) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                  and math.isfinite(x) and lo <= x <= hi for x in vals)):
+                                  and _finite(x) and lo <= x <= hi for x in vals)):
         ctx.fail(path, value, f"an angle in deg in [{lo}, {hi}], or a list [start, end] of two")
     return [float(x) * _DEG for x in vals]
 
@@ -1392,15 +1578,8 @@ def _merge(base, over):
 
 
 def _read_toml(path):
-    try:
-        with open(path, "rb") as fh:
-            return _toml.load(fh)
-    except FileNotFoundError:
-        raise MissionError(f"{path}: mission file not found") from None
-    except OSError as exc:
-        raise MissionError(f"{path}: cannot read the mission file ({exc})") from None
-    except _toml.TOMLDecodeError as exc:
-        raise MissionError(f"{path}: not valid TOML: {exc}") from None
+    """The parsed TOML of the mission file at `path`; MissionError (one line) for anything else."""
+    return _parse_toml(path, read_mission_text(path))
 
 
 def _resolve_extends(d, source, depth=0):
@@ -1432,6 +1611,7 @@ def reentry_mission_from_dict(d: dict, source: Optional[str] = None) -> ReentryM
     ctx = _Ctx(source)
     if not isinstance(d, dict):
         ctx.fail("(top level)", d, "a table")
+    _check_nesting(ctx, d)
     d = _resolve_extends(d, source)
     for key in d:
         if key not in _RE_TOP_KEYS:

@@ -336,7 +336,7 @@ def test_file_errors_name_the_file(tmp_path):
 
 
 def test_wind_file_relative_to_mission_file(tmp_path):
-    (tmp_path / "wind.csv").write_text("altitude_km,speed_m_s,direction_deg\n0,5,270\n")
+    (tmp_path / "wind.csv").write_text("altitude_km,speed_m_s,direction_deg\n0,5,270\n1,6,275\n2,8,280\n3,9,285\n")
     d = base()
     d["wind"] = {"file": "wind.csv"}
     m = mission_from_dict(d, source=str(tmp_path / "m.toml"))
