@@ -64,6 +64,7 @@ _RANGE = re.compile(r"The valid range for this (real|integer) option is (.*?) an
                     re.S | re.M)
 _STRING = re.compile(r'The default value for this string option is "(.*?)"')
 _VALUE = re.compile(r"^ - ([^:\n]+):", re.M)
+_INLINE_VALUES = re.compile(r"^Possible values: (\S.*)$", re.M)
 
 
 def _number(text):
@@ -105,7 +106,10 @@ def parse_documentation(text):
             continue
         s = _STRING.search(body)
         if s:
-            values = tuple(v.strip() for v in _VALUE.findall(body[s.end():]))
+            rest = body[s.end():]
+            inline = _INLINE_VALUES.search(rest)         # "Possible values: yes, no" (the short form)
+            values = (tuple(v.strip() for v in inline.group(1).split(",")) if inline
+                      else tuple(v.strip() for v in _VALUE.findall(rest)))
             table[name] = IpoptOption(name, "string", values=values, default=s.group(1))
     return table
 
@@ -116,13 +120,23 @@ class _Quiet:
     text = ""
 
     def __enter__(self):
-        sys.stdout.flush()
-        self._saved = os.dup(1)
+        try:
+            sys.stdout.flush()
+        except (OSError, ValueError):   # a closed sys.stdout
+            pass
         self._file = tempfile.TemporaryFile()
-        os.dup2(self._file.fileno(), 1)
+        try:
+            self._saved = os.dup(1)
+        except OSError:                 # no fd 1 at all: nothing to divert
+            self._saved = None
+        else:
+            os.dup2(self._file.fileno(), 1)
         return self
 
     def __exit__(self, *exc):
+        if self._saved is None:
+            self._file.close()
+            return False
         try:
             import ctypes
             ctypes.CDLL(None).fflush(None)
@@ -202,7 +216,7 @@ def check_ipopt_options(settings, where="opt_settings", driver_options=True):
     table = option_table()
     extra = DRIVER_OPTIONS if driver_options else {}
     known = len(table) + len(extra)
-    if len(settings) > 2 * known:
+    if table and len(settings) > 2 * known:
         raise IpoptOptionError(f"{where}: {len(settings)} settings; IPOPT has about {known} options")
     out, unsure = {}, {}
     for key, val in settings.items():
@@ -216,6 +230,9 @@ def check_ipopt_options(settings, where="opt_settings", driver_options=True):
             out[key] = val
             continue
         opt = table.get(key)
+        if opt is None and isinstance(val, bool):
+            raise IpoptOptionError(f"{path} = {val!r}: expected a string or a number (IPOPT has no boolean "
+                                   "options; its switches take \"yes\" or \"no\")")
         if opt is None:
             unsure[key] = val
             out[key] = val
@@ -227,7 +244,7 @@ def check_ipopt_options(settings, where="opt_settings", driver_options=True):
         for key, val in unsure.items():
             if accepted.get(key):
                 continue
-            if key in unknown or not isinstance(val, (str, int, float)) or isinstance(val, bool):
+            if key in unknown or not isinstance(val, (str, int, float)):
                 close = difflib.get_close_matches(key, list(table) + list(extra), n=1, cutoff=0.6)
                 mean = f" (did you mean {close[0]!r}?)" if close else ""
                 raise IpoptOptionError(f"{where}.{key}: not an IPOPT option{mean}; IPOPT's options: "
@@ -239,7 +256,9 @@ def check_ipopt_options(settings, where="opt_settings", driver_options=True):
 def _check_value(path, opt, val):
     if opt.kind == "string":
         if not isinstance(val, str):
-            raise IpoptOptionError(f"{path} = {_short(val)}: expected a string: {opt.expected()}")
+            choice = opt.expected()
+            raise IpoptOptionError(f"{path} = {_short(val)}: expected a string"
+                                   + ("" if choice == "a string" else f": {choice}"))
         if opt.values and "*" not in opt.values:
             for v in opt.values:
                 if v.lower() == val.lower():

@@ -1110,7 +1110,7 @@ def _check_reachable_inclination(ctx, target, launch):
     lat = abs(launch.latitude)
     tol = 1e-9                                  # rad: i_deg = latitude_deg is reachable (due east)
     if not lat - tol <= target.i <= math.pi - lat + tol:
-        ctx.fail("target.i_deg", target.i / _DEG,
+        ctx.fail("target.i_deg", float(f"{target.i / _DEG:.12g}"),          # as written (deg -> rad -> deg)
                  f"an inclination in [{lat / _DEG:.6g}, {180.0 - lat / _DEG:.6g}] deg: a direct ascent from "
                  f"launch.latitude_deg = {launch.latitude / _DEG:.6g} cannot reach an orbit inclined less than "
                  "the launch latitude (nor more than 180 deg minus it)")
@@ -1253,6 +1253,8 @@ def _checked_options(ctx, optimizer):
         return check_ipopt_options(optimizer.options, "optimizer.options")
     except IpoptOptionError as exc:
         raise MissionError(f"{ctx._prefix()}{exc}") from None
+    except ImportError:             # pragma: no cover - no cyipopt: the driver says what to install
+        return optimizer.options
 
 
 def check_run_options(mission, *, levels=None, segments=None):

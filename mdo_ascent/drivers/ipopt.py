@@ -25,6 +25,7 @@ from openmdao.core.driver import Driver, RecordingDebugging
 
 from mdo_ascent.drivers._coloring import fast_total_coloring
 from mdo_ascent.drivers._totals import NotApplicable, SparseTotals
+from mdo_ascent.ipopt_options import check_ipopt_options
 
 try:  # pragma: no cover - import guard
     import cyipopt
@@ -277,6 +278,9 @@ class IpoptDriver(Driver):
 
         self._check_for_missing_objective()
         self._check_for_invalid_desvar_values()
+        # IPOPT's own option list, before the model runs: a bad name or value fails now, in one line
+        user_settings = check_ipopt_options(self.opt_settings, f"{self.msginfo}: opt_settings",
+                                            driver_options=False)
 
         # Initial run: needed for coloring and for the linear-constraint intercepts.
         x0 = self._dv_array()
@@ -314,13 +318,12 @@ class IpoptDriver(Driver):
             settings['hessian_approximation'] = 'limited-memory'
         else:
             settings['hessian_approximation'] = 'exact'
-        settings.update(self.opt_settings)
+        settings.update(user_settings)
         for key, val in settings.items():
             try:
                 nlp.add_option(key, val)
             except TypeError as err:
-                raise TypeError(f"{self.msginfo}: IPOPT option {key!r}={val!r}: {err}. IPOPT "
-                                "float options need a float (0.0, not 0).") from None
+                raise TypeError(f"{self.msginfo}: IPOPT refuses option {key!r}={val!r}: {err}") from None
         self.timings['setup'] = time.perf_counter() - t_start
 
         t_solve = time.perf_counter()
@@ -366,7 +369,9 @@ class IpoptDriver(Driver):
                 or prev['lagrange'].size != self._m or prev['zl'].size != self._n:
             return {}
         settings = dict(WARM_START_SETTINGS)
-        settings.update({k: v for k, v in self.opt_settings.items() if k in WARM_START_SETTINGS})
+        settings.update({k: v for k, v in check_ipopt_options(self.opt_settings, f"{self.msginfo}: opt_settings",
+                                                              driver_options=False).items()
+                         if k in WARM_START_SETTINGS})
         for key, val in settings.items():
             nlp.add_option(key, val)
         self.warm_started = True

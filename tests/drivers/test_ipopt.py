@@ -346,8 +346,8 @@ def test_python_exception_in_model_propagates():
 
 def test_bad_option_type_is_explained():
     p = hs71_problem('hs71_badopt')
-    p.driver.opt_settings['tol'] = 0   # int for a float option
-    with pytest.raises(TypeError, match='0.0, not 0'):
+    p.driver.opt_settings['tol'] = 0   # int for a float option: converted, then IPOPT's range applies
+    with pytest.raises(ValueError, match=r"opt_settings\.tol = 0: expected a number > 0"):
         p.run_driver()
 
 
