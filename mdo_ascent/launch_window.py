@@ -1049,7 +1049,7 @@ def format_table(rows):
 
 def cmd_launch_window(args):
     from .cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, _err, _load_error, _one_line, default_out_dir
-    from .mission import load_mission
+    from .mission import check_run_options, load_mission
     comm = mpi_world() if args.mpi != "off" else None
     rank = comm.rank if comm is not None else 0
     if args.mpi == "require" and comm is None:
@@ -1057,6 +1057,7 @@ def cmd_launch_window(args):
         return EXIT_BAD_INPUT
     try:
         mission = load_mission(args.mission)
+        check_run_options(mission, segments=args.segments)
     except Exception as err:  # noqa: BLE001 - bad input: one line, exit 2, nothing started
         if rank == 0:
             _err(_load_error(args.mission, err))

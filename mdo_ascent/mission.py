@@ -688,7 +688,7 @@ def _value(ctx, path, value, k):
             ctx.fail(path, value, f"a number: {k.expected()}")
         if k.kind == "int" and not isinstance(value, int):
             ctx.fail(path, value, f"an integer: {k.expected()}")
-        if not _finite(value):
+        if k.kind == "float" and not _finite(value):      # NaN, inf, an int beyond a float (10**400)
             ctx.fail(path, value, f"a finite number: {k.expected()}")
         low_bad = k.lo is not None and (value <= k.lo if k.lo_open else value < k.lo)
         high_bad = k.hi is not None and (value >= k.hi if k.hi_open else value > k.hi)

@@ -140,7 +140,8 @@ def test_401_digit_integer(tmp_path, capsys, no_solve):
     line = refused(capsys, tmp_path, path)
     assert f"{path}: vehicle.payload_kg = 9999" in line and "expected a finite number" in line, line
     path = write(tmp_path, "m.toml", TEXT.replace("num_segments = 5", f"num_segments = {big}"))
-    assert "grid.num_segments = 9999" in refused(capsys, tmp_path, path)
+    line = refused(capsys, tmp_path, path)
+    assert "grid.num_segments = 9999" in line and "expected a number of segments per phase, in [1, 1000]" in line
     path = write(tmp_path, "m.toml", with_options(TEXT, f"tol = {big}"))
     line = refused(capsys, tmp_path, path)
     assert "optimizer.options.tol = 9999" in line and "finite" in line, line
@@ -357,8 +358,10 @@ def test_levels_without_a_ladder(tmp_path, capsys, no_solve):
     assert f"{DELTA3}: --levels 3: the mission has no [[ladder]] levels" in line, line
 
 
-def test_segments_capped(tmp_path, capsys, no_solve):
-    line = refused(capsys, tmp_path, DELTA3, "--segments", "1000000")
+@pytest.mark.parametrize("command", ["run", "launch-window"])
+def test_segments_capped(tmp_path, capsys, no_solve, command):
+    extra = ["--soundings", str(ROOT / "problems" / "data" / "soundings")] if command == "launch-window" else []
+    line = refused(capsys, tmp_path, SEED, "--segments", "1000000", *extra, command=command)
     assert "--segments 1000000: expected a number of segments per phase in [1, 1000]" in line, line
 
 
