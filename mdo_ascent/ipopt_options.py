@@ -169,7 +169,9 @@ def _tiny_problem():
 
 @functools.lru_cache(maxsize=1)
 def option_table():
-    """name -> IpoptOption of every option the loaded IPOPT documents (computed once per process)."""
+    """name -> IpoptOption of every option the loaded IPOPT documents (computed once per process; about
+    270 for IPOPT 3.14, in a few ms). Empty if this IPOPT writes no documentation: every setting is then
+    tried on IPOPT itself."""
     nlp, np = _tiny_problem()
     with tempfile.TemporaryDirectory(prefix="mdo_ascent_ipopt_") as tmp:
         path = os.path.join(tmp, "options.txt")
@@ -182,8 +184,11 @@ def option_table():
                 nlp.solve(np.array([0.5]))
             finally:
                 nlp.close()
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            return parse_documentation(fh.read())
+        try:
+            with open(path, encoding="utf-8", errors="replace") as fh:
+                return parse_documentation(fh.read())
+        except OSError:         # an IPOPT that wrote no documentation: IPOPT itself judges every option
+            return {}
 
 
 def _ipopt_accepts(settings):

@@ -410,3 +410,15 @@ def test_bad_sounding_one_line(tmp_path, capsys, no_solve):
     (d / "c_bad.csv").write_bytes(b"\xff\xfe garbage")
     line = refused(capsys, tmp_path, SEED, "--soundings", str(d), command="launch-window")
     assert line.startswith("mdo-ascent: error: 2 bad sounding files: ") and "c_bad.csv:1: not UTF-8" in line
+
+
+def test_without_the_documentation_ipopt_itself_judges(monkeypatch):
+    """An IPOPT that writes no option documentation: every setting is tried on IPOPT (nothing wrongly refused)."""
+    from mdo_ascent import ipopt_options as I
+    monkeypatch.setattr(I, "option_table", lambda: {})
+    assert I.check_ipopt_options({"tol": 1e-3, "sb": "yes", "mu_strategy": "adaptive"}, "x") == {
+        "tol": 1e-3, "sb": "yes", "mu_strategy": "adaptive"}
+    with pytest.raises(I.IpoptOptionError, match=r"^x\.max_itr: not an IPOPT option"):
+        I.check_ipopt_options({"max_itr": 1}, "x")
+    with pytest.raises(I.IpoptOptionError, match=r"^x\.mu_strategy = 'x': IPOPT refuses this value"):
+        I.check_ipopt_options({"mu_strategy": "x"}, "x")
