@@ -25,6 +25,10 @@ from typing import Optional
 #: (``optimizer.options``): name -> allowed values.
 DRIVER_OPTIONS = {"hessian": ("limited-memory", "fd-colored")}
 
+#: Options naming a library IPOPT loads at run time (HSL, Pardiso): accepted by add_option, they fail only
+#: when the solve starts, so `check_ipopt_options` tries them on a one-variable solve.
+LIBRARY_OPTIONS = ("linear_solver", "linear_system_scaling", "hsllib", "pardisolib")
+
 #: IPOPT's integers are C ints.
 _INT_MIN, _INT_MAX = -2 ** 31, 2 ** 31 - 1
 
@@ -207,6 +211,24 @@ def _ipopt_accepts(settings):
     return out, unknown
 
 
+@functools.lru_cache(maxsize=16)
+def _library_failure(items):
+    """IPOPT's message when a one-variable solve with the settings `items` ((name, value) pairs) cannot load a
+    library (status Invalid_Option), else None."""
+    nlp, np = _tiny_problem()
+    with _Quiet() as quiet:
+        try:
+            for key, val in (("sb", "yes"), ("max_iter", 0)) + items:
+                nlp.add_option(key, val)
+            _, info = nlp.solve(np.array([0.5]))
+        finally:
+            nlp.close()
+    if int(info["status"]) != -12:              # Invalid_Option
+        return None
+    m = re.search(r"Exception message: (.*)", quiet.text)
+    return " ".join(m.group(1).split()) if m else "Invalid_Option"
+
+
 def _short(value):
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
@@ -255,6 +277,12 @@ def check_ipopt_options(settings, where="opt_settings", driver_options=True):
                 raise IpoptOptionError(f"{where}.{key}: not an IPOPT option{mean}; IPOPT's options: "
                                        "https://coin-or.github.io/Ipopt/OPTIONS.html")
             raise IpoptOptionError(f"{where}.{key} = {_short(val)}: IPOPT refuses this value")
+    libs = tuple((k, out[k]) for k in LIBRARY_OPTIONS if k in out)
+    if libs:
+        failure = _library_failure(libs)
+        if failure is not None:
+            key, val = libs[0]
+            raise IpoptOptionError(f"{where}.{key} = {_short(val)}: IPOPT cannot start with it ({failure})")
     return out
 
 

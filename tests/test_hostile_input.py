@@ -266,6 +266,7 @@ OPTIONS = [
     ('sb = "maybe"', "optimizer.options.sb = 'maybe': IPOPT refuses this value"),
     ("honor_original_bounds = true", "optimizer.options.honor_original_bounds = True: expected a string: "
                                      "one of 'yes', 'no'"),
+    ('linear_solver = "ma27"', "optimizer.options.linear_solver = 'ma27': IPOPT cannot start with it ("),
     ('hessian = "exact"', "optimizer.options.hessian = 'exact': expected one of 'limited-memory', 'fd-colored'"),
     ("".join(f"unknown_{k} = {k}\n" for k in range(50000)), "optimizer.options: 50000 settings; at most 1000"),
 ]
@@ -282,7 +283,8 @@ def test_ipopt_options_accepted_and_converted(tmp_path):
     """An int for a real option becomes a float (IPOPT would refuse 1), string settings take IPOPT's case,
     undocumented options IPOPT accepts (sb) pass, and so does the driver's own `hessian`."""
     m = load_mission(write(tmp_path, "m.toml", with_options(
-        TEXT, 'constr_viol_tol = 1\nmu_strategy = "Adaptive"\nsb = "yes"\nmax_iter = 40\nhessian = "fd-colored"')))
+        TEXT, 'constr_viol_tol = 1\nmu_strategy = "Adaptive"\nsb = "yes"\nmax_iter = 40\nhessian = "fd-colored"\n'
+              'linear_solver = "mumps"')))
     opts = m.optimizer.options
     assert opts["constr_viol_tol"] == 1.0 and isinstance(opts["constr_viol_tol"], float)
     assert opts["mu_strategy"] == "adaptive" and opts["sb"] == "yes" and opts["hessian"] == "fd-colored"
