@@ -4,6 +4,7 @@ solve is called, nothing on stdout, no results directory)."""
 import gzip
 import os
 import random
+import re
 import subprocess
 import sys
 import types
@@ -149,7 +150,6 @@ def test_401_digit_integer(tmp_path, capsys, no_solve):
 
 def test_401_digit_integer_in_reentry_coefficients(tmp_path):
     text = REENTRY.read_text()
-    import re
     text, n = re.subn(r"(?m)^cl_coeffs = \[[^\]]*\]", "cl_coeffs = [1, " + "7" * 401 + "]", text)
     assert n == 1
     with pytest.raises(MissionError, match=r"vehicle\.cl_coeffs = .*finite numbers"):
