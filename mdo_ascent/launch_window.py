@@ -115,9 +115,13 @@ def list_soundings(directory):
 def check_soundings(paths, convention="from"):
     """Read every sounding with `TableWindProfile.from_csv`; SoundingError naming every bad file and line."""
     from .components.wind import TableWindProfile
+    from .mission import MAX_DATA_BYTES
     errors = []
     for p in paths:
         try:
+            size = Path(p).stat().st_size
+            if size > MAX_DATA_BYTES:
+                raise ValueError(f"{p}: {size} bytes, larger than a sounding may be ({MAX_DATA_BYTES // 2 ** 20} MiB)")
             TableWindProfile.from_csv(p, convention=convention)
         except (ValueError, OSError) as err:
             msg = str(err)

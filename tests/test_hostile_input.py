@@ -414,6 +414,16 @@ def test_bad_sounding_one_line(tmp_path, capsys, no_solve):
     assert line.startswith("mdo-ascent: error: 2 bad sounding files: ") and "c_bad.csv:1: not UTF-8" in line
 
 
+def test_oversized_sounding(tmp_path, capsys, no_solve, monkeypatch):
+    from mdo_ascent import mission as mission_mod
+    monkeypatch.setattr(mission_mod, "MAX_DATA_BYTES", 1000)
+    d = tmp_path / "soundings"
+    d.mkdir()
+    (d / "big.csv").write_text("altitude_km,speed_m_s,direction_deg\n" + "# padding\n" * 200)
+    line = refused(capsys, tmp_path, SEED, "--soundings", str(d), command="launch-window")
+    assert line.startswith(f"mdo-ascent: error: bad sounding file: {d / 'big.csv'}: ") and "larger than" in line
+
+
 def test_without_the_documentation_ipopt_itself_judges(monkeypatch):
     """An IPOPT that writes no option documentation: every setting is tried on IPOPT (nothing wrongly refused)."""
     from mdo_ascent import ipopt_options as I
