@@ -11,13 +11,16 @@ Exit codes of ``mdo-ascent run``:
   mission ("insufficient performance": verdict, best constraint violation, worst constraint);
 * 1: the run failed otherwise (optimizer failure without an infeasibility verdict); results are
   still written.
+* 2 also, before any solve, for an output location that cannot be used or whose replacement would lose
+  files that are not an earlier result (outdir.py);
+* 130 / 143: interrupted by SIGINT / SIGTERM (one line; the previous results are untouched).
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import re
-import shutil
 import sys
 import traceback
 from pathlib import Path
@@ -46,8 +49,12 @@ def _positive_int(text):
 
 
 def default_out_dir(mission_name):
-    """results/<mission name>/ with characters unsafe in a file name replaced by '_'."""
+    """results/<mission name>/ with characters unsafe in a file name replaced by '_'; when that changes the
+    name (or the name itself ends like such a suffix), ``-`` and 8 hex digits of the SHA-256 of the exact name
+    follow, so distinct names never share a folder: ``results/seed_two_stage``, ``results/Delta_III_GTO-<hash>``."""
     safe = re.sub(r"[^A-Za-z0-9._-]+", "_", mission_name).strip("._") or "mission"
+    if safe != mission_name or re.search(r"-[0-9a-f]{8}$", safe):
+        safe += "-" + hashlib.sha256(mission_name.encode("utf-8", "surrogatepass")).hexdigest()[:8]
     return Path("results") / safe
 
 
@@ -228,8 +235,43 @@ def _n2_problem(solution, mission, args):
         return None
 
 
+def _check_out(args, out_dir, ladder):
+    """The output location (and a ladder's DIR.progress) before solving (outdir.py): False after one line."""
+    from .outdir import OutDirError, check_out_dir, check_progress_dir
+    say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", flush=True))
+    try:
+        out = check_out_dir(out_dir, mission_file=args.mission, say=say)
+        if ladder:
+            check_progress_dir(out.with_name(out.name + ".progress"))
+    except OutDirError as err:
+        _err(f"error: --out: {_one_line(err)}" if args.out else f"error: {_one_line(err)}")
+        return False
+    args.out_dir, args.out_existed = out_dir, out.exists()      # for the message of an interrupt (main)
+    args.progress_dir = out_dir.with_name(out_dir.name + ".progress") if ladder else None
+    return True
+
+
+def _interrupted(args, exc):
+    """The one line of an interrupted command."""
+    from .outdir import interrupt_name
+    what = f"interrupted ({interrupt_name(exc)})"
+    out = getattr(args, "out_dir", None)
+    if getattr(args, "results_written", None) is not None:
+        return f"{what} after the results were written to {args.results_written}"
+    if out is None:
+        return f"{what}; nothing written"
+    line = (f"{what}; the previous results in {out} are untouched" if getattr(args, "out_existed", False)
+            else f"{what}; no results written to {out}")
+    progress = getattr(args, "progress_dir", None)
+    if progress is not None and any((Path(progress) / f).is_file() for f in ("aero_samples.csv",
+                                                                               "ladder_progress.json")):
+        line += f"; the ladder's progress so far is in {progress}/ (--resume reuses its aero samples)"
+    return line
+
+
 def cmd_run(args):
     from .mission import load_mission
+    from .outdir import OutDirError, remove_progress_dir
     from .results import read_summary, write_results
 
     try:
@@ -243,6 +285,8 @@ def cmd_run(args):
     levels = getattr(args, "levels", None)
     ladder = bool(getattr(mission, "ladder", None)) and levels != []
     progress_dir = None
+    if not _check_out(args, out_dir, ladder):   # before any solve: one line, exit 2
+        return EXIT_BAD_INPUT
     if getattr(args, "resume", False) and not ladder:
         _err("error: --resume: only a fidelity-ladder run (the mission's [[ladder]]) leaves samples to resume")
         return EXIT_BAD_INPUT
@@ -276,7 +320,7 @@ def cmd_run(args):
             try:
                 solution = adaptive.run_ladder(mission, levels=levels, num_segments=args.segments,
                                                progress=say, checkpoint=progress_dir, source=source).solution
-            except BaseException:
+            except Exception:
                 _err(f"the ladder stopped: its levels, EIF history and aero samples so far are in "
                      f"{progress_dir}/ ({checkpoint.PROGRESS}, {checkpoint.AERO_SAMPLES})")
                 raise
@@ -295,11 +339,15 @@ def cmd_run(args):
 
     try:
         out = write_results(solution, out_dir, mission=mission, problem=_n2_problem(solution, mission, args))
+    except OutDirError as err:              # the folder changed during the solve
+        _err(f"error: {_one_line(err)}; the solution was not written")
+        return EXIT_FAILED
     except Exception as err:  # noqa: BLE001
         _err(f"error: cannot write the results to {out_dir}: {type(err).__name__}: {_one_line(err)}")
         return EXIT_FAILED
+    args.results_written = out
     if progress_dir is not None:
-        shutil.rmtree(progress_dir, ignore_errors=True)     # all of it is in the results now
+        remove_progress_dir(progress_dir)     # all of it is in the results now (only its own files go)
     summary = read_summary(out)
     print(format_summary(summary, out))
     if format_levels(summary):
@@ -358,7 +406,13 @@ def main(argv=None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_BAD_INPUT
     _quiet_dependency_warnings()
-    return args.func(args)
+    from .outdir import Terminated, handle_sigterm, interrupt_exit_code
+    try:
+        with handle_sigterm():
+            return args.func(args)
+    except (KeyboardInterrupt, Terminated) as exc:
+        _err(_interrupted(args, exc))
+        return interrupt_exit_code(exc)
 
 
 #: Warnings of the dependencies that say nothing about the user's run (OpenMDAO 3.45, Dymos 1.15): the

@@ -1067,6 +1067,17 @@ def cmd_launch_window(args):
             _err(_load_error(args.mission, err))
         return EXIT_BAD_INPUT
     out = Path(args.out) if args.out else default_out_dir(mission.name) / "launch_window"
+    from .outdir import (LAUNCH_WINDOW, OutDirError, Terminated, check_launch_window_out, interrupt_exit_code,
+                         read_marker, write_marker)
+    try:                # before any solve: a folder of the user's is never written into (outdir.py)
+        check_launch_window_out(out, mission_file=args.mission)
+        if rank == 0 and read_marker(out) is None:
+            out.mkdir(parents=True, exist_ok=True)
+            write_marker(out, LAUNCH_WINDOW, mission_name=mission.name, mission_file=args.mission, files=[])
+    except OutDirError as err:
+        if rank == 0:
+            _err(f"error: {'--out: ' if args.out else ''}{_one_line(err)}")
+        return EXIT_BAD_INPUT
     say = (lambda s: None) if args.quiet or rank != 0 else (lambda s: print(f"  {s}", flush=True))
     kw = dict(num_segments=args.segments, planning=args.planning, wind_model=args.wind_model,
               tune=False if args.no_tune else None, cold=args.cold, min_margin=args.min_margin,
@@ -1086,9 +1097,9 @@ def cmd_launch_window(args):
         if rank == 0:
             _err(f"error: {_one_line(err)}")
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated) as exc:
         _err(f"interrupted: the soundings already done are in {out}/{SOUNDINGS_SUBDIR}/ and the table")
-        return EXIT_FAILED
+        return interrupt_exit_code(exc)
     except Exception:  # noqa: BLE001
         traceback.print_exc()
         _err("the launch-window run raised an error")

@@ -2,7 +2,8 @@
 
 ``write_results`` builds the whole directory under a temporary sibling name and swaps it in with
 renames, so a run that fails (or is interrupted) while writing leaves the previous results untouched
-and no half-written directory behind.
+and no half-written directory behind. Only an absent or empty directory or an earlier result of this tool
+(marker ``.mdo-ascent-result``) is ever replaced: outdir.py.
 
 Layout of ``DIR``::
 
@@ -11,6 +12,7 @@ Layout of ``DIR``::
     plots/*.png       see plots.py
     n2.html           OpenMDAO N2 diagram of the problem (when a problem is given)
     aero_samples.csv  a fidelity-ladder run: every aero sample, initial design and EIF (checkpoint.py)
+    .mdo-ascent-result  the marker: tool, version, mission, time, pid, the files written (outdir.py)
 """
 from __future__ import annotations
 
@@ -20,13 +22,12 @@ import json
 import math
 import os
 import shutil
-import uuid
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from . import __version__, outdir
 from .checkpoint import AERO_SAMPLES, write_aero_samples
 from .plots import airspeed, plot_all
 
@@ -220,40 +221,50 @@ def _write_contents(solution, d, mission, problem):
         f.write("\n")
 
 
-def _swap_in(tmp, out):
-    """Replace `out` by `tmp` with two renames; on failure put the old directory back."""
-    old = None
-    if out.exists():
-        old = out.with_name(f".{out.name}.old-{uuid.uuid4().hex[:8]}")
-        os.rename(out, old)
-    try:
-        os.rename(tmp, out)
-    except BaseException:
-        if old is not None:
-            os.rename(old, out)
-        raise
-    if old is not None and old.is_symlink():
-        old.unlink()                     # DIR was a link: drop the link, never the linked results
-    elif old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+def _swap_in(tmp, out, carry=()):
+    """Replace `out` by `tmp` with two renames; on failure put the old directory back. ``carry``: entries of
+    the old directory that move into the new one (another command's results, outdir.carried_entries).
+    SIGINT/SIGTERM are held back meanwhile, so a caught signal never leaves DIR missing (a SIGKILL between
+    the renames leaves the old results in ``.NAME.old-<pid>-*``, which outdir.recover puts back)."""
+    with outdir.signals_deferred():
+        old = None
+        if os.path.lexists(out):
+            old = outdir.temp_path(out, "old")
+            os.rename(out, old)
+        try:
+            os.rename(tmp, out)
+        except BaseException:
+            if old is not None:
+                os.rename(old, out)
+            raise
+        if old is not None and old.is_symlink():
+            old.unlink()                     # DIR was a link: drop the link, never the linked results
+        elif old is not None:
+            for name in carry:
+                if os.path.lexists(old / name) and not os.path.lexists(out / name):
+                    os.rename(old / name, out / name)
+            shutil.rmtree(old, ignore_errors=True)
 
 
-def write_results(solution, out_dir, *, mission=None, problem=None):
+def write_results(solution, out_dir, *, mission=None, problem=None, say=None):
     """Write summary.json, timeseries.csv, plots/ (and n2.html if `problem` is given) into `out_dir`.
 
     Atomic: everything goes into a hidden temporary sibling directory first, then replaces `out_dir`.
     If anything fails before the swap, the temporary directory is removed and an existing `out_dir`
-    is left as it was. Returns the results directory as a Path.
+    is left as it was. `out_dir` is replaced only when that loses nothing but an earlier result of this
+    tool (`outdir.check_out_dir`; otherwise `outdir.OutDirError` and nothing is written); the marker
+    ``.mdo-ascent-result`` is written with every result. Returns the results directory as a Path.
     """
-    out = Path(out_dir).absolute()
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"results path {out} exists and is not a directory")
+    out = outdir.check_out_dir(out_dir, mission_file=getattr(mission, "source", None), say=say)
+    carry = outdir.carried_entries(out) if out.is_dir() else []
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp-{uuid.uuid4().hex[:8]}")
+    tmp = outdir.temp_path(out, "tmp")
     tmp.mkdir()
     try:
         _write_contents(solution, tmp, mission, problem)
-        _swap_in(tmp, out)
+        outdir.write_marker(tmp, outdir.RUN, mission_name=solution.mission,
+                            mission_file=getattr(mission, "source", None))
+        _swap_in(tmp, out, carry)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

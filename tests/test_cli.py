@@ -103,7 +103,7 @@ def test_default_out_dir_and_overrides(tmp_path, monkeypatch, capsys, fake):
     monkeypatch.chdir(tmp_path)
     rc = cli.main(["run", "m.toml", "--optimizer", "slsqp", "--segments", "4", "--no-n2", "-q"])
     assert rc == 0
-    assert (tmp_path / "results" / "synthetic_two-stage" / "summary.json").is_file()
+    assert (tmp_path / cli.default_out_dir("synthetic two-stage") / "summary.json").is_file()
     m = fake.missions[0]
     assert m.optimizer.name == "slsqp"
     assert m.grid.num_segments == 4 and m.grid.segments == {} and m.grid.refine == []
@@ -145,8 +145,9 @@ def test_usage_errors_and_help(capsys):
 
 
 def test_default_out_dir_sanitised():
-    assert str(cli.default_out_dir("Delta III / GTO")) == "results/Delta_III_GTO"
-    assert str(cli.default_out_dir("..")) == "results/mission"
+    assert str(cli.default_out_dir("seed_two_stage")) == "results/seed_two_stage"       # safe names kept
+    assert str(cli.default_out_dir("Delta III / GTO")).startswith("results/Delta_III_GTO-")
+    assert str(cli.default_out_dir("..")).startswith("results/mission-")
 
 
 def test_python_dash_m():

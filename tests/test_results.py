@@ -189,9 +189,12 @@ def test_failure_at_swap_restores_old_results(tmp_path, monkeypatch):
 
 def test_rewrite_replaces_whole_directory(tmp_path):
     out = results.write_results(synthetic_solution(name="old"), tmp_path / "run")
-    (out / "stale.txt").write_text("from an earlier run")
-    results.write_results(synthetic_solution(name="new"), out)
-    assert not (out / "stale.txt").exists()
+    assert (out / "plots" / "mach_alpha.png").is_file()
+    new = synthetic_solution(name="new")
+    for key in ("mach", "u", "w"):                       # fewer figures: the old ones must go
+        del new.timeseries[key]
+    results.write_results(new, out)
+    assert not (out / "plots" / "mach_alpha.png").exists()
     assert results.read_summary(out)["mission"] == "new"
     assert _leftovers(tmp_path) == []
 
