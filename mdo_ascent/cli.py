@@ -237,7 +237,7 @@ def _n2_problem(solution, mission, args):
 
 def _check_out(args, out_dir, ladder):
     """The output location (and a ladder's DIR.progress) before solving (outdir.py): False after one line."""
-    from .outdir import OutDirError, check_out_dir, check_progress_dir
+    from .outdir import OutDirError, check_out_dir, check_progress_dir, read_marker
     say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", flush=True))
     try:
         out = check_out_dir(out_dir, mission_file=args.mission, say=say)
@@ -247,17 +247,20 @@ def _check_out(args, out_dir, ladder):
         _err(f"error: --out: {_one_line(err)}" if args.out else f"error: {_one_line(err)}")
         return False
     args.out_dir, args.out_existed = out_dir, out.exists()      # for the message of an interrupt (main)
+    args.marker_before = read_marker(out)
     args.progress_dir = out_dir.with_name(out_dir.name + ".progress") if ladder else None
     return True
 
 
 def _interrupted(args, exc):
     """The one line of an interrupted command."""
-    from .outdir import interrupt_name
+    import os
+    from .outdir import interrupt_name, read_marker
     what = f"interrupted ({interrupt_name(exc)})"
     out = getattr(args, "out_dir", None)
-    if getattr(args, "results_written", None) is not None:
-        return f"{what} after the results were written to {args.results_written}"
+    marker = read_marker(out) if out is not None else None
+    if marker is not None and marker != args.marker_before and marker.get("pid") == os.getpid():
+        return f"{what} after the results were written to {out}"       # the signal came after the swap
     if out is None:
         return f"{what}; nothing written"
     line = (f"{what}; the previous results in {out} are untouched" if getattr(args, "out_existed", False)
@@ -345,7 +348,6 @@ def cmd_run(args):
     except Exception as err:  # noqa: BLE001
         _err(f"error: cannot write the results to {out_dir}: {type(err).__name__}: {_one_line(err)}")
         return EXIT_FAILED
-    args.results_written = out
     if progress_dir is not None:
         remove_progress_dir(progress_dir)     # all of it is in the results now (only its own files go)
     summary = read_summary(out)

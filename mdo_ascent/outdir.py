@@ -73,6 +73,7 @@ def write_marker(directory, kind, *, mission_name=None, mission_file=None, files
     doc = {"tool": "mdo_ascent", "version": __version__, "kind": kind,
            "mission": mission_name, "mission_file": None if mission_file is None else str(mission_file),
            "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "pid": os.getpid(),
+           "token": uuid.uuid4().hex,
            "files": [f for f in files if f != MARKER]}
     (d / MARKER).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     return d / MARKER
@@ -253,7 +254,7 @@ def _check_common(out, mission_file):
     if os.path.lexists(out) and not out.is_dir():
         raise NotAFolderError(f"{out} exists and is not a folder")
     if out.is_dir():
-        if mission_file is not None and _inside(mission_file, out):
+        if mission_file is not None and os.path.exists(mission_file) and _inside(mission_file, out):
             raise OutDirError(f"{out} holds the mission file {mission_file}: refusing to write results there "
                               "(it would be replaced); choose another --out")
         if _inside(Path.cwd(), out):
@@ -351,14 +352,31 @@ def handle_sigterm():
 
 @contextmanager
 def signals_deferred():
-    """SIGINT and SIGTERM held back (delivered on exit) while the block runs: the swap of a results
-    directory is never cut between its renames by a signal this process can catch."""
-    mask = getattr(signal, "pthread_sigmask", None)
-    if mask is None:
+    """SIGINT and SIGTERM held back while the block runs, then acted on as they would have been: the swap of
+    a results directory is never cut between its renames by a signal this process can catch. (Python-level
+    handlers, main thread only: a signal mask would not do, the kernel may hand the signal to another thread.)"""
+    held = []
+
+    def hold(signum, frame):
+        held.append(signum)
+
+    previous = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, hold)
+    except ValueError:              # not the main thread
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         yield
         return
-    old = mask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
     try:
         yield
     finally:
-        mask(signal.SIG_SETMASK, old)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if held:
+            handler = previous[held[0]]
+            if callable(handler):
+                handler(held[0], None)                  # KeyboardInterrupt, Terminated, ...
+            elif handler == signal.SIG_DFL:
+                os.kill(os.getpid(), held[0])           # what the signal would have done
