@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 import mdo_ascent
-from mdo_ascent import adaptive, cli, outdir, results
+from mdo_ascent import adaptive, cli, outdir, plots, results
 from mdo_ascent import mission as mission_mod
 from tests.test_cli import _mission, fake  # noqa: F401 - fake is a fixture
 from tests.test_results import synthetic_solution
@@ -31,6 +31,12 @@ def _hidden(parent):
 
 def _err_lines(err):
     return [line for line in err.splitlines() if line.strip()]
+
+
+@pytest.fixture(autouse=True)
+def one_figure(monkeypatch):
+    """New results here draw one figure, not six (the figures are not what is tested; the time is)."""
+    monkeypatch.setattr(plots, "FIGURES", plots.FIGURES[:1])
 
 
 @pytest.fixture(scope="module")
@@ -296,8 +302,9 @@ def test_signal_during_the_swap_waits_for_it(prev, monkeypatch):
 
 KILLED = """
 import os, signal, sys
-from mdo_ascent import results
+from mdo_ascent import plots, results
 from tests.test_results import synthetic_solution
+plots.FIGURES = plots.FIGURES[:1]
 where, out = sys.argv[1], sys.argv[2]
 if where == "between renames":
     real, calls = os.rename, []
@@ -331,7 +338,7 @@ def test_sigkill_between_the_renames_next_run_restores_the_old_result(prev, caps
     said = outdir.recover(prev)
     assert _snapshot(prev) == before and _hidden(prev.parent) == []
     assert f"restored {prev} from {old}: a run was killed while replacing it" in said and len(said) == 2
-    _killed("between renames", prev)                        # again, then the command itself recovers
+    os.rename(prev, prev.parent / f".out.old-{_dead_pid()}-0123abcd")    # that state again: the command recovers
     rc, cap = _run(["m.toml", "--out", prev, "--no-n2"], capsys)
     assert rc == 0 and f"restored {prev} from .out.old-" in cap.out
     assert results.read_summary(prev)["mission"] == "synthetic two-stage" and _hidden(prev.parent) == []
