@@ -1071,9 +1071,6 @@ def cmd_launch_window(args):
                          read_marker, write_marker)
     try:                # before any solve: a folder of the user's is never written into (outdir.py)
         check_launch_window_out(out, mission_file=args.mission)
-        if rank == 0 and read_marker(out) is None:
-            out.mkdir(parents=True, exist_ok=True)
-            write_marker(out, LAUNCH_WINDOW, mission_name=mission.name, mission_file=args.mission, files=[])
     except OutDirError as err:
         if rank == 0:
             _err(f"error: {'--out: ' if args.out else ''}{_one_line(err)}")
@@ -1104,6 +1101,9 @@ def cmd_launch_window(args):
         traceback.print_exc()
         _err("the launch-window run raised an error")
         return EXIT_FAILED
+    finally:
+        if rank == 0 and out.is_dir() and read_marker(out) is None:     # the folder is recognisably ours
+            write_marker(out, LAUNCH_WINDOW, mission_name=mission.name, mission_file=args.mission, files=[])
     if rank == 0:
         print(format_table(res.rows))
         print(f"results in {out} ({res.wall_time:.1f} s, {res.mode})")
