@@ -237,13 +237,12 @@ def _n2_problem(solution, mission, args):
 
 def _check_out(args, out_dir, ladder):
     """The output location (and a ladder's DIR.progress) before solving (outdir.py): False after one line."""
-    from .outdir import OutDirError, check_out_dir, check_progress_dir, read_marker
-    say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", flush=True))
-    try:
-        out = check_out_dir(out_dir, mission_file=args.mission, say=say)
+    from .outdir import check_out_dir, check_progress_dir, read_marker
+    try:                # what recover did (a restored result, removed leftovers) is said even with --quiet
+        out = check_out_dir(out_dir, mission_file=args.mission, say=lambda msg: print(f"  {msg}", flush=True))
         if ladder:
             check_progress_dir(out.with_name(out.name + ".progress"))
-    except OutDirError as err:
+    except OSError as err:              # OutDirError, or cleaning up after a killed run failed
         _err(f"error: --out: {_one_line(err)}" if args.out else f"error: {_one_line(err)}")
         return False
     args.out_dir, args.out_existed = out_dir, out.exists()      # for the message of an interrupt (main)

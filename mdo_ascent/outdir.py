@@ -151,7 +151,7 @@ def temp_path(out, kind):
 
 def pid_alive(pid):
     """True unless process ``pid`` certainly does not exist (a pid of another user counts as alive)."""
-    if pid == os.getpid():
+    if pid == os.getpid() or os.name == "nt":      # Windows: os.kill(pid, 0) would terminate the process
         return True
     if pid <= 0:
         return False

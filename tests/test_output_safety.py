@@ -399,6 +399,7 @@ def test_default_folders_distinct_for_distinct_names():
     assert cli.default_out_dir("デルタ3 🚀") == cli.default_out_dir("デルタ3 🚀")          # stable
 
 
+@pytest.mark.filterwarnings("ignore:Glyph")          # the figure titles carry the name; DejaVu lacks the glyphs
 def test_two_missions_named_alike_keep_both_results(tmp_path, capsys, monkeypatch, fake):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(mission_mod, "load_mission", lambda p: _mission(name=p))
