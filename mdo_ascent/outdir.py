@@ -101,11 +101,29 @@ def _files(d):
 
 
 def _legacy_summary(d):
+    """summary.json of a result written before the marker (a dict with ``mdo_ascent_version``), or None."""
     try:
         doc = json.loads((d / "summary.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return False
-    return isinstance(doc, dict) and "mdo_ascent_version" in doc
+        return None
+    return doc if isinstance(doc, dict) and "mdo_ascent_version" in doc else None
+
+
+def _legacy_ok(summary):
+    """Is a file one that a result without the marker wrote? Its summary.json ``files`` lists the figures
+    (any ``plots/*.png`` when it has no such list)."""
+    figures = (summary.get("files") or {}).get("plots") if isinstance(summary.get("files"), dict) else None
+    if isinstance(figures, list):
+        figures = set(map(str, figures))
+        return lambda f: f in LEGACY_RUN_FILES and f != "plots" or f in figures
+    return lambda f: (f in LEGACY_RUN_FILES and f != "plots"
+                      or (f.startswith("plots/") and f.count("/") == 1 and f.endswith(".png")))
+
+
+def _partial_result(d):
+    """Only files that results.write_results writes (a temporary folder of a killed run)?"""
+    return all(f in LEGACY_RUN_FILES or f == MARKER or (f.startswith("plots/") and f.count("/") == 1)
+               or f == "plots/" for f in _files(d))
 
 
 def launch_window_foreign(d):
@@ -123,9 +141,8 @@ def run_foreign(d):
     if marker is not None and marker.get("kind") == RUN:
         known = set(marker.get("files") or ()) | {MARKER}
         ok = lambda f: f in known                                       # noqa: E731
-    elif _legacy_summary(d):
-        ok = lambda f: (f in LEGACY_RUN_FILES and f != "plots"          # noqa: E731
-                        or (f.startswith("plots/") and f.count("/") == 1 and f.endswith(".png")))
+    elif _legacy_summary(d) is not None:
+        ok = _legacy_ok(_legacy_summary(d))
     else:
         return files
     lw = d / LAUNCH_WINDOW_SUBDIR
@@ -195,6 +212,9 @@ def recover(out, say=None):
         if m is None or m["name"] != out.name or pid_alive(int(m["pid"])):
             continue
         if m["kind"] == "tmp":
+            if p.is_dir() and not p.is_symlink() and not _partial_result(p):
+                note(f"left alone: {p} (holds files that results are not made of)")
+                continue
             _remove(p)
             note(f"removed {p}, the unfinished results of an interrupted run (process {m['pid']})")
         else:

@@ -189,6 +189,10 @@ def test_result_without_marker_old_layout_replaced_other_refused(prev, capsys, f
     rc, cap = _run(["m.toml", "--out", prev, "--no-n2"], capsys)
     assert rc == 2 and "README.txt" in cap.err and (prev / "README.txt").read_text() == "mine"
     (prev / "README.txt").unlink()
+    (prev / "plots" / "annotated.png").write_bytes(b"mine")     # not among the figures summary.json lists
+    rc, cap = _run(["m.toml", "--out", prev, "--no-n2"], capsys)
+    assert rc == 2 and "plots/annotated.png" in cap.err and (prev / "plots" / "annotated.png").is_file()
+    (prev / "plots" / "annotated.png").unlink()
     (prev / "summary.json").write_text('{"mission": "not from this tool"}')   # no mdo_ascent_version
     rc, cap = _run(["m.toml", "--out", prev, "--no-n2"], capsys)
     assert rc == 2 and "did not write" in cap.err
@@ -372,12 +376,16 @@ def test_stale_old_next_to_a_result_removed_and_its_launch_window_kept(prev, tem
     assert not old.exists() and (prev / "launch_window" / "launch_window.json").read_text() == "{}"
 
 
-def test_stale_old_with_user_files_left_alone(prev, template):
+def test_stale_leftovers_with_user_files_left_alone(prev, template):
     old = prev.parent / f".out.old-{_dead_pid()}-89abcdef"
     shutil.copytree(template, old)
     (old / "mine.txt").write_text("mine")
+    tmp = prev.parent / f".out.tmp-{_dead_pid()}-89abcdef"
+    tmp.mkdir()
+    (tmp / "thesis.txt").write_text("mine")
     said = outdir.recover(prev)
-    assert (old / "mine.txt").read_text() == "mine" and "left alone" in said[0]
+    assert (old / "mine.txt").read_text() == "mine" and (tmp / "thesis.txt").read_text() == "mine"
+    assert len(said) == 2 and all("left alone" in line for line in said)
 
 
 def test_pid_alive():
