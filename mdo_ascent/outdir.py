@@ -8,7 +8,7 @@ nothing but an earlier result of this tool:
   ``.mdo-ascent-result`` (JSON: tool, version, kind, mission, mission file, time, pid and the list of the
   files written) and nothing that the marker does not list, or (results written before the marker existed)
   it has the old layout: a ``summary.json`` with ``mdo_ascent_version`` and nothing but ``timeseries.csv``,
-  ``plots/*.png``, ``n2.html``, ``aero_samples.csv``. A ``launch_window/`` folder of the launch-window
+  ``n2.html``, ``aero_samples.csv`` and the figures its ``files`` lists (any ``plots/*.png`` without a list). A ``launch_window/`` folder of the launch-window
   command inside ``DIR`` is moved into the new result, never deleted.
 * Anything else (a file, a folder below a file, a folder that cannot be written, a folder holding other
   files, the folder of the mission file, the current folder or one containing it) is refused with a
@@ -275,8 +275,8 @@ def _check_common(out, mission_file):
         raise NotAFolderError(f"{out} exists and is not a folder")
     if out.is_dir():
         if mission_file is not None and os.path.exists(mission_file) and _inside(mission_file, out):
-            raise OutDirError(f"{out} holds the mission file {mission_file}: refusing to write results there "
-                              "(it would be replaced); choose another --out")
+            raise OutDirError(f"{out} holds the mission file {mission_file}: refusing to write results there; "
+                              "choose another --out")
         if _inside(Path.cwd(), out):
             raise OutDirError(f"{out} is the current folder or contains it: refusing to replace it; "
                               "choose another --out")
