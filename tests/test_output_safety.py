@@ -252,6 +252,19 @@ def test_signal_during_a_solve_one_line_previous_results_untouched(prev, sig, co
     assert _hidden(prev.parent) == []
 
 
+def test_interrupt_while_writing_leaves_previous_results_and_no_temp_folder(prev, capsys, monkeypatch, fake):
+    before = _snapshot(prev)
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(results, "plot_all", interrupted)
+    rc, cap = _run(["m.toml", "--out", prev, "--no-n2"], capsys)
+    assert rc == 130 and _err_lines(cap.err) == [
+        f"mdo-ascent: interrupted (SIGINT); the previous results in {prev} are untouched"]
+    assert _snapshot(prev) == before and _hidden(prev.parent) == []
+
+
 def test_keyboard_interrupt_in_a_ladder_mentions_progress(tmp_path, capsys, monkeypatch, fake):
     monkeypatch.setattr(mission_mod, "load_mission", lambda p: dataclasses.replace(_mission(), ladder=[object()]))
     monkeypatch.setattr(adaptive, "select_levels", lambda *a: None)
