@@ -215,8 +215,8 @@ def recover(out, say=None):
             if p.is_dir() and not p.is_symlink() and not _partial_result(p):
                 note(f"left alone: {p} (holds files that results are not made of)")
                 continue
-            _remove(p)
-            note(f"removed {p}, the unfinished results of an interrupted run (process {m['pid']})")
+            if _try_remove(p, note):
+                note(f"removed {p}, the unfinished results of an interrupted run (process {m['pid']})")
         else:
             olds.append(p)
     olds.sort(key=lambda p: p.lstat().st_mtime)
@@ -235,9 +235,19 @@ def recover(out, say=None):
             for name in carried_entries(p):
                 if out.is_dir() and not os.path.lexists(out / name):
                     os.rename(p / name, out / name)
-        _remove(p)
-        note(f"removed {p}, a replaced result left by an interrupted run (process {p.name.split('-')[-2]})")
+        if _try_remove(p, note):
+            note(f"removed {p}, a replaced result left by an interrupted run (process {p.name.split('-')[-2]})")
     return said
+
+
+def _try_remove(p, note):
+    """Remove a leftover; one that cannot be removed (permissions) is said, never an error of the run."""
+    try:
+        _remove(p)
+        return True
+    except OSError as err:
+        note(f"could not remove {p}: {err.strerror or err}")
+        return False
 
 
 # --- the checks ------------------------------------------------------------------------------------
