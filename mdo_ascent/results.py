@@ -240,10 +240,15 @@ def _swap_in(tmp, out, carry=()):
         if old is not None and old.is_symlink():
             old.unlink()                     # DIR was a link: drop the link, never the linked results
         elif old is not None:
+            kept = False
             for name in carry:
-                if os.path.lexists(old / name) and not os.path.lexists(out / name):
-                    os.rename(old / name, out / name)
-            shutil.rmtree(old, ignore_errors=True)
+                try:
+                    if os.path.lexists(old / name) and not os.path.lexists(out / name):
+                        os.rename(old / name, out / name)
+                except OSError:
+                    kept = True          # the old folder stays, outdir.recover carries it over next time
+            if not kept:
+                shutil.rmtree(old, ignore_errors=True)
 
 
 def write_results(solution, out_dir, *, mission=None, problem=None, say=None):
