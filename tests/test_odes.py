@@ -2,7 +2,6 @@
 import numpy as np
 import openmdao.api as om
 import pytest
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent import constants as C
 from mdo_ascent.components.aero import ConstantAeroComp
@@ -10,6 +9,8 @@ from mdo_ascent.components.propulsion import combine_engines
 from mdo_ascent.components.wind import representative_profile
 from mdo_ascent.mission import Engine, ExponentialAtmosphere, LaunchSite, Physics, Planet
 from mdo_ascent.odes import AscentODE
+
+from tests.partials import assert_partials_scaled
 
 NN = 4
 ENGINE = Engine("s1", propellant_mass=1.0e5, dry_mass=1.0e4, thrust=2.0e6, isp_vac=300.0, p_design=101325.0,
@@ -54,7 +55,7 @@ def test_partials_every_physics_choice(k):
     _set_states(p, seed=k)
     p.run_model()
     data = p.check_partials(method="cs", out_stream=None)
-    assert_check_partials(data, atol=1e-6, rtol=1e-6)
+    assert_partials_scaled(data)
     for name in ("v_dot", "r_dot", "m_dot", "u_dot", "q", "alpha", "a_axial", "u_norm", "h_vec"):
         assert np.all(np.isfinite(p.get_val(name)))
 
@@ -134,7 +135,7 @@ def test_stability_rates_partials(k):
     _set_states(p, seed=10 + k)
     p.run_model()
     data = p.check_partials(method="cs", out_stream=None)
-    assert_check_partials(data, atol=1e-6, rtol=1e-6)
+    assert_partials_scaled(data)
     for name in ("h_dot", "sos_dot", "v_air_dot", "CL_mach", "CL_alpha", "CL_dot", "alpha_dot", "mach_dot"):
         assert np.all(np.isfinite(p.get_val(name)))
 

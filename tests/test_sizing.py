@@ -6,11 +6,12 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from numpy.testing import assert_allclose
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent import sizing as S
 from mdo_ascent import trajectory as T
 from mdo_ascent.mission import load_mission
+
+from tests.partials import assert_partials_scaled
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED = ROOT / "problems" / "seed_two_stage.toml"
@@ -61,7 +62,7 @@ def test_mer_values_by_hand_and_partials():
         gross = p.get_val("payload")[0] + sum(props[s.name] + p.get_val(f"m_dry_{s.name}")[0] for s in stages)
         assert p.get_val("m_liftoff")[0] == pytest.approx(gross, rel=1e-14)
         data = p.check_partials(method="cs", out_stream=None)
-        assert_check_partials(data, atol=1e-10, rtol=1e-10)
+        assert_partials_scaled(data)
 
 
 @pytest.mark.parametrize("bad", [dict(mdot=0.0), dict(f_prop=-0.1)])

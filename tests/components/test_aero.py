@@ -5,11 +5,12 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from numpy.testing import assert_allclose
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent.components.aero import (AnalyticAeroComp, ConstantAeroComp, seed_cd, seed_cd_partials,
                                         seed_cd_second_partials, seed_cl, seed_cl_partials,
                                         seed_cl_second_partials)
+
+from tests.partials import assert_partials_scaled
 
 DEG = math.pi / 180.0
 
@@ -95,7 +96,7 @@ def test_analytic_comp_partials_random():
         a[:2] = [0.0, np.pi]
         p = _problem(AnalyticAeroComp(num_nodes=nn), f"test_aero_cp_{k}", m, a)
         cpd = p.check_partials(method="cs", out_stream=None)
-        assert_check_partials(cpd, atol=1e-10, rtol=1e-10)
+        assert_partials_scaled(cpd)
 
 
 def test_constant_aero_comp_values_independent_of_inputs():
@@ -104,7 +105,7 @@ def test_constant_aero_comp_values_independent_of_inputs():
     assert_allclose(p.get_val("CD"), 0.5, rtol=0)
     assert_allclose(p.get_val("CL"), 0.0, atol=0)
     cpd = p.check_partials(method="cs", out_stream=None)
-    assert_check_partials(cpd, atol=1e-14, rtol=1e-14)
+    assert_partials_scaled(cpd)
     p2 = _problem(ConstantAeroComp(num_nodes=2, cd=0.3, cl=-0.1), "test_aero_const2", [3.0, 7.0], [0.1, 0.2])
     assert_allclose(p2.get_val("CD"), [0.3, 0.3])
     assert_allclose(p2.get_val("CL"), [-0.1, -0.1])
@@ -165,7 +166,7 @@ def test_cl_derivative_outputs_off_by_default_and_values():
     pc = _problem(ConstantAeroComp(num_nodes=3, cl=0.2, output_cl_derivatives=True), "test_aero_clder_const",
                   [0.5, 1.0, 3.0], [0.1, 0.0, 0.3])
     assert np.all(pc.get_val("CL_mach") == 0.0) and np.all(pc.get_val("CL_alpha") == 0.0)
-    assert_check_partials(pc.check_partials(method="cs", out_stream=None), atol=1e-14, rtol=1e-14)
+    assert_partials_scaled(pc.check_partials(method="cs", out_stream=None))
 
 
 def test_analytic_comp_cl_derivative_partials_random():
@@ -178,4 +179,4 @@ def test_analytic_comp_cl_derivative_partials_random():
         a[:2] = [0.0, np.pi]
         p = _problem(AnalyticAeroComp(num_nodes=nn, output_cl_derivatives=True), f"test_aero_clder_cp_{k}", m, a)
         cpd = p.check_partials(method="cs", out_stream=None)
-        assert_check_partials(cpd, atol=1e-10, rtol=1e-10)
+        assert_partials_scaled(cpd)

@@ -3,9 +3,10 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from numpy.testing import assert_allclose
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent.components.airflow import RelativeAirflowComp, relative_airflow
+
+from tests.partials import assert_partials_scaled
 
 DEG = np.pi / 180.0
 _COUNT = [0]
@@ -27,9 +28,9 @@ def _run(v, v_air, u, rho, sos, **opts):
     return p
 
 
-def _check(p, tol=1e-8):
+def _check(p, rtol=1e-9):
     cpd = p.check_partials(method="cs", out_stream=None)
-    assert_check_partials(cpd, atol=tol, rtol=tol)
+    assert_partials_scaled(cpd, rtol=rtol)
 
 
 def _outputs(p):
@@ -123,7 +124,10 @@ def test_alpha_exactly_0_and_180_deg_eps_a_finite_and_partials(angle):
     for val in out.values():
         assert np.all(np.isfinite(val))
     assert_allclose(out["alpha"], angle * DEG, atol=1.5e-6)
-    _check(p)
+    # Exactly at the cone tip d alpha/dV is the O(1) vector dn/dd projected normal to d (~1e-6 of it remains
+    # at 1 m/s, where |u_perp| = eps_v**2/V**2 = 1e-6): the 1e-10 direction error of the computed u_perp
+    # (round-off 1e-16 on 1e-6) becomes up to 1e-4 relative, in the analytic and the complex-step Jacobian alike.
+    _check(p, rtol=1e-3)
 
 
 def test_partials_random_physical_sets():

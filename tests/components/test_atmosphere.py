@@ -9,12 +9,15 @@ import pymsis
 import pymsis.msis
 import pymsis.utils
 import pytest
-from openmdao.utils.assert_utils import assert_check_partials, assert_near_equal
+from openmdao.utils.assert_utils import assert_near_equal
+
 
 from mdo_ascent import constants as C
 from mdo_ascent.components import atmosphere as atm
 from mdo_ascent.components.atmosphere import (ExponentialAtmosphereComp, MSISAtmosphereComp,
                                               exponential_atmosphere, msis_table)
+
+from tests.partials import assert_partials_scaled
 
 _ids = itertools.count()
 
@@ -104,7 +107,7 @@ def test_exponential_partials(seed):
     prob = _problem(ExponentialAtmosphereComp(num_nodes=h.size, scale_height=7200.0 + 100 * seed),
                     h)
     data = prob.check_partials(method="cs", out_stream=None)
-    assert_check_partials(data, atol=1e-10, rtol=1e-10)
+    assert_partials_scaled(data)
 
 
 @pytest.mark.parametrize("name, value", [("scale_height", 0.0), ("scale_height", -7300.0),
@@ -258,7 +261,7 @@ def test_msis_partials(seed, cfg):
     h = _random_altitudes(seed)
     prob = _problem(MSISAtmosphereComp(num_nodes=h.size, **cfg), h)
     data = prob.check_partials(method="cs", out_stream=None)
-    assert_check_partials(data, atol=1e-10, rtol=1e-9)
+    assert_partials_scaled(data)
 
 
 @pytest.mark.parametrize("name, value", [
@@ -348,7 +351,7 @@ def test_exponential_sos_dot_is_zero():
                          np.linspace(-500.0, 3000.0, h.size))
     assert np.all(prob.get_val("sos_dot") == 0.0)
     data = prob.check_partials(method="cs", out_stream=None)
-    assert_check_partials(data, atol=1e-10, rtol=1e-10)
+    assert_partials_scaled(data)
 
 
 @pytest.mark.parametrize("cfg", [CONFIGS[0], CONFIGS[1]])
@@ -379,4 +382,4 @@ def test_msis_rate_partials(seed, cfg):
     h_dot = np.random.default_rng(seed).uniform(-1000.0, 3000.0, h.size)
     prob = _rate_problem(MSISAtmosphereComp(num_nodes=h.size, output_rate=True, **cfg), h, h_dot)
     data = prob.check_partials(method="cs", out_stream=None)
-    assert_check_partials(data, atol=1e-10, rtol=1e-9)
+    assert_partials_scaled(data)

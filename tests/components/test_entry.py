@@ -3,13 +3,14 @@
 import numpy as np
 import openmdao.api as om
 import pytest
-from openmdao.utils.assert_utils import assert_check_partials
 from openmdao.utils.units import unit_conversion
 
 from mdo_ascent.components.entry import (AirdataComp, BankLiftComp, BettsHeatingComp, GlideEOMComp,
                                          GreatCircleRangeComp, LoadFactorComp, PolynomialAeroComp, RangeComp,
                                          SphericalGlideEOMComp, bank_lift, great_circle_range, range_angles)
 from mdo_ascent.components.eom import acceleration
+
+from tests.partials import assert_partials_scaled
 
 # Betts, Practical Methods for Optimal Control (2nd ed.), sec. 6.1: test fixtures
 CL = [-0.20704, 0.029244]
@@ -20,7 +21,7 @@ NN = 6
 _count = [0]
 
 
-def _run(comp, vals, partials=True, tol=1e-7):
+def _run(comp, vals, partials=True):
     _count[0] += 1
     p = om.Problem(name=f"test_entry_{_count[0]}", reports=False)
     p.model.add_subsystem("c", comp, promotes=["*"])
@@ -30,7 +31,7 @@ def _run(comp, vals, partials=True, tol=1e-7):
     p.run_model()
     if partials:
         data = p.check_partials(method="cs", out_stream=None)
-        assert_check_partials(data, atol=tol, rtol=tol)
+        assert_partials_scaled(data)
     return p
 
 
@@ -197,7 +198,7 @@ def _spherical_inputs(rng, n, awkward=False):
 @pytest.mark.parametrize("seed, omega", [(0, 0.0), (1, 7.292115e-5), (2, 7.292115e-5), (3, 1e-3)])
 def test_spherical_glide_partials(seed, omega):
     vals = _spherical_inputs(np.random.default_rng(seed), NN, awkward=seed == 2)
-    _run(SphericalGlideEOMComp(num_nodes=NN, reference_area=250.0, omega=omega), vals, tol=1e-9)
+    _run(SphericalGlideEOMComp(num_nodes=NN, reference_area=250.0, omega=omega), vals)
 
 
 def test_spherical_glide_against_dymos():
@@ -232,7 +233,7 @@ def test_spherical_glide_against_dymos():
 def test_airdata_values_and_partials():
     rng = np.random.default_rng(9)
     vals = {"rho": rng.uniform(1e-6, 1.2, NN), "v": rng.uniform(10.0, 8000.0, NN), "sos": rng.uniform(270, 340, NN)}
-    p = _run(AirdataComp(num_nodes=NN), vals, tol=1e-10)
+    p = _run(AirdataComp(num_nodes=NN), vals)
     np.testing.assert_allclose(p.get_val("q"), 0.5 * vals["rho"] * vals["v"] ** 2, rtol=1e-15)
     np.testing.assert_allclose(p.get_val("mach"), vals["v"] / vals["sos"], rtol=1e-15)
 
@@ -245,7 +246,7 @@ def test_great_circle_range(seed):
     vals = {"lat": rng.uniform(-1.4, 1.4, NN), "lon": rng.uniform(-3.1, 3.1, NN)}
     if seed == 0:
         vals["lat"][0], vals["lon"][0] = lat0, lon0            # at the entry point
-    p = _run(GreatCircleRangeComp(num_nodes=NN, lat0=lat0, lon0=lon0, heading0=hd0), vals, tol=1e-10)
+    p = _run(GreatCircleRangeComp(num_nodes=NN, lat0=lat0, lon0=lon0, heading0=hd0), vals)
 
     def unit(la, lo):
         return np.stack([np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)], axis=-1)

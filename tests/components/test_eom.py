@@ -5,6 +5,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from mdo_ascent.components.eom import EOMComp
+
 from tests.partials import assert_partials_scaled
 
 S_REF = 10.0

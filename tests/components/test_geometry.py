@@ -2,12 +2,13 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from numpy.testing import assert_allclose
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent import constants as C
 from mdo_ascent.components.geometry import (AltitudeComp, VectorNormComp, altitude, altitude_rate,
                                             block_diag_pattern, local_frame, local_frame_hessian,
                                             local_frame_jacobian)
+
+from tests.partials import assert_partials_scaled
 
 
 def _positions(rng, nn, h_lo=0.0, h_hi=30e3, lat_max=np.pi / 2):
@@ -54,7 +55,7 @@ def test_altitude_partials():
         p.set_val("r", r)
         p.run_model()
         data = p.check_partials(method="cs", out_stream=None)
-        assert_check_partials(data, atol=1e-12, rtol=1e-10)
+        assert_partials_scaled(data)
 
 
 def test_block_diag_pattern_matches_dense_layout():
@@ -136,7 +137,7 @@ def test_altitude_rate_partials():
         p.set_val("v", rng.normal(0.0, 3000.0, (nn, 3)))
         p.run_model()
         data = p.check_partials(method="cs", out_stream=None)
-        assert_check_partials(data, atol=1e-10, rtol=1e-10)
+        assert_partials_scaled(data)
 
 
 def test_local_frame_hessian_complex_step():
@@ -175,7 +176,7 @@ def test_vector_norm_values_and_partials():
         p.run_model()
         assert_allclose(p.get_val("u_norm"), np.linalg.norm(u, axis=1), rtol=1e-14)
         data = p.check_partials(method="cs", out_stream=None)
-        assert_check_partials(data, atol=1e-8, rtol=1e-8)
+        assert_partials_scaled(data)
 
 
 def test_vector_norm_names_units_and_zero_vector():

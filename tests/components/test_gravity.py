@@ -2,11 +2,11 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from numpy.testing import assert_allclose
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent import constants as C
 from mdo_ascent.components.gravity import GravityComp, gravity_accel, gravity_jacobian
 from tests.components.test_geometry import _positions
+from tests.partials import assert_partials_scaled
 
 MU, R, J2 = C.WGS84_MU, C.WGS84_A, C.WGS84_J2
 
@@ -66,7 +66,7 @@ def test_gravity_partials(model):
         p.run_model()
         data = p.check_partials(method="cs", out_stream=None)
         # Jacobian entries are ~1.5e-6 1/s^2: the tolerance must be relative
-        assert_check_partials(data, atol=1e-17, rtol=1e-10)
+        assert_partials_scaled(data)
 
 
 def test_jacobian_function_symmetric():

@@ -3,10 +3,11 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from numpy.testing import assert_allclose
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent.components.loads import LoadsComp, sensed_acceleration
 from mdo_ascent.constants import SUTTON_GRAVES_K
+
+from tests.partials import assert_partials_scaled
 
 _COUNT = [0]
 NAMES = ("thrust", "CD", "CL", "q", "m", "u", "d", "l", "alpha", "rho", "airspeed")
@@ -98,7 +99,7 @@ def test_partials_random_sets_including_zero_lateral_and_vacuum():
         vals["rho"][2] = 0.0
         p = _run(vals, reference_area=rng.uniform(1.0, 20.0), nose_radius=rng.uniform(0.2, 3.0))
         cpd = p.check_partials(method="cs", out_stream=None)
-        assert_check_partials(cpd, atol=1e-8, rtol=1e-8)
+        assert_partials_scaled(cpd)
 
 
 @pytest.mark.parametrize("opt", ["reference_area", "nose_radius", "eps", "rho_eps"])

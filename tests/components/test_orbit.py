@@ -5,6 +5,7 @@ from numpy.testing import assert_allclose
 
 from mdo_ascent import constants as C
 from mdo_ascent.components.orbit import OrbitalElementsComp, _orbit, elements_from_rv, rv_from_elements
+
 from tests.partials import assert_partials_scaled
 
 MU = C.WGS84_MU

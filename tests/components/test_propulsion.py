@@ -2,11 +2,12 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from numpy.testing import assert_allclose
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent import constants as C
 from mdo_ascent.components.propulsion import ThrustComp, combine_engines, thrust_at_pressure
 from mdo_ascent.mission import Engine
+
+from tests.partials import assert_partials_scaled
 
 # Seed paper, stage 1: F_d = 2800 kN at p_d = 101325 Pa, A_e = 4.5 m^2, I_sp = 304 s
 STAGE1 = dict(thrust_design=2800e3, p_design=101325.0, exit_area=4.5, isp_vac=304.0)
@@ -36,7 +37,7 @@ def test_low_fidelity_thrust_is_constant_and_mdot_unchanged():
     assert_allclose(prob.get_val("thrust"), np.full(3, 2800e3), rtol=0)
     assert_allclose(prob.get_val("mdot"), np.full(3, 3255962.5 / (C.G0 * 304.0)), rtol=1e-14)
     cpd = prob.check_partials(method="cs", out_stream=None)
-    assert_check_partials(cpd, atol=1e-10, rtol=1e-10)
+    assert_partials_scaled(cpd)
 
 
 def test_coast_is_zero():
@@ -52,7 +53,7 @@ def test_check_partials(seed):
     prob = _run(f"prop_cp{seed}", p, **STAGE1)
     assert_allclose(prob.get_val("thrust"), thrust_at_pressure(p, 2800e3, 101325.0, 4.5), rtol=1e-14)
     cpd = prob.check_partials(method="cs", out_stream=None)
-    assert_check_partials(cpd, atol=1e-10, rtol=1e-10)
+    assert_partials_scaled(cpd)
     # the declared constant partial is -A_e
     assert_allclose(cpd["prop"][("thrust", "p")]["J_fwd"], -4.5 * np.eye(7), rtol=1e-14)
 

@@ -2,9 +2,10 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from numpy.testing import assert_allclose
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent.components.stability import StabilityComp, pulse_integral
+
+from tests.partials import assert_partials_scaled
 
 
 def _fine_reference(t, f, tau, n_fine=200001):
@@ -70,7 +71,7 @@ def test_partials(seed):
     p.set_val("thrust", rng.uniform(2.0e6, 3.3e6, nn))
     p.run_model()
     cpd = p.check_partials(method="cs", out_stream=None)
-    assert_check_partials(cpd, atol=1e-6, rtol=1e-6)
+    assert_partials_scaled(cpd)
 
 
 def test_value_against_hand_calculation():
@@ -167,7 +168,7 @@ def test_lift_rate_partials(seed):
     p.set_val("CL_alpha", rng.uniform(0.5, 3.0, nn))
     p.run_model()
     cpd = p.check_partials(method="cs", out_stream=None)
-    assert_check_partials(cpd, atol=1e-6, rtol=1e-6)
+    assert_partials_scaled(cpd)
 
 
 # --- the real components chained along a fixed trajectory ---------------------------------------------

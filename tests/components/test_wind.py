@@ -6,12 +6,12 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from numpy.testing import assert_allclose
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent import constants as C
 from mdo_ascent.components.wind import (TableWindProfile, WindComp, WindProfile, air_velocity,
                                         air_velocity_rate, representative_profile)
 from tests.components.test_geometry import _positions
+from tests.partials import assert_partials_scaled
 
 R, OMEGA = C.WGS84_A, C.WGS84_OMEGA
 
@@ -216,7 +216,7 @@ def test_wind_partials(with_wind):
         r = _awkward_positions(rng, nn, special=(k == 2))
         _run(p, r)
         data = p.check_partials(method="cs", out_stream=None)
-        assert_check_partials(data, atol=1e-13, rtol=1e-9)
+        assert_partials_scaled(data)
 
 
 # --- option output_rate: v_air_dot ---------------------------------------------------------------------
@@ -320,4 +320,4 @@ def test_rate_partials(with_wind):
         p.set_val("h_dot", rng.normal(0.0, 1000.0, nn))             # independent input: any value
         p.run_model()
         data = p.check_partials(method="cs", out_stream=None)
-        assert_check_partials(data, atol=1e-10, rtol=1e-9)
+        assert_partials_scaled(data)
