@@ -1,13 +1,14 @@
 """AscentODE: assembly for each physics choice, values against hand calculations, partials by complex step."""
 import numpy as np
 import openmdao.api as om
+import pymsis
 import pytest
 
 from mdo_ascent import constants as C
 from mdo_ascent.components.aero import ConstantAeroComp
 from mdo_ascent.components.propulsion import combine_engines
 from mdo_ascent.components.wind import representative_profile
-from mdo_ascent.mission import Engine, ExponentialAtmosphere, LaunchSite, Physics, Planet
+from mdo_ascent.mission import Engine, ExponentialAtmosphere, LaunchSite, MsisOptions, Physics, Planet
 from mdo_ascent.odes import AscentODE
 
 from tests.partials import assert_partials_scaled
@@ -117,14 +118,114 @@ def test_bad_options_raise_value_error_naming_the_option():
         _prob("t_odes_bad_msis", physics=Physics(atmosphere="msis"))
 
 
-def test_msis_atmosphere_is_wired():
-    pytest.importorskip("pymsis")
-    site = LaunchSite(latitude=np.radians(39.53), longitude=np.radians(-119.81))
-    p = _prob("t_odes_msis", physics=Physics(atmosphere="msis"), launch=site, engine=combine_engines([ENGINE]))
-    _set_states(p, seed=6)
+# ----------------------------------------------------------------- physics wiring: every choice, node values
+# Each model choice of AscentODE against the model written out here (or pymsis called directly), at the nodes
+# of the assembled ODE, to a tolerance far below the difference between the two choices: swapping a model,
+# dropping an option on the way to its component or crossing two wires fails. A planet and an atmosphere
+# that are not the defaults, so that every option must reach its component.
+WIRING_PLANET = Planet(mu=3.95e14, radius=6.40e6, omega=8.0e-5, j2=2.0e-3)
+WIRING_ATM = ExponentialAtmosphere(rho0=1.20, p0=1.0e5, scale_height=7000.0, temperature=290.0)
+WIRING_MSIS = MsisOptions(date="2015-07-01T06:00:00", f107=90.0, f107a=110.0, ap=12.0)
+WIRING_SITE = LaunchSite(latitude=np.radians(28.5), longitude=np.radians(-80.6))
+WIRING_CD, WIRING_NOSE, WIRING_S = 0.37, 0.7, 9.0
+TIGHT = 1e-10       # the regularisations: eps_v**2 / V**2 < 1e-11 for airspeeds above 300 m/s (airflow docstring)
+WIRING = [  # each choice both ways, in combinations that also cross the other choices
+    Physics(gravity="spherical", atmosphere="exponential", wind=False, thrust_at_altitude=True, aero="analytic"),
+    Physics(gravity="j2", atmosphere="exponential", wind=True, thrust_at_altitude=False, aero="constant"),
+    Physics(gravity="spherical", atmosphere="msis", wind=True, thrust_at_altitude=True, aero="constant"),
+    Physics(gravity="j2", atmosphere="msis", wind=False, thrust_at_altitude=False, aero="analytic"),
+]
+
+
+def _by_hand_gravity(r, planet, model):
+    """Point mass, plus J2 (Vallado eq. 8-30) written out per axis."""
+    x, y, z = r.T
+    rm = np.sqrt(x * x + y * y + z * z)
+    g = -planet.mu * r / rm[:, None] ** 3
+    if model == "j2":
+        k = -1.5 * planet.j2 * planet.mu * planet.radius ** 2 / rm ** 5
+        zr2 = 5.0 * z * z / rm ** 2
+        g = g + np.stack([k * x * (1.0 - zr2), k * y * (1.0 - zr2), k * z * (3.0 - zr2)], axis=1)
+    return g
+
+
+def _by_hand_msis(h, site, ms):
+    """pymsis called directly at the node altitudes: rho, p = n k T (species summed), T."""
+    out = np.asarray(pymsis.calculate(np.datetime64(ms.date), np.degrees(site.longitude),
+                                      np.degrees(site.latitude), h / 1e3, f107s=[ms.f107], f107as=[ms.f107a],
+                                      aps=[[ms.ap] * 7], version="2.1"), dtype=float).reshape(-1, 11)
+    n = np.nansum(out[:, 1:10], axis=1)                 # N2, O2, O, He, H, Ar, N, anomalous O, NO
+    T = out[:, 10]
+    return out[:, 0], n * 1.380649e-23 * T, T
+
+
+def _by_hand_wind(r, h, profile):
+    """Seed III.B: s(h) towards azimuth psi + 180 deg ('from' convention), in the local east/north frame."""
+    zx = np.stack([-r[:, 1], r[:, 0], np.zeros(len(r))], axis=1)
+    east = zx / np.sqrt(np.sum(zx * zx, axis=1))[:, None]
+    north = np.cross(r / np.sqrt(np.sum(r * r, axis=1))[:, None], east)
+    to = profile.direction(h) + np.pi
+    return profile.speed(h)[:, None] * (np.sin(to)[:, None] * east + np.cos(to)[:, None] * north)
+
+
+@pytest.mark.parametrize("k", range(len(WIRING)))
+def test_every_physics_choice_is_wired(k, tmp_path, monkeypatch):
+    monkeypatch.setenv("MDO_ASCENT_CACHE", str(tmp_path))
+    phys, planet, atm, eng = WIRING[k], WIRING_PLANET, WIRING_ATM, combine_engines([ENGINE])
+    profile = representative_profile()
+    p = _prob(f"t_odes_wiring_{k}", physics=phys, planet=planet, engine=eng, atmosphere=atm, msis=WIRING_MSIS,
+              launch=WIRING_SITE, wind_profile=profile, cd=WIRING_CD, nose_radius=WIRING_NOSE,
+              reference_area=WIRING_S)
+    r, v, u = _set_states(p, seed=30 + k, radius=planet.radius)
     p.run_model()
-    rho = p.get_val("rho")
-    assert np.all(rho > 0.0) and np.all(rho < 1.3)
+    m = p.get_val("m")
+    got = {name: p.get_val(name) for name in ("h", "rho", "p", "T", "sos", "g", "v_air", "v_rel", "q", "mach",
+                                              "alpha", "CD", "CL", "thrust", "mdot", "v_dot", "heat_flux")}
+
+    h = np.sqrt(np.sum(r * r, axis=1)) - planet.radius
+    exp_rho = atm.rho0 * np.exp(-h / atm.scale_height)
+    if phys.atmosphere == "exponential":        # seed eqs. 15-16, isothermal at the mission's temperature
+        rho, pres, T = exp_rho, atm.p0 * np.exp(-h / atm.scale_height), np.full(NN, atm.temperature)
+        tol_atm = TIGHT
+    else:   # table splines within 1e-5 of pymsis (MSISAtmosphereComp docstring; pymsis computes in float32)
+        rho, pres, T = _by_hand_msis(h, WIRING_SITE, WIRING_MSIS)
+        tol_atm = 3e-5
+        assert np.all(np.abs(rho / exp_rho - 1.0) > 100 * tol_atm)     # the two models are told apart
+    sos = np.sqrt(1.4 * pres / rho)             # gamma p / rho = gamma R T of the local gas
+    g = _by_hand_gravity(r, planet, phys.gravity)
+    if phys.gravity == "j2":
+        assert np.max(np.abs(g - _by_hand_gravity(r, planet, "spherical"))) > 1e-4 * np.max(np.abs(g))
+    v_air = planet.omega * np.stack([-r[:, 1], r[:, 0], np.zeros(NN)], axis=1)
+    if phys.wind:
+        wind = _by_hand_wind(r, h, profile)
+        assert np.max(np.abs(wind)) > 1.0
+        v_air = v_air + wind
+    V = v_air - v
+    speed = np.sqrt(np.sum(V * V, axis=1))
+    d = V / speed[:, None]
+    mach, alpha = speed / sos, np.arccos(-np.sum(u * d, axis=1))
+    if phys.aero == "analytic":                 # seed eqs. 13-14
+        CD = np.cos(alpha) * (0.4750 * mach**2 - 0.7127 * mach + 0.3049) / (mach**2 - 1.914 * mach + 1.042)
+        CL = 80.0 * np.sin(alpha) * (49.50 * mach**2 + 0.1317 * mach + 46.08) / (
+            mach**3 + 593.9 * mach**2 - 528.6 * mach + 962.1)
+    else:
+        CD, CL = np.full(NN, WIRING_CD), np.zeros(NN)
+    f_vac = ENGINE.thrust + ENGINE.exit_area * ENGINE.p_design
+    thrust = ENGINE.thrust + ENGINE.exit_area * (ENGINE.p_design - pres) if phys.thrust_at_altitude else \
+        np.full(NN, ENGINE.thrust)
+    q = 0.5 * rho * speed ** 2
+    lift = u - np.sum(u * d, axis=1)[:, None] * d
+    lift /= np.sqrt(np.sum(lift * lift, axis=1))[:, None]
+    v_dot = (thrust[:, None] * u + (q * WIRING_S)[:, None] * (CD[:, None] * d + CL[:, None] * lift)) / m[:, None] + g
+    heat = 1.7415e-4 * np.sqrt((rho + 1e-12) / WIRING_NOSE) * speed ** 3   # Sutton-Graves (NASA TR R-376), rho_eps
+
+    expected = {"h": (h, TIGHT), "rho": (rho, tol_atm), "p": (pres, tol_atm), "T": (T, tol_atm),
+                "sos": (sos, tol_atm), "g": (g, TIGHT), "v_air": (v_air, TIGHT), "v_rel": (V, TIGHT),
+                "q": (q, tol_atm), "mach": (mach, tol_atm), "alpha": (alpha, TIGHT), "CD": (CD, tol_atm),
+                "CL": (CL, tol_atm), "thrust": (thrust, tol_atm), "mdot": (np.full(NN, f_vac / (C.G0 * 300.0)), TIGHT),
+                "v_dot": (v_dot, tol_atm), "heat_flux": (heat, tol_atm)}
+    for name, (val, rtol) in expected.items():
+        np.testing.assert_allclose(got[name], val, rtol=rtol, atol=1e-12 * np.max(np.abs(val)), err_msg=name)
 
 
 # ------------------------------------------------------------------------------ stability rates (seed eq. 4)
