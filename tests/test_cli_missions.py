@@ -93,8 +93,9 @@ def test_resume_takes_the_samples_of_the_failed_run(tmp_path, capsys, monkeypatc
     capsys.readouterr()
     assert main(argv) == 2
     assert "--resume reuses them" in capsys.readouterr().err and not out.exists()
-    assert main([*argv, "--resume"]) in (0, 1)                # converged or not: results written
+    code = main([*argv, "--resume"])
     summary = json.loads((out / "summary.json").read_text())
+    assert code == (0 if summary["converged"] else 1)          # cli docstring: 0 converged, 1 not (results written)
     assert summary["extra"]["aero_samples_from_cache"] == 12 and summary["extra"]["aero_samples_evaluated"] == 0
     assert not (tmp_path / "out.progress").exists()
     assert main([*argv, "--resume"]) == 2                     # nothing left to resume

@@ -217,11 +217,27 @@ def test_cli_run_reentry(tmp_path, capsys):
     assert s["converged"] is True and 0 < s["nlp_iterations"] < 300
     assert s["final_time_s"] == pytest.approx(BETTS["free"][0], rel=5e-3)
     assert s["crossrange_deg"] == pytest.approx(BETTS["free"][1], rel=5e-3)
-    assert s["downrange_km"] == pytest.approx(8375.0, rel=5e-3)
-    assert s["max_heat_flux"]["BTU/ft**2/s"] == pytest.approx(167.3, rel=5e-3)
-    assert s["max_heat_flux"]["W/m**2"] == pytest.approx(s["max_heat_flux"]["BTU/ft**2/s"] * reentry._W_PER_BTU_FT2_S)
+    # downrange and peak heating against the written timeseries, by formulas independent of the package: the
+    # entry is equatorial, heading due east, on a non-rotating sphere (problem file), so the downrange angle is
+    # the final longitude atan2(y, x) and the crossrange the final latitude; Betts' heating (sec. 6.1, eqs.
+    # 6.4-6.6 as in the problem file) from altitude, airspeed and alpha at the nodes, with his exponential
+    # atmosphere rho = 0.002378 exp(-h / 23800 ft) slug/ft**3
+    from mdo_ascent.results import read_timeseries_csv
+    ts = read_timeseries_csv(out / "timeseries.csv")
+    radius = 20902900.0 * 0.3048
+    x, y, z = ts["x [m]"][-1], ts["y [m]"][-1], ts["z [m]"][-1]
+    assert s["downrange_km"] == pytest.approx(radius * math.atan2(y, x) / 1e3, rel=1e-9)
+    assert s["crossrange_km"] == pytest.approx(radius * math.atan2(z, math.hypot(x, y)) / 1e3, rel=1e-9)
+    a = ts["alpha [deg]"]
+    rho = 0.002378 * np.exp(-ts["altitude [m]"] / 0.3048 / 23800.0)
+    q_r = 17700.0 * np.sqrt(rho) * (ts["airspeed [m/s]"] / 0.3048 / 1e4) ** 3.07
+    q_a = 1.0672181 - 0.19213774e-1 * a + 0.21286289e-3 * a**2 - 0.10117249e-5 * a**3
+    q_max = float(np.max(q_a * q_r))
+    assert s["max_heat_flux"]["BTU/ft**2/s"] == pytest.approx(q_max, rel=1e-9)
+    assert s["max_heat_flux"]["W/m**2"] == pytest.approx(q_max * 1055.05585262 / 0.3048**2, rel=1e-9)  # IT Btu
     printed = capsys.readouterr().out
-    assert "crossrange 34.14" in printed and "downrange" in printed and "max heat flux 167." in printed
+    assert f"crossrange {s['crossrange_deg']:.4f}" in printed and f"downrange {s['downrange_km']:.1f} km" in printed
+    assert f"max heat flux {q_max:.3f}" in printed
 
 
 def test_adaptive_eif_iteration_on_reentry():
