@@ -442,7 +442,12 @@ def test_dymos_ssto():
     result = p.run_driver()
     assert result.success
     assert p.driver._lin_cons, 'example should exercise the linear-constraint path'
-    assert_near_equal(p.get_val('traj.phase0.timeseries.time')[-1, 0], 143.0, 0.05)
+    # Dymos' published optimum t_f = 143 s (ssto/doc/test_doc_ssto_earth.py, 3 figures: +-0.35 %); 8 GL-3
+    # segments stop short of the mesh limit by ~0.6 % (t_f 142.85, 143.31, 143.51 s on 8, 16, 32 segments)
+    tf = p.get_val('traj.phase0.timeseries.time')[-1, 0]
+    assert_near_equal(tf, 143.0, 1e-2)
+    # constant mass flow F / (g0 Isp) from 117 t: the final mass follows from t_f exactly (ODE defaults)
+    assert_near_equal(p.get_val('traj.phase0.timeseries.m')[-1, 0], 117000.0 - 2.1e6 / (9.80665 * 265.2) * tf, 1e-6)
     assert_near_equal(p.get_val('traj.phase0.timeseries.y')[-1, 0], 1.85e5, 1e-5)
     assert_near_equal(p.get_val('traj.phase0.timeseries.vx')[-1, 0], 7796.6961, 1e-5)
 
