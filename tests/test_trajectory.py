@@ -202,6 +202,11 @@ def test_seed_two_stage_reaches_the_185_km_polar_orbit():
     stage1 = ts["phase"] == "stage1"
     assert ts["alpha"][stage1][-1] <= m.constraints.burnout_alpha_max["stage1"] + 1e-4
     assert sol.phases[1].m_start == pytest.approx(48000.0)       # stage 1 dropped with what it did not burn
+    # final mass by hand: 48 t after staging less the stage-2 flow 450 kN / (g0 345 s) over its burn (problem
+    # file), exact for a constant flow on any mesh; the vehicle reaches orbit with payload and stage-2 dry mass
+    burn = sol.phases[-1]
+    assert sol.final_mass == pytest.approx(48000.0 - 450e3 / (9.80665 * 345.0) * (burn.t_end - burn.t_start), rel=1e-9)
+    assert sol.final_mass > 4500.0 + 3500.0
 
 
 # --------------------------------------------------------------------- stability criterion (seed eq. 4)
