@@ -39,6 +39,8 @@ only_mutate=
 {mutate}
 pytest_add_cli_args_test_selection=
 {tests}
+also_copy=
+    problems
 pytest_add_cli_args=
     -p
     no:cacheprovider
@@ -88,8 +90,9 @@ def main(argv=None):
     try:
         if not (work / "mutants").exists():
             _copy_tracked(work)
-            indent = lambda items: "\n".join(f"    {x}" for x in items)  # noqa: E731
-            (work / "setup.cfg").write_text(SETUP_CFG.format(mutate=indent(MUTATE), tests=indent(TESTS)))
+        indent = lambda items: "\n".join(f"    {x}" for x in items)  # noqa: E731
+        (work / "setup.cfg").write_text(SETUP_CFG.format(mutate=indent(MUTATE), tests=indent(TESTS)))
+        if not any((work / "mutants").rglob("*.py.meta")) or not (work / "mutants" / "mutmut-stats.json").exists():
             # generate every mutant and the test-to-function map; the filter matches nothing on purpose
             gen = subprocess.run([mutmut, "run", "--max-children", str(args.max_children), _NO_SUCH_MUTANT],
                                  cwd=work, capture_output=True, text=True)

@@ -192,6 +192,20 @@ def test_msis_no_space_weather_download(monkeypatch):
     assert calls == []
 
 
+@pytest.mark.parametrize("column", [0, 10])          # mass density, temperature
+def test_msis_non_physical_profile_is_refused(column, monkeypatch):
+    real_calculate = pymsis.calculate
+
+    def broken(*args, **kwargs):
+        out = np.array(real_calculate(*args, **kwargs), dtype=float)
+        out.reshape(-1, 11)[5, column] *= -1.0
+        return out
+
+    monkeypatch.setattr(pymsis, "calculate", broken)
+    with pytest.raises(RuntimeError, match="non-physical"):
+        msis_table(**SITE, date=DATE, use_cache=False)
+
+
 def test_msis_cache_file_created_and_reused(tmp_path, monkeypatch):
     counter = {"n": 0}
     real_calculate = pymsis.calculate

@@ -264,6 +264,12 @@ def test_great_circle_range(seed):
     assert c3[0] == pytest.approx(0.3, abs=1e-15) and d3[0] == pytest.approx(0.4, abs=1e-15)
 
 
+def test_great_circle_range_defaults_are_an_equatorial_entry_heading_east():
+    p = _run(GreatCircleRangeComp(num_nodes=2), {"lat": np.array([0.3, -0.2]), "lon": np.array([0.5, 1.1])})
+    np.testing.assert_allclose(p.get_val("crossrange"), [0.3, -0.2], atol=1e-15)
+    np.testing.assert_allclose(p.get_val("downrange"), [0.5, 1.1], atol=1e-15)
+
+
 def test_spherical_bad_options():
     p = om.Problem(name="test_entry_bad_sph_eom", reports=False)
     p.model.add_subsystem("c", SphericalGlideEOMComp(num_nodes=2))

@@ -249,6 +249,20 @@ def test_rate_off_by_default_and_profile_needs_second_derivatives():
         p.setup()
 
 
+def test_duck_typed_profile_with_plain_functions_gives_the_rate():
+    """A profile whose methods are plain functions (no WindProfile subclass, no bound methods) is accepted with
+    output_rate: calm air, so v_air_dot is the rotation of the air with the planet, omega z x v."""
+    from types import SimpleNamespace
+    zero = lambda h: 0.0 * h  # noqa: E731
+    calm = SimpleNamespace(convention="from", speed=zero, direction=zero, dspeed_dh=zero, ddirection_dh=zero,
+                           d2speed_dh2=zero, d2direction_dh2=zero)
+    p = _rate_problem("wind_rate_duck", 2, profile=calm)
+    r = np.array([[R + 1e4, 0.0, 0.0], [0.0, R + 2e4, 1e5]])
+    v = np.array([[10.0, 400.0, 30.0], [-300.0, 20.0, 50.0]])
+    np.testing.assert_allclose(_run_rate(p, r, v), OMEGA * np.stack([-v[:, 1], v[:, 0], np.zeros(2)], axis=1),
+                               rtol=1e-12)
+
+
 def test_profile_second_derivatives_complex_step():
     prof = representative_profile()
     h = np.linspace(-1.5e3, 24e3, 517)
