@@ -209,10 +209,15 @@ def test_sizing_optimum_beats_the_baseline_vehicle(baseline):
     m, s, spare, SS = _optimum(baseline, "payload")
     # better than the baseline vehicle: more payload than it carries (and it carried it with spare propellant)
     assert s["payload_kg"] > m.vehicle.payload_mass + 0.3 * spare, (s, spare)      # measured 6604.3 kg
-    assert s["liftoff_twr"] >= SS.TWR_MIN * (1 - 1e-6)                             # measured: on the bound
+    # at the optimum both mass limits are active (more propellant buys payload until lift-off thrust runs out;
+    # propellant left at insertion would be payload): the lift-off mass is F_sl / (TWR_min g0) by hand,
+    # 2800 kN / (1.15 g0) = 248.3 t, and nothing is left over (IPOPT's constraint tolerance, driver scaling)
+    assert s["m_liftoff_kg"] == pytest.approx(2.8e6 / (SS.TWR_MIN * 9.80665), rel=1e-6)
+    assert s["leftover_kg"] == pytest.approx(0.0, abs=1.0)
 
 
 def test_min_lift_off_mass_is_below_the_baseline_vehicle(baseline):
     m, s, spare, SS = _optimum(baseline, "glom")
     assert s["payload_kg"] == pytest.approx(m.vehicle.payload_mass, rel=1e-12)     # held
     assert s["m_liftoff_kg"] < m.vehicle.gross_mass - 10.0 * spare, s              # measured 166.2 t < 242 t
+    assert s["leftover_kg"] == pytest.approx(0.0, abs=1.0)     # active: propellant left at insertion is dead mass
