@@ -397,3 +397,13 @@ def test_msis_rate_partials(seed, cfg):
     prob = _rate_problem(MSISAtmosphereComp(num_nodes=h.size, output_rate=True, **cfg), h, h_dot)
     data = prob.check_partials(method="cs", out_stream=None)
     assert_partials_scaled(data)
+
+
+def test_unset_altitude_is_sea_level():
+    """The components' default input h = 0 gives the sea-level values their default outputs announce."""
+    prob = om.Problem(name=f"test_atmosphere_{next(_ids)}", reports=False)
+    prob.model.add_subsystem("exp", ExponentialAtmosphereComp(num_nodes=2, rho0=1.1, p0=9.0e4))
+    prob.setup()
+    prob.run_model()
+    assert_near_equal(prob.get_val("exp.rho"), [1.1, 1.1], 1e-15)
+    assert_near_equal(prob.get_val("exp.p"), [9.0e4, 9.0e4], 1e-15)

@@ -172,11 +172,13 @@ def test_bad_options():
             p.setup()
     with pytest.raises(ValueError, match="cl_coeffs"):
         PolynomialAeroComp(num_nodes=2, cl_coeffs=[1.0, float("nan")], cd_coeffs=CD)
+    with pytest.raises(ValueError, match="option 'cd_coeffs' must be a sequence of numbers"):
+        PolynomialAeroComp(num_nodes=2, cl_coeffs=CL, cd_coeffs=["a", 1.0])
     with pytest.raises(ValueError, match="qr_coeff"):
         BettsHeatingComp(num_nodes=2, qr_coeff=-1.0)
     p = om.Problem(name="test_entry_bad_heading", reports=False)
     p.model.add_subsystem("c", RangeComp(num_nodes=2, r0=[1.0, 0, 0], heading0=[2.0, 0, 0]))
-    with pytest.raises(ValueError, match="heading0"):
+    with pytest.raises(ValueError, match="RangeComp: option 'heading0'"):
         p.setup()
 
 

@@ -41,6 +41,15 @@ def test_matches_brute_force_on_irregular_nodes_with_duplicates():
         assert_allclose(I, _fine_reference(t, f, tau), rtol=1e-7, atol=1e-9)
 
 
+def test_two_and_three_nodes_by_hand():
+    """One interval [0, 2] with f = 1 -> 3, tau = 2: the window at t = 0 holds 1 on [-1, 0] and follows the line
+    to f(1) = 2 (1 + 1.5); at t = 2: 2.5 + 3. Three nodes, f = 1, 3, 3 at t = 0, 2, 4: at t = 2, 2.5 + 3."""
+    I, _, _ = pulse_integral(np.array([0.0, 2.0]), np.array([1.0, 3.0]), 2.0)
+    assert_allclose(I, [2.5, 5.5], rtol=1e-14)
+    I, _, _ = pulse_integral(np.array([0.0, 2.0, 4.0]), np.array([1.0, 3.0, 3.0]), 2.0)
+    assert_allclose(I, [2.5, 5.5, 6.0], rtol=1e-14)
+
+
 def test_window_narrower_than_spacing_tends_to_instantaneous():
     t = np.linspace(0.0, 100.0, 21)       # 5 s spacing
     f = 1.0 + np.cos(t / 20.0)
