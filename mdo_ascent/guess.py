@@ -237,23 +237,38 @@ def simulated_guess(mission, plans=None, *, reference=None, aero_factory=None, w
 PERTURBATION = 1e-7
 
 
+#: The automatic guesses `perturbed_automatic_guess` perturbs: (module, function), each returning a timeseries
+#: dict with ECI ``r`` and ``v``.
+AUTOMATIC_GUESSES = (("trajectory", "automatic_guess"), ("reentry", "automatic_guess"),
+                     ("reentry", "simulated_guess"))
+
+
 @contextlib.contextmanager
 def perturbed_automatic_guess(seed, scale=PERTURBATION):
-    """While the block runs, `trajectory.automatic_guess` returns r and v multiplied by (1 + scale N(0, 1))
-    (numpy seed ``seed``). IPOPT's L-BFGS iteration counts are chaotic (a 1e-7 change of the guess moves
-    them by +-30 %): the benchmarks compare settings over such ensembles, never on one run."""
-    from . import trajectory as T
-    original = T.automatic_guess
+    """While the block runs, the automatic guesses (`AUTOMATIC_GUESSES`: `trajectory.automatic_guess`, and
+    the reentry's interpolated and flown guesses) return r and v multiplied by (1 + scale N(0, 1)) (numpy
+    seed ``seed``). IPOPT's L-BFGS iteration counts are chaotic (a 1e-7 change of the guess moves them by
+    +-30 %): the benchmarks compare settings over such ensembles, never on one run, and the test suite's
+    ``--perturb N`` runs every test under such a guess."""
+    import importlib
 
-    def guess(*args, **kwargs):
-        g = original(*args, **kwargs)
-        rng = np.random.default_rng(seed)
-        for key in ("r", "v"):
-            g[key] = g[key] * (1.0 + scale * rng.standard_normal(g[key].shape))
-        return g
+    def perturbed(original):
+        def guess(*args, **kwargs):
+            g = original(*args, **kwargs)
+            rng = np.random.default_rng(seed)
+            for key in ("r", "v"):
+                g[key] = g[key] * (1.0 + scale * rng.standard_normal(np.shape(g[key])))
+            return g
+        return guess
 
-    T.automatic_guess = guess
+    patched = []
     try:
+        for mod_name, fun in AUTOMATIC_GUESSES:
+            mod = importlib.import_module(f"{__package__}.{mod_name}")
+            original = getattr(mod, fun)
+            patched.append((mod, fun, original))
+            setattr(mod, fun, perturbed(original))
         yield
     finally:
-        T.automatic_guess = original
+        for mod, fun, original in reversed(patched):
+            setattr(mod, fun, original)

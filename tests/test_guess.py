@@ -106,3 +106,20 @@ def test_perturbed_automatic_guess_is_small_reproducible_and_restored(delta3):
     with pytest.raises(RuntimeError), G.perturbed_automatic_guess(1):
         raise RuntimeError("solve failed")
     assert T.automatic_guess is original
+
+
+def test_perturbed_automatic_guess_covers_the_reentry_guesses():
+    """The reentry's interpolated and flown automatic guesses are perturbed the same way (r, v by a few 1e-7,
+    the controls untouched) and restored after the block."""
+    from mdo_ascent import reentry as R
+    m = load_mission(ROOT / "problems" / "shuttle_reentry.toml")
+    originals = (R.automatic_guess, R.simulated_guess)
+    base = R.automatic_guess(m, n=7)
+    with G.perturbed_automatic_guess(5):
+        a = R.automatic_guess(m, n=7)
+        assert R.simulated_guess is not originals[1]
+    assert (R.automatic_guess, R.simulated_guess) == originals
+    for key in ("r", "v"):
+        rel = np.abs(a[key] / base[key] - 1.0)[base[key] != 0]
+        assert 0.0 < rel.max() < 1e-6
+    assert np.array_equal(a["alpha"], base["alpha"]) and np.array_equal(a["time"], base["time"])

@@ -175,7 +175,13 @@ def _set(d, path, value):
         d[keys[-1]] = value
 
 
-DELETE = object()
+class _Delete:
+    """Marks a key to delete; a fixed repr keeps the test ids the same in every process (pytest-xdist)."""
+    def __repr__(self):
+        return "DELETE"
+
+
+DELETE = _Delete()
 
 # (edit path, new value, substrings every message must contain)
 BAD = [

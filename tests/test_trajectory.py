@@ -371,21 +371,33 @@ def test_grid_verdict_thresholds():
 
 
 def test_an_unfinished_run_is_not_called_insufficient_performance():
-    """The seed vehicle stopped by max_iter while every burn sits at propellant depletion (where its
-    max-burnout-mass optimum also is) and defects / |u| = 1 are still violated: 'not converged', not
-    'insufficient performance' (that needs only final boundary constraints violated, or the ideal delta-v)."""
+    """A state where every burn sits at propellant depletion (where the seed vehicle's max-burnout-mass
+    optimum also is) while defects are still violated, as when max_iter stops a run: 'not converged', not
+    'insufficient performance' (that needs only final boundary constraints violated, or the ideal delta-v).
+    The state is built, not reached: the automatic guess (kinematic: large defects, on the target orbit) with
+    every free burn's duration set to its propellant-depletion bound. Where an IPOPT run cut at a given
+    iteration stands follows the floating-point path (on one CPU, not at depletion at iteration 60)."""
     from mdo_ascent import adaptive as A
+    from mdo_ascent.surrogates.aero_data import AnalyticAeroSource
+    from mdo_ascent.surrogates.kriging_aero import AeroSurrogate
     m = load_mission(PROBLEMS / "seed_two_stage.toml")
-    m.optimizer.max_iter = 60
-    m.surrogates.aero.tune = False
-    lm = A.level_mission(m, m.ladder[0])               # ladder level 1 on untuned 50-LHS surfaces
-    prob = A.build_level_problem(lm, num_segments=3, aero_factory=A.kriging_aero_factory(A.initial_surrogate(m)),
+    lm = A.level_mission(m, m.ladder[0])               # ladder level 1
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    prob = A.build_level_problem(lm, num_segments=3, aero_factory=A.kriging_aero_factory(s),
                                  name="t_traj_unfinished")
-    ok, it, msg, _ = T.run_problem(prob)
-    assert not ok and it == 60
+    free = [p for p in T.plan_phases(lm) if p.kind == "burn" and not p.fixed]
+    assert free
+    for plan in free:
+        T._phase(prob, plan.pid).set_val("t_duration", plan.dur_max, units="s")
+    prob.run_model()
     rep = T.infeasibility_report(prob, lm)
     assert rep["burns_at_propellant_depletion"] and rep["ideal_delta_v_m_s"] > rep["orbit_speed_m_s"]
     assert not T._is_terminal(rep["worst_constraint"]) and rep["max_violation_scaled"] > T.VERDICT_VIOLATION
     assert rep["verdict"] == "not converged"
+    # one burn short of depletion: the flag follows the durations
+    T._phase(prob, free[0].pid).set_val("t_duration", 0.9 * free[0].dur_max, units="s")
+    prob.run_model()
+    rep = T.infeasibility_report(prob, lm)
+    assert not rep["burns_at_propellant_depletion"] and rep["verdict"] == "not converged"
     assert T._is_terminal("traj.stage2.r_mag[final]")
     assert not T._is_terminal("traj.linkages.stage1:r_final|staging:r_initial")

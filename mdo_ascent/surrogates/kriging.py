@@ -53,6 +53,8 @@ from scipy import linalg
 from smt.surrogate_models import KRG
 from smt.utils.misc import standardization
 
+from mdo_ascent import seeds
+
 SMOOTH_KERNELS = ("squar_exp", "matern52", "matern32")
 ALL_KERNELS = ("squar_exp", "matern52", "matern32", "abs_exp")
 POLYS = ("constant", "linear", "quadratic")
@@ -85,7 +87,8 @@ def fit_kriging(x, y, poly="constant", corr="squar_exp", theta_bounds=SMT_DEFAUL
     bound, cond(R) ~ 1e15); 3 is the default here. ``hyper_opt`` defaults to 'Cobyla' (SMT's default is
     'TNC'): on the 50 aero samples it reaches the same likelihood optimum (to 0.05 %) 5-20 times faster,
     SMT's TNC spending its time in the likelihood gradient.
-    ``theta0`` defaults to SMT's 1e-2 per input, clipped into ``theta_bounds``.
+    ``theta0`` defaults to SMT's 1e-2 per input, clipped into ``theta_bounds``. ``seed`` (SMT's random and LHS
+    starts) is shifted by `seeds.OFFSET` (0 unless the test suite perturbs it).
     """
     _check_choice("poly", poly, POLYS)
     _check_choice("corr", corr, ALL_KERNELS + ("pow_exp",))
@@ -103,7 +106,7 @@ def fit_kriging(x, y, poly="constant", corr="squar_exp", theta_bounds=SMT_DEFAUL
         theta0 = np.full(nx, min(max(SMT_DEFAULT_THETA0, lo), hi))
     theta0 = np.broadcast_to(np.asarray(theta0, dtype=float), (nx,)).copy()
     model = KRG(poly=poly, corr=corr, theta0=theta0, theta_bounds=[lo, hi], nugget=float(nugget),
-                n_start=int(n_start), seed=seed, hyper_opt=hyper_opt, print_global=False)
+                n_start=int(n_start), seed=seeds.shifted(seed), hyper_opt=hyper_opt, print_global=False)
     model.set_training_values(x, y)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

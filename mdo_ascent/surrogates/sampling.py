@@ -5,7 +5,8 @@ The seed samples the aerodynamic data "via Latin Hypercube over the range 0 < al
 evolutionary optimisation of the maximin / phi_p space-filling measure, Jin et al. 2005): of SMT's criteria it
 gives the best-spread design (on 50 x 2 points the smallest scaled pairwise distance is about 0.10, against
 0.03-0.04 for 'center' and 'maximin'), for about 0.15 s. Kriging conditions better on well-spread
-points. The design is reproducible: the same ``seed`` gives the same points.
+points. The design is reproducible: the same ``seed`` gives the same points (shifted by `seeds.OFFSET`,
+0 unless the test suite perturbs it).
 """
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 from smt.sampling_methods import LHS
 
 from mdo_ascent import constants as C
+from mdo_ascent import seeds
 
 AERO_INITIAL_SAMPLES = 50
 """Seed Sec. VI.A: 50 initial aerodynamic samples."""
@@ -38,4 +40,4 @@ def lhs_samples(n=AERO_INITIAL_SAMPLES, bounds=AERO_BOUNDS, seed=0, criterion="e
         raise ValueError(f"option 'criterion' must be one of {LHS_CRITERIA}, got {criterion!r}")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
         raise ValueError(f"option 'seed' must be an integer or None, got {seed!r}")
-    return LHS(xlimits=b, criterion=criterion, seed=None if seed is None else int(seed))(int(n))
+    return LHS(xlimits=b, criterion=criterion, seed=seeds.shifted(seed))(int(n))

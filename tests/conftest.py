@@ -1,0 +1,48 @@
+"""Suite-wide test options.
+
+``--perturb N`` (or the environment variable ``MDO_ASCENT_TEST_PERTURB=N``), N >= 1: the whole session runs
+with every automatic initial guess perturbed by 1e-7 relative noise of numpy seed N
+(`guess.perturbed_automatic_guess`) and every seed the package hands to SMT (LHS designs, Kriging
+multistarts) shifted by N (`seeds.offset`). IPOPT's and SMT's iterative paths then move as they would on
+another CPU: a test that passes only where one path happens to land fails here. Tests assert what the code
+guarantees (an optimum within a stated tolerance, a constraint met, a property, an error raised).
+Subprocesses the tests start (the CLI, mpiexec) are not perturbed.
+"""
+import os
+
+import pytest
+
+ENV_PERTURB = "MDO_ASCENT_TEST_PERTURB"
+
+
+def _env_default():
+    value = os.environ.get(ENV_PERTURB, "").strip()
+    return int(value) if value else 0
+
+
+def pytest_addoption(parser):
+    parser.addoption("--perturb", type=int, default=_env_default(), metavar="N",
+                     help="perturb every automatic initial guess (1e-7, numpy seed N) and shift every SMT "
+                          f"sampling / multistart seed by N; 0: off (default; env {ENV_PERTURB})")
+
+
+def pytest_configure(config):
+    if config.getoption("perturb") < 0:
+        raise pytest.UsageError("--perturb N needs N >= 0")
+
+
+def pytest_report_header(config):
+    n = config.getoption("perturb")
+    return f"mdo_ascent: guesses and seeds perturbed, N = {n}" if n else None
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _perturbed_paths(request):
+    """Session-wide (so module-scoped fixtures are perturbed too): see the module docstring."""
+    n = request.config.getoption("perturb")
+    if not n:
+        yield
+        return
+    from mdo_ascent import guess, seeds
+    with seeds.offset(n), guess.perturbed_automatic_guess(n):
+        yield
