@@ -7,6 +7,8 @@ multistarts) shifted by N (`seeds.offset`). IPOPT's and SMT's iterative paths th
 another CPU: a test that passes only where one path happens to land fails here. Tests assert what the code
 guarantees (an optimum within a stated tolerance, a constraint met, a property, an error raised).
 Subprocesses the tests start (the CLI, mpiexec) are not perturbed.
+
+Under pytest-xdist each worker runs with one BLAS thread unless OPENBLAS_NUM_THREADS (or OMP_/MKL_) is set.
 """
 import os
 
@@ -26,9 +28,18 @@ def pytest_addoption(parser):
                           f"sampling / multistart seed by N; 0: off (default; env {ENV_PERTURB})")
 
 
+_BLAS_LIMIT = []
+
+
 def pytest_configure(config):
     if config.getoption("perturb") < 0:
         raise pytest.UsageError("--perturb N needs N >= 0")
+    # pytest-xdist (-n 2): one BLAS thread per worker process unless the environment sets a count (two
+    # workers of two OpenBLAS threads each would oversubscribe a 2-core machine)
+    if os.environ.get("PYTEST_XDIST_WORKER") and not any(
+            os.environ.get(v) for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")):
+        from threadpoolctl import threadpool_limits
+        _BLAS_LIMIT.append(threadpool_limits(limits=1, user_api="blas"))
 
 
 def pytest_report_header(config):

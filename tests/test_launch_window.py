@@ -277,7 +277,6 @@ def test_three_sounding_ensemble_serial_and_parallel(tmp_path, capsys):
     for name in ("s01_nominal", "s10_shear_moderate"):
         r = rows[name]
         assert r["converged"] and r["payload_margin_kg"] > 1000.0 and r["max_q_alpha_kPa_deg"] < 150.0 * 1.001
-        assert r["iterations"] < 250           # warm starts (cold, tight exit: ~460 on s10; bench: warm vs cold)
 
     # the same through the command, 2 worker processes, warm started from the serial run's planning optimum
     code = main(["launch-window", str(mfile), "--soundings", str(d), "--out", str(tmp_path / "par"), "--workers", "2",
@@ -308,13 +307,27 @@ def _mpiexec():
     return None
 
 
-@pytest.mark.skipif(importlib.util.find_spec("mpi4py") is None or _mpiexec() is None,
-                    reason="needs mpi4py and mpiexec")
+def _require_mpi():
+    """Skip without mpi4py or mpiexec, except in CI (environment CI=true), where the `mpi` extra is
+    installed (.ci/run) and a missing runtime must fail the run instead of hiding the test."""
+    import os
+    missing = [what for what, ok in (("mpi4py", importlib.util.find_spec("mpi4py") is not None),
+                                     ("mpiexec", _mpiexec() is not None)) if not ok]
+    if not missing:
+        return
+    msg = f"needs {' and '.join(missing)}: pip install -e '.[mpi]'"
+    if os.environ.get("CI", "").strip().lower() in ("1", "true", "yes"):
+        pytest.fail(f"CI=true: {msg}")
+    pytest.skip(msg)
+
+
 def test_mpi_spreads_the_soundings_over_the_ranks(tmp_path):
     """`mpiexec -n 2 mdo-ascent launch-window`: the DOEDriver gives each rank its soundings; rank 0 writes the
-    table. A smoke test (2 segments, 3 IPOPT iterations per sounding, a guess that is not an optimum)."""
+    table. A smoke test (2 segments, 3 IPOPT iterations per sounding, a guess that is not an optimum).
+    Needs the `mpi` extra (mpi4py and MPICH's mpiexec in the venv); fails instead of skipping under CI=true."""
     import subprocess
     import sys
+    _require_mpi()
     m = LW.launch_mission(_seed(), 2)
     prob = LW.build_with_wind(m, T.wind_profile(m), name="t_lw_mpi_guess")
     prob.run_model()
