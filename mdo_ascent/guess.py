@@ -250,9 +250,11 @@ def perturbed_automatic_guess(seed, scale=PERTURBATION):
     seed ``seed``). IPOPT's L-BFGS iteration counts are chaotic (a 1e-7 change of the guess moves them by
     +-30 %): the benchmarks compare settings over such ensembles, never on one run, and the test suite's
     ``--perturb N`` runs every test under such a guess."""
+    import functools
     import importlib
 
     def perturbed(original):
+        @functools.wraps(original)                 # __wrapped__: the unperturbed function
         def guess(*args, **kwargs):
             g = original(*args, **kwargs)
             rng = np.random.default_rng(seed)

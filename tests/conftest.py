@@ -28,16 +28,22 @@ def pytest_addoption(parser):
                           f"sampling / multistart seed by N; 0: off (default; env {ENV_PERTURB})")
 
 
+# pytest-xdist (-n 2): one BLAS thread per worker process unless the environment sets a count (two workers
+# of two OpenBLAS threads each would oversubscribe a 2-core machine). Set before the tests import numpy and
+# SciPy (OpenBLAS reads it when it loads; the subprocesses tests start inherit it); `pytest_configure`
+# limits any BLAS already loaded.
+_BLAS_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+_ONE_BLAS_THREAD = bool(os.environ.get("PYTEST_XDIST_WORKER")) and not any(os.environ.get(v) for v in _BLAS_VARS)
+if _ONE_BLAS_THREAD:
+    for _v in _BLAS_VARS:
+        os.environ[_v] = "1"
 _BLAS_LIMIT = []
 
 
 def pytest_configure(config):
     if config.getoption("perturb") < 0:
         raise pytest.UsageError("--perturb N needs N >= 0")
-    # pytest-xdist (-n 2): one BLAS thread per worker process unless the environment sets a count (two
-    # workers of two OpenBLAS threads each would oversubscribe a 2-core machine)
-    if os.environ.get("PYTEST_XDIST_WORKER") and not any(
-            os.environ.get(v) for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")):
+    if _ONE_BLAS_THREAD:
         from threadpoolctl import threadpool_limits
         _BLAS_LIMIT.append(threadpool_limits(limits=1, user_api="blas"))
 

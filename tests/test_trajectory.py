@@ -1,5 +1,6 @@
 """Trajectory builder and solver: bookkeeping, scaling, guess, Delta III validation, warm start, failure report."""
 import copy
+import inspect
 import math
 from pathlib import Path
 
@@ -62,9 +63,10 @@ def test_scales_derived_from_the_mission_match_the_measured_refs():
 
 
 def test_automatic_guess_stays_above_ground_and_ends_on_the_target_orbit():
+    automatic_guess = inspect.unwrap(T.automatic_guess)      # the guess itself, not --perturb's perturbation
     for name in ("delta3_gto.toml", "seed_two_stage.toml"):
         m = load_mission(PROBLEMS / name)
-        g = T.automatic_guess(m)
+        g = automatic_guess(m)
         rad = np.sqrt(np.sum(g["r"] ** 2, axis=1))
         assert rad.min() >= m.planet.radius + min(0.0, m.launch.altitude) - 1e-6
         r0, v0, u0 = T.launch_state(m)
