@@ -12,8 +12,13 @@ from tests.components.test_geometry import _positions
 
 @pytest.fixture(scope="module")
 def prof():
-    # fixed kernel, one ML start: fast (the SCVR tuning path is exercised in test_kriging.py)
-    return KrigingWindProfile.representative(tune=False, poly="constant", corr="matern32", n_start=1)
+    # fixed kernel, one ML start: fast (the SCVR tuning path is exercised in test_kriging.py). The theta
+    # bounds exclude the degenerate long-correlation likelihood peak (theta ~ 2e-4, cond(R) ~ 1e15, a
+    # "surface" off its samples by 1.7 m/s) that a single start reaches from some seeds (offsets 2 and 3 of
+    # 0-5 with SMT's bounds [1e-6, 20]); inside [0.5, 100] every seed tried ends at theta 3.53 (speed) and
+    # 7.52 (direction), so the tests below hold whatever the seed.
+    return KrigingWindProfile.representative(tune=False, poly="constant", corr="matern32", n_start=1,
+                                             theta_bounds=(0.5, 100.0))
 
 
 def test_reproduces_the_sounding_and_band(prof):
