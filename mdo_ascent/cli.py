@@ -25,6 +25,8 @@ import sys
 import traceback
 from pathlib import Path
 
+from .constraint_report import format_constraints
+
 OPTIMIZERS = ("ipopt", "slsqp", "pyoptsparse:SNOPT", "pyoptsparse:IPOPT")
 INSUFFICIENT = "insufficient performance"
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -71,7 +73,8 @@ def print_progress(*args, **kwargs):
     """Progress callback for trajectory.solve: one line per iteration.
 
     Accepts either one mapping (keys ``iteration``, ``objective``, ``infeasibility``, optional
-    ``stage``/``message``), keyword arguments with those names, or positional
+    ``stage``/``message`` and ``objective_value``/``objective_units``/``objective_name``: the objective in
+    the mission's units, printed instead of the driver-scaled one), keyword arguments with those names, or positional
     ``(iteration, objective, infeasibility)``.
     """
     if len(args) == 1 and isinstance(args[0], str) and not kwargs:
@@ -86,7 +89,12 @@ def print_progress(*args, **kwargs):
         print(f"  {info['message']}", flush=True)
         return
     stage = f"[{info['stage']}] " if info.get("stage") is not None else ""
-    print(f"  {stage}iter {info.get('iteration', '-'):>5}  objective {_fmt(info.get('objective'))}"
+    if info.get("objective_value") is not None:       # the objective in the mission's units (final mass, kg)
+        obj = (f"{info.get('objective_name', 'objective')} {float(info['objective_value']):.3f} "
+               f"{info.get('objective_units', '')}".rstrip())
+    else:
+        obj = f"objective {_fmt(info.get('objective'))} (scaled)"
+    print(f"  {stage}iter {info.get('iteration', '-'):>5}  {obj}"
           f"  infeasibility {_fmt(info.get('infeasibility'))}", flush=True)
 
 
@@ -105,7 +113,8 @@ def format_summary(summary, out_dir):
     levels = summary.get("levels") or []
     iterations = f"{summary.get('nlp_iterations')} NLP iterations"
     if len(levels) > 1:                 # a ladder: the last level's count, the ladder's, the ladder's wall time
-        iterations += f" in the last level, {sum(lv.get('nlp_iterations', 0) for lv in levels)} in the ladder"
+        total = summary.get("nlp_iterations_ladder", sum(lv.get("nlp_iterations", 0) for lv in levels))
+        iterations += f" in the last level, {total} in the ladder"
     lines = [
         f"mission      {summary['mission']}: {'converged' if summary['converged'] else 'NOT converged'}"
         + (f" ({summary['message']})" if summary.get("message") else ""),
@@ -117,9 +126,24 @@ def format_summary(summary, out_dir):
         f" RAAN {_num(t.get('raan_deg'), '.3f')} deg, argp {_num(t.get('argp_deg'), '.3f')} deg",
     ]
     if s:
-        lines.append("simulate err " + ", ".join(f"{k} {_fmt(v)}" for k, v in s.items()))
+        lines.append(_format_simulation(s))
+    cons = format_constraints(summary.get("constraints") or [])
+    if cons:
+        lines.append(cons)
     lines.append(f"results in   {out_dir}")
     return "\n".join(lines)
+
+
+def _format_simulation(s):
+    """The explicit simulation's terminal errors in m, m/s, kg and the grid verdict in words."""
+    if "error" in s:
+        return f"simulation   failed: {s['error']}"
+    text = (f"simulation   terminal error {_num(s.get('position_m'), '.3g')} m, {_num(s.get('velocity_m_s'), '.3g')} m/s,"
+            f" {_num(s.get('mass_kg'), '.3g')} kg")
+    if "adequate" in s:
+        text += (f": grid {'adequate' if s['adequate'] else 'NOT adequate'} (thresholds "
+                 f"{_num(s.get('threshold_position_m'), '.3g')} m, {_num(s.get('threshold_velocity_m_s'), '.3g')} m/s)")
+    return text
 
 
 def _format_reentry_summary(summary, out_dir):

@@ -8,7 +8,8 @@ and no half-written directory behind. Only an absent or empty directory or an ea
 Layout of ``DIR``::
 
     summary.json      converged, final mass/time, terminal orbit, simulate error, phases, ...
-    timeseries.csv    one row per node, phases concatenated; the header carries the units
+    timeseries.csv    one row per node, phases concatenated; the header carries the units; ``segment`` and
+                      ``node`` (within the phase) tell the two rows of a node shared by two segments apart
     plots/*.png       see plots.py
     n2.html           OpenMDAO N2 diagram of the problem (when a problem is given)
     aero_samples.csv  a fidelity-ladder run: every aero sample, initial design and EIF (checkpoint.py)
@@ -29,6 +30,8 @@ import numpy as np
 
 from . import __version__, outdir
 from .checkpoint import AERO_SAMPLES, write_aero_samples
+from .constants import G0
+from .flight import segment_and_node
 from .plots import airspeed, plot_all
 
 SUMMARY = "summary.json"
@@ -37,11 +40,11 @@ PLOTS = "plots"
 N2 = "n2.html"
 
 TERMINAL_KEYS = ("altitude_km", "a_km", "e", "i_deg", "raan_deg", "argp_deg")
-_EXTRA_PASSTHROUGH = ("levels", "eif_history",
+_EXTRA_PASSTHROUGH = ("constraints", "levels", "eif_history", "nlp_iterations_ladder", "solved_level",
                       # reentry runs (mdo_ascent.reentry.extract_solution)
                       "crossrange_deg", "crossrange_km", "downrange_km", "max_heat_flux", "heat_load",
                       "final_latitude_deg", "final_longitude_deg", "max_q_kPa", "max_load_factor_g")
-_EXTRA_SKIP = ("problem",)          # live objects a caller may park in Solution.extra
+_EXTRA_SKIP = ("problem", "solved_physics")  # live objects a caller may park in Solution.extra; in mission_details
 
 
 # --- JSON ------------------------------------------------------------------------------------
@@ -78,9 +81,15 @@ def _phase_dict(p):
             "m_start_kg": get("m_start"), "m_end_kg": get("m_end")}
 
 
-def _mission_dict(mission):
-    return {"file": mission.source, "type": mission.type, "description": mission.description,
-            "optimizer": mission.optimizer.name, "physics": mission.physics, "grid": mission.grid}
+def _mission_dict(mission, solution=None):
+    """The mission's identity; ``physics`` is that of the solve that produced the answer (a ladder's last
+    level, ``extra['solved_physics']``), ``file_physics`` the file's [physics] when that differs."""
+    solved = (solution.extra.get("solved_physics") if solution is not None else None) or mission.physics
+    out = {"file": mission.source, "type": mission.type, "description": mission.description,
+           "optimizer": mission.optimizer.name, "physics": solved, "grid": mission.grid}
+    if to_jsonable(solved) != to_jsonable(mission.physics):
+        out["file_physics"] = mission.physics
+    return out
 
 
 def summary_dict(solution, mission=None):
@@ -109,7 +118,7 @@ def summary_dict(solution, mission=None):
     if extra:
         out["extra"] = extra
     if mission is not None:
-        out["mission_details"] = _mission_dict(mission)
+        out["mission_details"] = _mission_dict(mission, solution)
     out["mdo_ascent_version"] = __version__
     return to_jsonable(out)
 
@@ -136,16 +145,37 @@ CSV_COLUMNS = (
     + _vector("w", "1/s", ("wx", "wy", "wz"))
     + _vector("u", "-", ("ux", "uy", "uz"))
     + [("airspeed [m/s]", "airspeed", None)]
+    # flight quantities (flight.py) and the model's own outputs
+    + [("segment [-]", "segment", None), ("node [-]", "node", None),
+       ("lat [deg]", "lat_deg", None), ("lon [deg]", "lon_deg", None), ("downrange [km]", "downrange_km", None),
+       ("fpa_inertial [deg]", "fpa_inertial_deg", None), ("fpa_relative [deg]", "fpa_relative_deg", None),
+       ("heading_inertial [deg]", "heading_inertial_deg", None),
+       ("heading_relative [deg]", "heading_relative_deg", None),
+       ("thrust_pitch [deg]", "thrust_pitch_deg", None), ("thrust_yaw [deg]", "thrust_yaw_deg", None),
+       ("a_axial [g]", "a_axial_g", None), ("a_lateral [g]", "a_lateral_g", None),
+       ("q_alpha [kPa*deg]", "q_alpha_kPa_deg", None), ("CD [-]", "CD", None), ("CL [-]", "CL", None),
+       ("rho [kg/m**3]", "rho", None), ("p [Pa]", "p", None), ("heat_flux [W/m**2]", "heat_flux", None),
+       ("W [-]", "W", None)]
 )
+#: columns written as integers
+_INT_COLUMNS = ("segment", "node")
 
 
 def _derived(ts):
-    """Columns computed from the timeseries: alpha in degrees, airspeed from v_rel when not given."""
+    """Columns computed from the timeseries: alpha in degrees, airspeed from v_rel when not given, loads in g,
+    q*alpha in kPa*deg, segment and node when the solution lacks them."""
     out = {}
     if "alpha" in ts:
         out["alpha_deg"] = np.degrees(np.asarray(ts["alpha"], dtype=float))
     if "airspeed" in ts or "v_rel" in ts:
         out["airspeed"] = airspeed(ts)
+    for key in ("a_axial", "a_lateral"):
+        if key in ts:
+            out[f"{key}_g"] = np.asarray(ts[key], dtype=float) / G0
+    if "q_alpha" in ts:
+        out["q_alpha_kPa_deg"] = np.degrees(np.asarray(ts["q_alpha"], dtype=float)) * 1e-3
+    if "segment" not in ts and "phase" in ts and "time" in ts:
+        out["segment"], out["node"] = segment_and_node(ts["time"], ts["phase"])
     return out
 
 
@@ -169,8 +199,8 @@ def write_timeseries_csv(solution, path):
         w = csv.writer(f)
         w.writerow([h for h, _, _ in CSV_COLUMNS])
         for i in range(n):
-            w.writerow([str(c[i]) if key == "phase" else repr(float(c[i]))
-                        for c, (_, key, _) in zip(cols, CSV_COLUMNS)])
+            w.writerow([str(c[i]) if key == "phase" else str(int(c[i])) if key in _INT_COLUMNS
+                        else repr(float(c[i])) for c, (_, key, _) in zip(cols, CSV_COLUMNS)])
     return Path(path)
 
 
@@ -180,7 +210,8 @@ def read_timeseries_csv(path):
         rows = list(csv.reader(f))
     header, body = rows[0], rows[1:]
     cols = list(zip(*body)) if body else [()] * len(header)
-    return {h: np.array(c, dtype=str if h == "phase" else float) for h, c in zip(header, cols)}
+    return {h: np.array(c, dtype=str if h == "phase" else int if h.split(" ")[0] in _INT_COLUMNS else float)
+            for h, c in zip(header, cols)}
 
 
 # --- the directory ---------------------------------------------------------------------------

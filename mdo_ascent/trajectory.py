@@ -34,6 +34,8 @@ from .components.orbit import elements_from_rv, rv_from_elements
 from .components.propulsion import combine_engines
 from .drivers.ipopt import make_driver
 from .drivers.linear import FeedForwardDirectSolver
+from .constraint_report import constraint_table, driver_multipliers
+from .flight import flight_quantities, segment_bounds  # noqa: F401 - segment_bounds: part of this module's API
 from .odes import AscentODE
 from .solution import PhaseSummary, Solution
 
@@ -345,7 +347,49 @@ def _add_stability(prob, plans, phases, mission, stab):
 
 
 def _problem_name(mission, nseg):
-    return f"{_phase_id(mission.name).lower()}_{nseg}seg_{id(mission) % 10000:04d}_{int(_time.time()*1e3) % 100000}"
+    return f"{_phase_id(mission.name).lower()}_{nseg}seg"
+
+
+_ISSUED_NAMES = {}
+
+
+def unique_problem_name(name):
+    """`name` the first time this process asks for it, then ``name_2``, ``name_3``, ...: problem names are
+    deterministic (the same script gives the same names) and never collide (OpenMDAO warns on a repeat)."""
+    k = _ISSUED_NAMES.get(name, 0) + 1
+    _ISSUED_NAMES[name] = k
+    return name if k == 1 else f"{name}_{k}"
+
+
+def openmdao_work_dir():
+    """Where OpenMDAO's ``<problem name>_out`` folders go: ``$OPENMDAO_WORKDIR`` if set, else a per-user folder
+    in the system's temporary directory (never the user's current directory)."""
+    import os
+    import tempfile
+    env = os.environ.get("OPENMDAO_WORKDIR")
+    if env:
+        return env
+    uid = os.getuid() if hasattr(os, "getuid") else "user"
+    return os.path.join(tempfile.gettempdir(), f"mdo_ascent-openmdao-{uid}")
+
+
+def new_problem(name, cls=None, **kwargs):
+    """An om.Problem (or `cls`) with a `unique_problem_name`, reports off and `openmdao_work_dir`."""
+    return (cls or om.Problem)(name=unique_problem_name(name), reports=False, work_dir=openmdao_work_dir(),
+                               **kwargs)
+
+
+class AscentProblem(om.Problem):
+    """The om.Problem `build_problem` returns: ``setup()`` also writes the automatic initial guess
+    (`set_initial_guess`) when none has been set, so a problem built with ``setup=False`` (to add an outer
+    model first) runs as it is after ``prob.setup()``."""
+
+    def setup(self, *args, **kwargs):
+        out = super().setup(*args, **kwargs)
+        meta = getattr(self, "_mdo_ascent", None)
+        if meta is not None and meta.get("guess") is None:
+            set_initial_guess(self, meta["mission"])
+        return out
 
 
 def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_factory=None, driver=True,
@@ -356,7 +400,12 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
     still apply, scaled by the same factor). With ``setup`` the problem is set up and holds the automatic
     initial guess. ``aero_factory(num_nodes)`` replaces the aerodynamics (Kriging surfaces); ``wind`` (a
     `WindProfile`) replaces the mission's wind table when physics.wind is on.
-    The problem's ``name`` defaults to one unique per call (OpenMDAO writes ``<name>_out``).
+    The problem's ``name`` defaults to ``<mission>_<n>seg`` (``_2``, ``_3``, ... when the process has built one
+    of that name already: `unique_problem_name`); OpenMDAO's ``<name>_out`` folder, if any, goes to
+    `openmdao_work_dir`, never the current directory.
+
+    With ``setup=False`` the returned `AscentProblem` writes the automatic guess in its own ``setup()``: add an
+    outer model, call ``prob.setup()`` and it runs as it is (docs/user-guide.md, "Your own vehicle").
 
     Stability criteria (``mission.constraints.stability``, seed eq. 4): the phase's ODE computes dC_L/dt
     (``AscentODE(stability_rates=True)``), a `StabilityComp` named ``stability_<phase>`` (``_<j>`` when a
@@ -390,7 +439,7 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
     wind = wind_profile(mission) if wind is None else wind
     stab = stability_criteria(mission, plans)
 
-    prob = om.Problem(name=name or _problem_name(mission, nseg_base), reports=False)
+    prob = new_problem(name or _problem_name(mission, nseg_base), cls=AscentProblem)
     traj = dm.Trajectory()
     prob.model.add_subsystem(TRAJ, traj)
     r0, v0, u0 = launch_state(mission)
@@ -512,6 +561,7 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
         prob.setup(check=False)
         set_initial_guess(prob, mission)
     prob._mdo_ascent = {"mission": mission, "plans": plans, "scales": sc, "r0": r0, "v0": v0, "u0": u0,
+                        "objective_ref": sc["objective"],
                         "aero_factory": aero_factory, "wind": wind, "stability": stability, "sizing": bool(sizing)}
     return prob
 
@@ -861,6 +911,7 @@ def extract_solution(prob, mission, *, converged=None, nlp_iterations=None, wall
         phases.append(PhaseSummary(plan.name, float(t[0]), float(t[-1]), float(block["m"][0]),
                                    float(block["m"][-1])))
     timeseries = {k: np.concatenate(v) for k, v in series.items()}
+    timeseries.update(flight_quantities(timeseries, mission.planet, mission.launch))
     r_f, v_f = timeseries["r"][-1], timeseries["v"][-1]
     sol = Solution(mission=mission.name, converged=bool(converged), final_mass=float(timeseries["m"][-1]),
                    final_time=float(timeseries["time"][-1]), nlp_iterations=int(nlp_iterations),
@@ -871,6 +922,9 @@ def extract_solution(prob, mission, *, converged=None, nlp_iterations=None, wall
         sol.extra["max_W"] = {}
         for rep in stab_report:
             sol.extra["max_W"][rep["phase"]] = max(rep["max_W"], sol.extra["max_W"].get(rep["phase"], -np.inf))
+    sol.extra["constraints"] = constraint_table(mission, timeseries, sol.terminal,
+                                                pids={p.name: p.pid for p in plans}, stability=stab_report,
+                                                multipliers=driver_multipliers(drv))
     if not converged:
         sol.infeasibility = infeasibility_report(prob, mission, sol)
     return sol
@@ -960,7 +1014,7 @@ class _ODEEval:
     """The AscentODE of one phase at a single node, as a plain function rhs(t, y)."""
 
     def __init__(self, mission, plan, aero_factory, wind, name):
-        p = om.Problem(name=name, reports=False)
+        p = new_problem(name)
         kw = ode_kwargs(mission, plan, aero_factory=aero_factory, wind=wind, stability_rates=False)
         kw.pop("orbit")
         p.model.add_subsystem("ode", AscentODE(num_nodes=1, loads=False, **kw), promotes=["*"])
@@ -978,20 +1032,6 @@ class _ODEEval:
         p.model.run_solve_nonlinear()
         return np.concatenate([p.get_val("r_dot")[0], p.get_val("v_dot")[0], p.get_val("m_dot"),
                                p.get_val("u_dot")[0]])
-
-
-def segment_bounds(t):
-    """[(first, last + 1), ...] node-index ranges of the transcription segments of one phase's timeseries.
-
-    Dymos timeseries repeat the shared node of two adjacent segments (Radau, Gauss-Lobatto), so a segment
-    ends where the time repeats; a phase without repeats (Birkhoff) is one segment."""
-    t = np.asarray(t, float)
-    if t.size == 0:
-        return []
-    dup = np.flatnonzero(np.diff(t) <= 1e-12 * max(1.0, float(np.max(np.abs(t)))))
-    starts = np.concatenate([[0], dup + 1])
-    ends = np.concatenate([dup + 1, [t.size]])
-    return [(int(a), int(b)) for a, b in zip(starts, ends) if b > a]
 
 
 def _segment_polynomials(t, x):
@@ -1037,7 +1077,7 @@ def simulate_solution(mission, sol, *, aero_factory=None, wind=None, rtol=1e-9, 
         if k > 0:
             y = y.copy()
             y[6] -= sol.phases[k - 1].m_end - sol.phases[k].m_start   # the drop of the solution
-        f = _ODEEval(mission, plan, aero_factory, wind, name=f"sim_{plan.pid}_{id(sol)}_{k}")
+        f = _ODEEval(mission, plan, aero_factory, wind, name=f"sim_{plan.pid}_{k}")
         for t0, t1, w_of_t in _segment_polynomials(t_all, np.asarray(ts["w"])[sel]):
             res = solve_ivp(lambda tt, yy, f=f, w_of_t=w_of_t: f(yy, np.asarray(w_of_t(tt))), (t0, t1), y,
                             method="DOP853", rtol=rtol, atol=atol)
@@ -1091,6 +1131,16 @@ def run_problem(prob):
     return (not failed), iters, msg, _time.perf_counter() - t0
 
 
+def objective_value(prob, scaled):
+    """{'objective_value', 'objective_units', 'objective_name'}: a driver-scaled objective value (as IPOPT
+    reports it) in the mission's units: the final mass in kg (scaled = m_f / ref, `scales`)."""
+    meta = getattr(prob, "_mdo_ascent", None)
+    if meta is None or scaled is None or not meta.get("objective_ref"):
+        return {}
+    return {"objective_value": float(scaled) * meta["objective_ref"], "objective_units": "kg",
+            "objective_name": "final mass"}
+
+
 def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=True, grids=None, name=None,
           wind=None, keep_problem=False, iteration_progress=None):
     """Solve `mission`: build, guess, optimise on each grid of the mesh sequence, simulate, extract.
@@ -1100,7 +1150,8 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
     (a `Solution` or its timeseries) for the first grid. progress: optional callable(str). wind: a
     `WindProfile` in place of the mission's table (physics.wind on). iteration_progress: optional
     callable(dict) the IPOPT driver calls every 10 iterations (keys iteration, objective, infeasibility,
-    dual_infeasibility, mu, stage). keep_problem: park the last grid's (cleaned-up) om.Problem in
+    dual_infeasibility, mu, stage, and the objective in kg: objective_value, objective_units, objective_name,
+    `objective_value`). keep_problem: park the last grid's (cleaned-up) om.Problem in
     ``solution.extra["problem"]`` (the CLI draws n2.html from it instead of building one more).
 
     ``simulate_terminal_error`` holds the explicit simulation's terminal errors and the plain verdict
@@ -1139,8 +1190,8 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
         say(f"grid {j + 1}/{len(grids)}: {nseg} segments per phase, {'warm' if prev is not None else 'automatic'}"
             f" guess")
         if iteration_progress is not None and "progress" in getattr(prob.driver, "options", {}):
-            prob.driver.options["progress"] = lambda info, nseg=nseg: iteration_progress(
-                {**info, "stage": f"{nseg} seg"})
+            prob.driver.options["progress"] = lambda info, nseg=nseg, prob=prob: iteration_progress(
+                {**info, **objective_value(prob, info.get("objective")), "stage": f"{nseg} seg"})
         ok, iters, msg, secs = run_problem(prob)
         total_iter += iters
         sol = extract_solution(prob, mission, converged=ok, nlp_iterations=iters, wall_time=secs, message=msg)
@@ -1162,16 +1213,24 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
     sol.extra["grid_history"] = history
     sol.extra["problem_name"] = prob._name if hasattr(prob, "_name") else None
     if simulate and sol.converged:
-        try:
-            say("simulating the optimal controls")
-            t_sim = _time.perf_counter()
-            sim = simulate_solution(mission, sol, aero_factory=aero_factory, wind=wind)
-            sim["seconds"] = _time.perf_counter() - t_sim
-            sol.simulate_terminal_error = {k: sim[k] for k in ("position_m", "velocity_m_s", "mass_kg", "adequate",
-                                                               "threshold_position_m", "threshold_velocity_m_s",
-                                                               "rel_tol")}
-            sol.extra["simulation"] = sim
-        except Exception as err:  # pragma: no cover - a report, not a traceback
-            sol.simulate_terminal_error = {"error": f"{type(err).__name__}: {err}"}
+        attach_simulation(mission, sol, aero_factory=aero_factory, wind=wind, say=say)
     sol.wall_time = _time.perf_counter() - t_start
+    return sol
+
+
+def attach_simulation(mission, sol, *, aero_factory=None, wind=None, say=None):
+    """Simulate `sol`'s controls (`simulate_solution`) and fill ``sol.simulate_terminal_error`` (terminal
+    errors, verdict ``adequate`` and its thresholds) and ``sol.extra['simulation']``; a failure is reported
+    there (key ``error``), never raised."""
+    try:
+        (say or (lambda msg: None))("simulating the optimal controls")
+        t_sim = _time.perf_counter()
+        sim = simulate_solution(mission, sol, aero_factory=aero_factory, wind=wind)
+        sim["seconds"] = _time.perf_counter() - t_sim
+        sol.simulate_terminal_error = {k: sim[k] for k in ("position_m", "velocity_m_s", "mass_kg", "adequate",
+                                                           "threshold_position_m", "threshold_velocity_m_s",
+                                                           "rel_tol")}
+        sol.extra["simulation"] = sim
+    except Exception as err:  # pragma: no cover - a report, not a traceback
+        sol.simulate_terminal_error = {"error": f"{type(err).__name__}: {err}"}
     return sol

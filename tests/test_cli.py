@@ -93,10 +93,10 @@ def test_success_writes_results_and_prints_summary(tmp_path, capsys, fake):
     s = results.read_summary(out)
     assert s["converged"] is True and s["mission"] == "synthetic two-stage"
     assert (out / "timeseries.csv").is_file() and len(list((out / "plots").glob("*.png"))) == 6
-    assert "iter     1  objective -1.234500e+03  infeasibility 2.500000e-01" in stdout
+    assert "iter     1  objective -1.234500e+03 (scaled)  infeasibility 2.500000e-01" in stdout
     assert "iter     2" in stdout
     assert f"{s['final_mass_kg']:.1f} kg" in stdout and "200.00 km" in stdout and str(out) in stdout
-    assert "position_m" in stdout                           # simulate error line
+    assert "simulation   terminal error 12.5 m, 0.02 m/s, 0 kg" in stdout       # simulate error line
 
 
 def test_default_out_dir_and_overrides(tmp_path, monkeypatch, capsys, fake):

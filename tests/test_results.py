@@ -118,10 +118,15 @@ def test_timeseries_csv_columns_and_values(tmp_path):
     sol = synthetic_solution()
     out = results.write_results(sol, tmp_path / "run")
     header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
-    assert header == [
+    assert header[:21] == [
         "time [s]", "phase", "x [m]", "y [m]", "z [m]", "vx [m/s]", "vy [m/s]", "vz [m/s]",
         "altitude [m]", "mass [kg]", "mach [-]", "alpha [deg]", "q [Pa]", "thrust [N]",
         "wx [1/s]", "wy [1/s]", "wz [1/s]", "ux [-]", "uy [-]", "uz [-]", "airspeed [m/s]"]
+    assert {"segment [-]", "node [-]", "lat [deg]", "lon [deg]", "downrange [km]", "fpa_inertial [deg]",
+            "fpa_relative [deg]", "heading_inertial [deg]", "heading_relative [deg]", "thrust_pitch [deg]",
+            "thrust_yaw [deg]", "a_axial [g]", "q_alpha [kPa*deg]", "CD [-]", "CL [-]", "rho [kg/m**3]",
+            "p [Pa]", "W [-]"} <= set(header)
+    assert all(h == "phase" or h.endswith("]") for h in header)            # every column names its units
     cols = results.read_timeseries_csv(out / "timeseries.csv")
     ts = sol.timeseries
     assert list(cols["phase"]) == list(ts["phase"])

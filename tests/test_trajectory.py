@@ -408,3 +408,57 @@ def test_an_unfinished_run_is_not_called_insufficient_performance():
     assert not rep["burns_at_propellant_depletion"] and rep["verdict"] == "not converged"
     assert T._is_terminal("traj.stage2.r_mag[final]")
     assert not T._is_terminal("traj.linkages.stage1:r_final|staging:r_initial")
+
+
+# ------------------------------------------------------------------- constraints table (issue #13 item 1)
+def _check_table_against_the_timeseries(m, sol):
+    """Each path entry's extreme is the max (min for the altitude) of its timeseries quantity, reached where
+    the entry says; active iff the margin is ~0 and the multiplier nonzero."""
+    from mdo_ascent import constraint_report as CR
+    ts = sol.timeseries
+    by = {e["name"]: e for e in sol.extra["constraints"]}
+    for var, label, attr, _, units, k in CR.PATH:
+        if getattr(m.constraints, attr) is None:
+            assert label not in by
+            continue
+        e = by[label]
+        y = np.asarray(ts[var]) * k
+        assert e["extreme"] == pytest.approx(float(np.max(y)), rel=1e-12)
+        assert e["t_s"] == pytest.approx(float(ts["time"][int(np.argmax(y))]))
+        assert e["margin"] == pytest.approx(e["limit"] - e["extreme"], abs=1e-12)
+    h = by["minimum altitude"]
+    first = 1 if m.launch.altitude <= m.constraints.min_altitude + 1.0 else 0    # a pad on the limit: skipped
+    assert h["extreme"] == pytest.approx(float(np.min(np.asarray(ts["h"])[first:])) / 1e3, rel=1e-12)
+    for e in sol.extra["constraints"]:
+        if e["sense"] != "=":
+            assert e["active"] == (e["margin_relative"] <= CR.ACTIVE_MARGIN
+                                   and e["multiplier"] > CR.ACTIVE_MULTIPLIER), e
+
+
+def test_delta3_constraints_table(d3_solution):
+    m, sol = d3_solution
+    _check_table_against_the_timeseries(m, sol)
+    by = {e["name"]: e for e in sol.extra["constraints"]}
+    # Delta III (delta3-data.md) targets a = 24361.14 km, e = 0.7308, i = 28.5, RAAN 269.8, argp 130.5 deg
+    for name, target in (("semi-major axis", 24361.14), ("eccentricity", 0.7308), ("inclination", 28.5),
+                         ("RAAN", 269.8), ("argument of perigee", 130.5)):
+        assert by[name]["limit"] == pytest.approx(target, rel=1e-12) and by[name]["active"]
+        assert by[name]["extreme"] == pytest.approx(target, rel=1e-5)
+    assert by["semi-major axis"]["extreme"] == pytest.approx(sol.terminal["a_km"], rel=1e-12)
+    # the progress reports the final mass in kg: the scaled objective times the objective's ref
+    ref = T.scales(m)["objective"]
+    assert all(p["objective_units"] == "kg" and p["objective_value"] == pytest.approx(p["objective"] * ref)
+               for p in PROGRESS)
+
+
+def test_seed_constraints_table(seed_coarse):
+    m, sol = seed_coarse
+    _check_table_against_the_timeseries(m, sol)
+    by = {e["name"]: e for e in sol.extra["constraints"]}
+    # seed limits: q*alpha 150 kPa*deg, axial 6 g, burnout alpha 5 deg, W <= 1
+    assert by["q*alpha"]["limit"] == pytest.approx(150.0) and by["axial acceleration"]["limit"] == pytest.approx(6.0)
+    assert by["burnout alpha (stage1)"]["extreme"] == pytest.approx(
+        math.degrees(float(np.asarray(sol.timeseries["alpha"])[sol.timeseries["phase"] == "stage1"][-1])))
+    w = [e for e in sol.extra["constraints"] if e["name"].startswith("stability W")][0]
+    assert w["extreme"] == pytest.approx(sol.extra["max_W"]["stage1"])
+    assert by["q*alpha"]["active"]              # the seed optimum rides its q*alpha limit (issue #13)
