@@ -677,7 +677,7 @@ def level_grids(mission, chosen, num_segments=None, *, reuse=True, intermediate_
 def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, threads=1,
                reuse=True, intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=INTERMEDIATE_SEGMENTS,
-               level_mu_init=LEVEL_MU_INIT, loop_segments=None, checkpoint=None):
+               level_mu_init=LEVEL_MU_INIT, loop_segments=None, checkpoint=None, simulate=True):
     """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
     level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
 
@@ -722,15 +722,20 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     ``aero_samples.csv`` (every aero sample, written as soon as it is taken) up to date; on an exception
     the status says "failed: ..." before the exception propagates. None: nothing written.
 
+    simulate (default True): the final solution's controls are integrated explicitly with the last level's
+    physics and final surfaces (``simulate_terminal_error``, as `trajectory.solve` does).
+
     Returns a `LadderResult`; its ``solution.extra`` holds ``levels`` and ``eif_history`` (JSON-ready
-    records), its ``solution.figure_data`` the objects plots.py draws.
+    records), ``solved_physics`` / ``solved_level`` (what produced the answer) and ``nlp_iterations_ladder``,
+    its ``solution.figure_data`` the objects plots.py draws.
     """
     with contextlib.nullcontext() if threads is None else blas_threads(threads):
         return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
                            wind=wind, guess=guess, progress=progress, name=name,
                            adaptive_options=adaptive_options, max_cycles=max_cycles, reuse=reuse,
                            intermediate_options=intermediate_options, intermediate_segments=intermediate_segments,
-                           level_mu_init=level_mu_init, loop_segments=loop_segments, checkpoint=checkpoint)
+                           level_mu_init=level_mu_init, loop_segments=loop_segments, checkpoint=checkpoint,
+                           simulate=simulate)
 
 
 def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, name, say, iteration):
@@ -766,7 +771,7 @@ def _hopeless(mission):
 def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                 guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, reuse=True,
                 intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=None, level_mu_init=None,
-                loop_segments=None, checkpoint=None):
+                loop_segments=None, checkpoint=None, simulate=True):
     """`run_ladder` without the BLAS thread limit."""
     say = progress or (lambda msg: None)
     t_start = _time.perf_counter()
@@ -927,4 +932,19 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     if hasattr(source, "n_cached"):             # a resumed run (aero_data.CachedAeroSource)
         final.extra["aero_samples_from_cache"] = int(source.n_cached)
     final.figure_data = out        # plots.py draws the ladder figures from it
+    _honest_summary(mission, out, wind, say, simulate)
     return out
+
+
+def _honest_summary(mission, out, wind, say, simulate):
+    """The ladder's answer reported like a single solve's: simulated with the physics and surfaces of the
+    level that produced it, that physics (``extra['solved_physics']``) and the ladder's NLP iterations
+    (``extra['nlp_iterations_ladder']``; ``nlp_iterations`` stays the last level's)."""
+    final, last = out.solution, out.levels[-1]
+    lm = level_mission(mission, last.level)
+    final.extra["solved_physics"] = dataclasses.asdict(lm.physics)
+    final.extra["solved_level"] = last.level.name
+    final.extra["nlp_iterations_ladder"] = int(sum(r.nlp_iterations_total for r in out.levels))
+    if simulate and final.converged:
+        factory = kriging_aero_factory(out.surrogate) if last.level.aero == "kriging" else None
+        T.attach_simulation(lm, final, aero_factory=factory, wind=wind if last.level.wind else None, say=say)

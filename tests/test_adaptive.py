@@ -237,6 +237,30 @@ def test_ladder_records_and_warm_start_fast(mission):
     prob.cleanup()
 
 
+def test_ladder_summary_reports_what_produced_the_answer(mission, tmp_path):
+    """Issue #13 item 6: the physics of the last level, the ladder's iterations, the final solution simulated
+    with that level's physics and surfaces."""
+    from mdo_ascent import results
+    m = _two_level_mission(mission, max_iter=4, nseg=2)
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    res = A.run_ladder(m, surrogate=s, name="ladder_honest")
+    sol = res.solution
+    assert sol.extra["solved_level"] == "b"
+    assert sol.extra["solved_physics"]["gravity"] == "j2" and sol.extra["solved_physics"]["thrust_at_altitude"]
+    assert sol.extra["nlp_iterations_ladder"] == sum(r["nlp_iterations"] for r in sol.extra["levels"])
+    assert sol.nlp_iterations == sol.extra["levels"][-1]["nlp_iterations"]
+    s_json = results.summary_dict(sol, m)
+    assert s_json["mission_details"]["physics"]["gravity"] == "j2"
+    assert s_json["mission_details"]["file_physics"]["gravity"] == m.physics.gravity
+    assert s_json["nlp_iterations_ladder"] == sol.extra["nlp_iterations_ladder"]
+    # 4 iterations do not converge, so nothing was simulated; a converged answer is simulated like a solve's
+    assert not sol.converged and sol.simulate_terminal_error == {}
+    sol.converged = True
+    A._honest_summary(m, res, None, None, True)
+    err = sol.simulate_terminal_error
+    assert set(err) >= {"position_m", "velocity_m_s", "adequate"} and err["position_m"] >= 0.0
+
+
 @pytest.mark.slow
 def test_ladder_two_levels_converges_to_the_cold_optimum(mission):
     """A 2-level ladder on a coarse (6-segment) grid: both levels converge, and level b warm started from
