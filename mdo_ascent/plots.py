@@ -2,8 +2,12 @@
 
 Figures are built on ``matplotlib.figure.Figure`` with an explicit Agg canvas, never through
 ``pyplot``: no window opens, no global backend is switched, and nothing leaks between calls.
-Every figure shows time (or Mach) on x, colours the curves by phase and marks the phase (stage)
-boundaries. ``plot_all`` draws the figures whose data the solution's timeseries holds.
+Every time figure colours the curves by phase, marks and names the phase (stage) boundaries and draws a red
+dashed line at the limit of every constrained quantity (summary.json ``constraints``). ``plot_all`` draws
+the figures whose data the solution's timeseries holds: the ascent set (`FIGURES`: altitude, velocity, mass,
+q and alpha, Mach-alpha, controls, loads, W, ground track with the dropped stages' impact points, altitude
+vs downrange, flight-path angle and heading, steering angles) or, for a reentry run, `ENTRY_FIGURES` (ground
+track, altitude-velocity, alpha and bank, heat flux, q and load factor against their limits, altitude).
 """
 from __future__ import annotations
 
@@ -16,6 +20,7 @@ from matplotlib import colormaps
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
+from .constants import G0
 from .cs_math import norm
 
 _PHASE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
@@ -67,19 +72,48 @@ def _by_phase(ax, runs, x, y, style="-", marker=None):
         ax.plot(x[a:b], y[a:b], linestyle=style, marker=marker, markersize=3, color=_colour(k))
 
 
-def _mark_boundaries(ax, runs, t):
-    """Dotted vertical line at the start of every phase after the first."""
-    for _, a, _ in runs[1:]:
+def _mark_boundaries(ax, runs, t, label=True):
+    """Dotted vertical line at the start of every phase after the first, labelled with the phase's name."""
+    for name, a, _ in runs[1:]:
         ax.axvline(t[a], color="0.4", linestyle=":", linewidth=1.0)
+        if label:
+            ax.annotate(name, xy=(t[a], 1.0), xycoords=("data", "axes fraction"), xytext=(2, -2),
+                        textcoords="offset points", rotation=90, va="top", ha="left", fontsize="x-small",
+                        color="0.3")
 
 
-def _legend(ax, runs, quantities=()):
-    """Legend: one colour per phase, plus one line style per plotted quantity (if several)."""
+_LIMIT_STYLE = dict(color="red", linestyle="--", linewidth=1.2)
+
+
+def _constraint(solution, name):
+    """The summary.json ``constraints`` entry called `name` (constraint_report), or None."""
+    for e in solution.extra.get("constraints") or ():
+        if e.get("name") == name:
+            return e
+    return None
+
+
+def _limit_line(ax, solution, name, limit=None, units=""):
+    """A red dashed line at the limit of constraint `name` (or at `limit` given in the axis' units); returns the
+    legend handle, or None without a limit."""
+    e = _constraint(solution, name)
+    if e is not None:
+        limit, units = e["limit"], e["units"]
+    if limit is None:
+        return None
+    ax.axhline(limit, **_LIMIT_STYLE)
+    return Line2D([], [], label=f"limit {limit:.4g} {units}".rstrip(), **_LIMIT_STYLE)
+
+
+def _legend(ax, runs, quantities=(), extra=()):
+    """Legend: one colour per phase, plus one line style per plotted quantity (if several), plus `extra`
+    handles (limits, markers)."""
     handles = [Line2D([], [], color=_colour(k), linewidth=2.5, label=name)
                for k, (name, _, _) in enumerate(runs)]
     if len(quantities) > 1:
         handles += [Line2D([], [], color="black", linestyle=_STYLES[j % len(_STYLES)], label=q)
                     for j, q in enumerate(quantities)]
+    handles += [h for h in extra if h is not None]
     ax.legend(handles=handles, loc="best", fontsize="small")
 
 
@@ -91,16 +125,22 @@ def _save(fig, path):
 
 
 def _time_figure(solution, path, title, panels):
-    """A figure with one panel per entry of `panels` = [(ylabel, [(quantity, y), ...]), ...] vs time."""
+    """A figure with one panel per entry of `panels` = [(ylabel, [(quantity, y), ...]), ...] vs time; a
+    panel may carry a third item, the name of its constraint (constraint_report) or (limit, units): a red
+    limit line."""
     ts = solution.timeseries
     t = _series(ts, "time")
     runs = phase_runs(ts["phase"])
     fig, axes = _figure(len(panels))
-    for ax, (ylabel, curves) in zip(axes, panels):
+    for ax, panel in zip(axes, panels):
+        ylabel, curves = panel[0], panel[1]
         for j, (_, y) in enumerate(curves):
             _by_phase(ax, runs, t, y, style=_STYLES[j % len(_STYLES)])
         _mark_boundaries(ax, runs, t)
-        _legend(ax, runs, [q for q, _ in curves])
+        lim = panel[2] if len(panel) > 2 else None
+        handle = (_limit_line(ax, solution, lim) if isinstance(lim, str)
+                  else _limit_line(ax, solution, None, *lim) if lim is not None else None)
+        _legend(ax, runs, [q for q, _ in curves], [handle])
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time [s]")
@@ -177,7 +217,158 @@ def plot_mach_alpha(solution, path):
     return _save(fig, path)
 
 
+def _deg(ts, key):
+    return np.degrees(_series(ts, key))
+
+
+def plot_loads(solution, path):
+    """Axial load (g), q (kPa) and q*alpha (kPa*deg) vs time, each against its limit when constrained."""
+    ts = solution.timeseries
+    panels = [("axial acceleration [g]", [("a_axial", _series(ts, "a_axial", 1.0 / G0))], "axial acceleration")]
+    if "a_lateral" in ts and _constraint(solution, "lateral acceleration") is not None:
+        panels.append(("lateral acceleration [g]", [("a_lateral", _series(ts, "a_lateral", 1.0 / G0))],
+                       "lateral acceleration"))
+    panels.append(("dynamic pressure q [kPa]", [("q", _series(ts, "q", 1e-3))], "dynamic pressure"))
+    if "q_alpha" in ts:
+        panels.append(("q*alpha [kPa*deg]", [("q_alpha", np.degrees(_series(ts, "q_alpha")) * 1e-3)], "q*alpha"))
+    return _time_figure(solution, path, "loads", panels)
+
+
+def plot_stability(solution, path):
+    """The stability criterion W (seed eq. 4) vs time against its limit."""
+    ts = solution.timeseries
+    names = [e["name"] for e in solution.extra.get("constraints") or () if e["name"].startswith("stability W")]
+    return _time_figure(solution, path, "stability criterion W",
+                        [("W [-]", [("W", _series(ts, "W"))], names[0] if names else None)])
+
+
+def plot_flight_angles(solution, path):
+    """Flight-path angle and heading, inertial and relative to the rotating planet, vs time."""
+    ts = solution.timeseries
+    return _time_figure(solution, path, "flight-path angle and heading", [
+        ("flight-path angle [deg]", [("inertial", _series(ts, "fpa_inertial_deg")),
+                                     ("relative", _series(ts, "fpa_relative_deg"))]),
+        ("heading (from north) [deg]", [("inertial", _series(ts, "heading_inertial_deg")),
+                                        ("relative", _series(ts, "heading_relative_deg"))])])
+
+
+def plot_steering(solution, path):
+    """Thrust pitch (above the local horizontal) and yaw (azimuth) and the angle of attack vs time."""
+    ts = solution.timeseries
+    fig_panels = [("thrust pitch [deg]", [("pitch", _series(ts, "thrust_pitch_deg"))]),
+                  ("thrust yaw (azimuth) [deg]", [("yaw", _series(ts, "thrust_yaw_deg"))])]
+    if "alpha" in ts:
+        fig_panels.append(("angle of attack [deg]", [("alpha", _deg(ts, "alpha"))]))
+    return _time_figure(solution, path, "steering", fig_panels)
+
+
+def plot_ground_track(solution, path):
+    """Latitude vs longitude of the sub-vehicle point (rotating planet), the launch site and the impact
+    points of the dropped stages (summary.json ``dropped_stages``)."""
+    ts = solution.timeseries
+    lat, lon = _latlon(ts)
+    runs = phase_runs(ts["phase"])
+    fig, (ax,) = _figure()
+    _by_phase(ax, runs, lon, lat)
+    extra = [Line2D([], [], marker="^", color="black", linestyle="none", label="start")]
+    ax.plot(lon[0], lat[0], "^", color="black", markersize=8)
+    ax.plot(lon[-1], lat[-1], "o", color="black", markersize=6)
+    extra.append(Line2D([], [], marker="o", color="black", linestyle="none", label="end"))
+    drops = solution.extra.get("dropped_stages") or []
+    for d in drops:
+        if d.get("impact_lat_deg") is None:
+            continue
+        ax.plot(d["impact_lon_deg"], d["impact_lat_deg"], "x", color="red", markersize=9, markeredgewidth=2)
+        ax.annotate(d["name"], (d["impact_lon_deg"], d["impact_lat_deg"]), xytext=(4, 4),
+                    textcoords="offset points", fontsize="small", color="red")
+    if drops:
+        extra.append(Line2D([], [], marker="x", color="red", linestyle="none", label="stage impact"))
+    _legend(ax, runs, extra=extra)
+    ax.set_xlabel("longitude [deg]")
+    ax.set_ylabel("latitude [deg]")
+    ax.grid(True, alpha=0.3)
+    ax.set_title(f"{solution.mission}: ground track")
+    return _save(fig, path)
+
+
+def _latlon(ts):
+    if "lat_deg" in ts:
+        return _series(ts, "lat_deg"), _series(ts, "lon_deg")
+    return _deg(ts, "lat"), _deg(ts, "lon")         # reentry: rad
+
+
+def plot_altitude_downrange(solution, path):
+    """Altitude vs downrange (great circle from the launch site)."""
+    ts = solution.timeseries
+    runs = phase_runs(ts["phase"])
+    fig, (ax,) = _figure()
+    _by_phase(ax, runs, _series(ts, "downrange_km"), _series(ts, "h", 1e-3))
+    _legend(ax, runs)
+    ax.set_xlabel("downrange [km]")
+    ax.set_ylabel("altitude [km]")
+    ax.grid(True, alpha=0.3)
+    ax.set_title(f"{solution.mission}: altitude vs downrange")
+    return _save(fig, path)
+
+
+# --- a reentry run (mdo_ascent.reentry) -----------------------------------------------------------
+
+def _limit(solution, key):
+    return (solution.extra.get("limits") or {}).get(key)
+
+
+def plot_altitude_velocity(solution, path):
+    """Altitude vs airspeed (the entry corridor view)."""
+    ts = solution.timeseries
+    runs = phase_runs(ts["phase"])
+    fig, (ax,) = _figure()
+    _by_phase(ax, runs, airspeed(ts), _series(ts, "h", 1e-3))
+    _legend(ax, runs)
+    ax.set_xlabel("airspeed [m/s]")
+    ax.set_ylabel("altitude [km]")
+    ax.grid(True, alpha=0.3)
+    ax.set_title(f"{solution.mission}: altitude vs velocity")
+    return _save(fig, path)
+
+
+def plot_alpha_bank(solution, path):
+    """Angle of attack and bank angle vs time (the entry controls)."""
+    ts = solution.timeseries
+    return _time_figure(solution, path, "angle of attack and bank", [
+        ("angle of attack [deg]", [("alpha", _deg(ts, "alpha"))]),
+        ("bank angle [deg]", [("bank", _deg(ts, "bank"))])])
+
+
+def plot_entry_loads(solution, path):
+    """Heat flux, dynamic pressure and load factor vs time, each against its limit when constrained."""
+    ts = solution.timeseries
+    panels = []
+    if "heat_flux" in ts:
+        lim = _limit(solution, "max_heat_flux_W_m2")
+        panels.append(("heat flux [kW/m**2]", [("heat flux", _series(ts, "heat_flux", 1e-3))],
+                       (None if lim is None else lim * 1e-3, "kW/m**2")))
+    lim = _limit(solution, "max_q_Pa")
+    panels.append(("dynamic pressure q [kPa]", [("q", _series(ts, "q", 1e-3))],
+                   (None if lim is None else lim * 1e-3, "kPa")))
+    if "load_factor" in ts:
+        panels.append(("load factor [g]", [("n", _series(ts, "load_factor"))],
+                       (_limit(solution, "max_load_factor_g"), "g")))
+    return _time_figure(solution, path, "heating and loads", panels)
+
+
+def _is_entry(ts):
+    return "bank" in ts
+
+
 # figure function -> (file name, timeseries keys it needs; a tuple inside means "any of")
+ENTRY_FIGURES = (
+    (plot_ground_track, "ground_track.png", ("lat", "lon")),
+    (plot_altitude_velocity, "altitude_velocity.png", ("h",)),
+    (plot_alpha_bank, "alpha_bank.png", ("alpha", "bank")),
+    (plot_entry_loads, "heating_loads.png", ("q",)),
+    (plot_altitude, "altitude.png", ("h",)),
+)
+
 FIGURES = (
     (plot_altitude, "altitude.png", ("h",)),
     (plot_velocity, "velocity.png", ("v",)),
@@ -185,11 +376,22 @@ FIGURES = (
     (plot_q_alpha, "q_alpha.png", ("q", "alpha")),
     (plot_mach_alpha, "mach_alpha.png", ("mach", "alpha")),
     (plot_controls, "controls.png", (("u", "w"),)),
+    (plot_loads, "loads.png", ("a_axial", "q")),
+    (plot_stability, "stability.png", ("W",)),
+    (plot_ground_track, "ground_track.png", ("lat_deg", "lon_deg")),
+    (plot_altitude_downrange, "altitude_downrange.png", ("downrange_km", "h")),
+    (plot_flight_angles, "flight_angles.png", ("fpa_inertial_deg", "heading_inertial_deg")),
+    (plot_steering, "steering.png", ("thrust_pitch_deg", "thrust_yaw_deg")),
 )
 
 
 def _has(ts, need):
-    return any(k in ts for k in need) if isinstance(need, tuple) else need in ts
+    if isinstance(need, tuple):
+        return any(_has(ts, k) for k in need)
+    if need not in ts:
+        return False
+    a = np.asarray(ts[need])
+    return a.dtype.kind not in "fc" or bool(np.any(np.isfinite(a)))     # an all-NaN W: no figure
 
 
 def plot_all(solution, plots_dir):
@@ -203,7 +405,8 @@ def plot_all(solution, plots_dir):
     if "time" not in ts or "phase" not in ts or len(ts["time"]) == 0:
         return []
     plots_dir = Path(plots_dir)
-    paths = [func(solution, plots_dir / fname) for func, fname, needs in FIGURES
+    figures = ENTRY_FIGURES if _is_entry(ts) else FIGURES
+    paths = [func(solution, plots_dir / fname) for func, fname, needs in figures
              if all(_has(ts, n) for n in needs)]
     ladder = getattr(solution, "figure_data", None)
     if ladder is not None:

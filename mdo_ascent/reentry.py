@@ -747,6 +747,9 @@ def extract_solution(prob, mission, *, converged, nlp_iterations, wall_time=0.0,
                    message=message, phases=[PhaseSummary(PHASE, float(ts["time"][0]), float(ts["time"][-1]), m, m)],
                    terminal=terminal_summary(ts), timeseries=ts)
     sol.extra.update(reentry_figures(ts, mission))
+    cons = mission.constraints           # the limits the figures draw (plots.plot_entry_loads)
+    sol.extra["limits"] = {"max_heat_flux_W_m2": cons.max_heat_flux, "max_q_Pa": cons.max_q,
+                           "max_load_factor_g": cons.max_load_factor}
     if not converged:
         sol.infeasibility = infeasibility_report(prob, mission)
     return sol

@@ -1,0 +1,78 @@
+"""The figure sets (issue #13 item 4): the ascent set with limit lines and labelled phase boundaries, and the
+reentry set."""
+import math
+
+import numpy as np
+from matplotlib.image import imread
+
+from mdo_ascent import constraint_report as CR
+from mdo_ascent import flight, plots
+from mdo_ascent.mission import Planet
+
+from .test_constraint_report import _seed_like
+from .test_results import synthetic_solution
+
+ASCENT = {"altitude.png", "velocity.png", "mass.png", "q_alpha.png", "mach_alpha.png", "controls.png",
+          "loads.png", "ground_track.png", "altitude_downrange.png", "flight_angles.png", "steering.png"}
+
+
+def _nonblank(paths):
+    for p in paths:
+        img = imread(p)
+        assert img[..., :3].std() > 0.05, f"{p.name} looks blank"
+
+
+def test_ascent_figures_and_their_limit_lines(tmp_path):
+    m, sol = _seed_like()
+    ts = sol.timeseries
+    ts.update(flight.flight_quantities(ts, m.planet, m.launch))
+    ts["W"] = np.full(ts["time"].size, np.nan)
+    sol.extra["constraints"] = CR.constraint_table(m, ts, sol.terminal)
+    sol.extra["dropped_stages"] = [{"name": "stage1", "impact_lat_deg": 40.0, "impact_lon_deg": -119.0}]
+    paths = plots.plot_all(sol, tmp_path)
+    assert {p.name for p in paths} == ASCENT                # W all NaN: no stability figure
+    _nonblank(paths)
+    ts["W"] = np.linspace(0.1, 0.5, ts["time"].size)
+    sol.extra["stability"] = [{"phase": "stage1", "system": "stability_stage1", "tau_s": 2.0, "w_max": 1.0,
+                               "max_W": 0.5, "t_max_W": 1.0}]
+    sol.extra["constraints"] = CR.constraint_table(m, ts, sol.terminal, stability=sol.extra["stability"])
+    assert "stability.png" in {p.name for p in plots.plot_all(sol, tmp_path / "b")}
+
+
+def test_limit_line_at_the_constraint_limit():
+    m, sol = _seed_like()
+    sol.extra["constraints"] = CR.constraint_table(m, sol.timeseries, sol.terminal)
+    fig, (ax,) = plots._figure()
+    handle = plots._limit_line(ax, sol, "q*alpha")
+    ys = [line.get_ydata()[0] for line in ax.get_lines()]
+    assert math.isclose(ys[-1], 150.0, rel_tol=1e-12) and "150 kPa*deg" in handle.get_label()
+    assert plots._limit_line(ax, sol, "no such constraint") is None
+
+
+def test_phase_boundaries_are_labelled():
+    sol = synthetic_solution()
+    fig, (ax,) = plots._figure()
+    runs = plots.phase_runs(sol.timeseries["phase"])
+    plots._mark_boundaries(ax, runs, sol.timeseries["time"])
+    assert [t.get_text() for t in ax.texts] == ["stage2"]
+
+
+def test_reentry_runs_get_their_own_figures(tmp_path):
+    n = 40
+    t = np.linspace(0.0, 2000.0, n)
+    planet = Planet()
+    ts = {"time": t, "phase": np.array(["entry"] * n), "h": np.linspace(80e3, 25e3, n),
+          "lat": np.radians(np.linspace(0.0, 30.0, n)), "lon": np.radians(np.linspace(-100.0, -60.0, n)),
+          "alpha": np.radians(np.full(n, 40.0)), "bank": np.radians(np.linspace(-75.0, 0.0, n)),
+          "airspeed": np.linspace(7800.0, 760.0, n), "q": np.linspace(100.0, 1.5e4, n),
+          "heat_flux": 4e5 * np.sin(np.linspace(0.0, math.pi, n)), "load_factor": np.linspace(0.1, 2.0, n)}
+    r = (planet.radius + ts["h"])[:, None] * np.stack([np.cos(ts["lat"]) * np.cos(ts["lon"]),
+                                                       np.cos(ts["lat"]) * np.sin(ts["lon"]), np.sin(ts["lat"])], 1)
+    ts["r"], ts["v"], ts["m"] = r, np.ones_like(r), np.full(n, 9e4)
+    sol = synthetic_solution()
+    sol.timeseries = ts
+    sol.extra["limits"] = {"max_heat_flux_W_m2": 4e5, "max_q_Pa": None, "max_load_factor_g": 2.5}
+    paths = plots.plot_all(sol, tmp_path)
+    assert {p.name for p in paths} == {"ground_track.png", "altitude_velocity.png", "alpha_bank.png",
+                                       "heating_loads.png", "altitude.png"}
+    _nonblank(paths)
