@@ -795,7 +795,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         say(f"wind surfaces: {type(wind).__name__}, {_time.perf_counter() - t0:.1f} s")
     results = []
     prev, prev_name = guess, "given" if guess is not None else None
-    base = name or f"ladder_{T._phase_id(mission.name).lower()}_{int(_time.time() * 1e3) % 100000}"
+    base = name or f"ladder_{T._phase_id(mission.name).lower()}"      # build_problem makes repeats unique
     held = None                 # (problem, level, segments) of the previous level, kept for reuse
     ckpt = LadderCheckpoint(checkpoint) if checkpoint is not None else None
     live = {"hist": []}              # EIF iterations of the running level, for the checkpoint
@@ -948,3 +948,5 @@ def _honest_summary(mission, out, wind, say, simulate):
     if simulate and final.converged:
         factory = kriging_aero_factory(out.surrogate) if last.level.aero == "kriging" else None
         T.attach_simulation(lm, final, aero_factory=factory, wind=wind if last.level.wind else None, say=say)
+        from .dropped import attach_dropped_stages
+        attach_dropped_stages(lm, final, aero_factory=factory, wind=wind if last.level.wind else None)

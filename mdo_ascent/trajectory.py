@@ -35,7 +35,7 @@ from .components.propulsion import combine_engines
 from .drivers.ipopt import make_driver
 from .drivers.linear import FeedForwardDirectSolver
 from .constraint_report import constraint_table, driver_multipliers
-from .flight import flight_quantities, segment_bounds  # noqa: F401 - segment_bounds: part of this module's API
+from .flight import events as flight_events, flight_quantities, segment_bounds  # noqa: F401 - segment_bounds: part of this module's API
 from .odes import AscentODE
 from .solution import PhaseSummary, Solution
 
@@ -393,7 +393,7 @@ class AscentProblem(om.Problem):
 
 
 def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_factory=None, driver=True,
-                  wind=None, sizing=False):
+                  wind=None, sizing=False, objective=True):
     """The `om.Problem` of `mission`: a Dymos trajectory with one phase per mission phase.
 
     num_segments overrides ``mission.grid.num_segments`` (per-phase values in ``mission.grid.segments``
@@ -425,6 +425,10 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
     * ``sizing:duration:<phase>`` (s), for every fixed-duration burn (a burn time set by its propellant,
       ``input_duration``); the start times of the phases after it become design variables with time
       linkage constraints.
+
+    ``objective=False`` leaves the objective out (maximum final mass by default), for an outer model that
+    brings its own (``prob.model.add_objective``): the payload recipe of docs/user-guide.md, with
+    `final_mass_source` for the final mass.
 
     Free-duration burns stay design variables within the mission's bounds. The totals of the objective and
     constraints with respect to these inputs are exact (analytic), so an outer model (propellant loads ->
@@ -524,7 +528,8 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
             for out in ("a", "e", "i", "raan", "argp", "ta", "r_mag", "v_mag", "fpa"):
                 phase.add_timeseries_output(out)
             _add_terminal_constraints(phase, mission, sc)
-            phase.add_objective("m", loc="final", ref=sc["objective"])
+            if objective:
+                phase.add_objective("m", loc="final", ref=sc["objective"])
 
     # links (seed eqs. 2)
     for a, b in zip(plans[:-1], plans[1:]):
@@ -562,6 +567,7 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, aero_fac
         set_initial_guess(prob, mission)
     prob._mdo_ascent = {"mission": mission, "plans": plans, "scales": sc, "r0": r0, "v0": v0, "u0": u0,
                         "objective_ref": sc["objective"],
+                        "final_mass": (f"{TRAJ}.{plans[-1].pid}.timeseries.m", final_index(phases[plans[-1].pid])),
                         "aero_factory": aero_factory, "wind": wind, "stability": stability, "sizing": bool(sizing)}
     return prob
 
@@ -601,6 +607,12 @@ def sizing_inputs(mission):
         if _sized_duration(p):
             out[f"sizing:duration:{p.pid}"] = (p.duration, "s", f"burn time of {p.name!r}")
     return out
+
+
+def final_mass_source(prob):
+    """(output path, index) of the final mass (kg) of a problem built by `build_problem`: for
+    ``prob.model.add_constraint(path, indices=[index], ...)`` or ``prob.get_val(path)[index]``."""
+    return prob._mdo_ascent["final_mass"]
 
 
 def final_index(phase):
@@ -922,6 +934,7 @@ def extract_solution(prob, mission, *, converged=None, nlp_iterations=None, wall
         sol.extra["max_W"] = {}
         for rep in stab_report:
             sol.extra["max_W"][rep["phase"]] = max(rep["max_W"], sol.extra["max_W"].get(rep["phase"], -np.inf))
+    sol.extra["events"] = flight_events(mission, timeseries, phases)
     sol.extra["constraints"] = constraint_table(mission, timeseries, sol.terminal,
                                                 pids={p.name: p.pid for p in plans}, stability=stab_report,
                                                 multipliers=driver_multipliers(drv))
@@ -1214,6 +1227,9 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
     sol.extra["problem_name"] = prob._name if hasattr(prob, "_name") else None
     if simulate and sol.converged:
         attach_simulation(mission, sol, aero_factory=aero_factory, wind=wind, say=say)
+        from .dropped import attach_dropped_stages
+        say("propagating the dropped stages to the ground")
+        attach_dropped_stages(mission, sol, aero_factory=aero_factory, wind=wind)
     sol.wall_time = _time.perf_counter() - t_start
     return sol
 

@@ -111,12 +111,9 @@ def build_sizing_problem(mission, *, num_segments=6, objective="payload", payloa
         raise ValueError(f"objective must be 'payload' or 'glom', got {objective!r}")
     base = mission
     mission = sizing_mission(base, prop_bounds)
-    prob = T.build_problem(mission, num_segments=num_segments, setup=False, sizing=True,
+    # the sizing objective replaces the trajectory's (maximum final mass): objective=False
+    prob = T.build_problem(mission, num_segments=num_segments, setup=False, sizing=True, objective=False,
                            name=name or f"sizing_study_{num_segments}seg")
-    # the sizing objective replaces the trajectory's (maximum final mass): drop the phase objective
-    traj = prob.model._static_subsystems_allprocs[T.TRAJ].system
-    for ph in traj._phases.values():
-        ph._objectives.clear()
 
     stages = seed_stage_mers(base, f_prop)
     drops, kept, fixed_mass, fixed_dry = sizing_layout(base, stages)
@@ -128,9 +125,8 @@ def build_sizing_problem(mission, *, num_segments=6, objective="payload", payloa
     prob.model.set_order([SIZING] + [n for n in names if n not in (SIZING, CLOSURE)] + [CLOSURE])
     for src, tgt in sizing_connections(mission):
         prob.model.connect(f"{SIZING}.{src}", tgt)
-    last = T.plan_phases(mission)[-1].pid
-    prob.model.connect(f"{T.TRAJ}.{last}.timeseries.m", f"{CLOSURE}.m_final",
-                       src_indices=[T.final_index(traj._phases[last])])   # not [-1]: see T.final_index
+    m_final, index = T.final_mass_source(prob)        # not [-1]: see T.final_index
+    prob.model.connect(m_final, f"{CLOSURE}.m_final", src_indices=[index])
     prob.model.connect(f"{SIZING}.payload", f"{CLOSURE}.payload")
     for k in kept:
         prob.model.connect(f"{SIZING}.m_dry_{k}", f"{CLOSURE}.m_dry_{k}")
