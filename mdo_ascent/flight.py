@@ -133,3 +133,52 @@ def flight_quantities(ts, planet, launch):
     if "phase" in ts:
         out["segment"], out["node"] = segment_and_node(t, ts["phase"])
     return out
+
+
+def events(mission, ts, phases):
+    """The mission's events from a solution's timeseries: lift-off, each separation (the engines a phase
+    drops at its start), each ignition / coast start, each burnout, insertion. [{name, phase, t_s,
+    altitude_km, speed_m_s (inertial), speed_relative_m_s, mass_kg}]; phases: the Solution's PhaseSummary
+    list (the mass before a separation is the previous phase's final mass)."""
+    t = np.asarray(ts["time"], float)
+    names = np.asarray(ts["phase"]).astype(str)
+    h = np.asarray(ts["h"], float) if "h" in ts else None
+    r, v, m = (np.asarray(ts[k], float) for k in ("r", "v", "m"))
+    omega = np.array([0.0, 0.0, mission.planet.omega])
+
+    def at(i, name, phase, mass=None):
+        vg = v[i] - np.cross(omega, r[i])
+        alt = h[i] if h is not None else math.sqrt(r[i] @ r[i]) - mission.planet.radius
+        return {"name": name, "phase": phase, "t_s": float(t[i]), "altitude_km": float(alt) / 1e3,
+                "speed_m_s": float(math.sqrt(v[i] @ v[i])), "speed_relative_m_s": float(math.sqrt(vg @ vg)),
+                "mass_kg": float(m[i] if mass is None else mass)}
+
+    out = []
+    kinds = {ph.name: ph for ph in mission.phases}
+    for k, ph in enumerate(phases):
+        idx = np.flatnonzero(names == ph.name)
+        if idx.size == 0:
+            continue
+        a, b = int(idx[0]), int(idx[-1])
+        mph = kinds.get(ph.name)
+        if k == 0:
+            out.append(at(a, "lift-off", ph.name))
+        burning = set(mph.engines) if mph is not None and mph.kind == "burn" else set()
+        before = _burning(kinds.get(phases[k - 1].name)) if k > 0 else set()
+        after = _burning(kinds.get(phases[k + 1].name)) if k + 1 < len(phases) else burning
+        if mph is not None and mph.drop and k > 0:
+            out.append(at(a, f"separation: {', '.join(mph.drop)}", ph.name, mass=phases[k - 1].m_end))
+        if mph is not None and mph.kind == "coast":
+            out.append(at(a, f"coast start ({ph.name})", ph.name))
+        if k > 0 and burning - before:
+            out.append(at(a, f"ignition: {', '.join(sorted(burning - before))}", ph.name))
+        if burning - after:
+            out.append(at(b, f"burnout: {', '.join(sorted(burning - after))}", ph.name))
+    out.append(at(t.size - 1, "insertion", str(names[-1])))
+    return out
+
+
+def _burning(mission_phase):
+    if mission_phase is None or mission_phase.kind != "burn":
+        return set()
+    return set(mission_phase.engines)

@@ -40,7 +40,7 @@ PLOTS = "plots"
 N2 = "n2.html"
 
 TERMINAL_KEYS = ("altitude_km", "a_km", "e", "i_deg", "raan_deg", "argp_deg")
-_EXTRA_PASSTHROUGH = ("constraints", "levels", "eif_history", "nlp_iterations_ladder", "solved_level",
+_EXTRA_PASSTHROUGH = ("constraints", "events", "dropped_stages", "levels", "eif_history", "nlp_iterations_ladder", "solved_level",
                       # reentry runs (mdo_ascent.reentry.extract_solution)
                       "crossrange_deg", "crossrange_km", "downrange_km", "max_heat_flux", "heat_load",
                       "final_latitude_deg", "final_longitude_deg", "max_q_kPa", "max_load_factor_g")
