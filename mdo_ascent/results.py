@@ -1,4 +1,4 @@
-"""Results of one run on disk: summary.json, timeseries.csv, plots/ and n2.html, written atomically.
+"""Results of one run on disk: summary.json, timeseries.csv, plots/, n2.html and report.html, written atomically.
 
 ``write_results`` builds the whole directory under a temporary sibling name and swaps it in with
 renames, so a run that fails (or is interrupted) while writing leaves the previous results untouched
@@ -12,6 +12,8 @@ Layout of ``DIR``::
                       ``node`` (within the phase) tell the two rows of a node shared by two segments apart
     plots/*.png       see plots.py
     n2.html           OpenMDAO N2 diagram of the problem (when a problem is given)
+    report.html       one self-contained page: summary, constraints, events, dropped stages, every figure,
+                      the mission file, versions (report.py)
     aero_samples.csv  a fidelity-ladder run: every aero sample, initial design and EIF (checkpoint.py)
     .mdo-ascent-result  the marker: tool, version, mission, time, pid, the files written (outdir.py)
 """
@@ -33,6 +35,7 @@ from .checkpoint import AERO_SAMPLES, write_aero_samples
 from .constants import G0
 from .flight import segment_and_node
 from .plots import airspeed, plot_all
+from .report import REPORT, write_report
 
 SUMMARY = "summary.json"
 TIMESERIES = "timeseries.csv"
@@ -246,7 +249,10 @@ def _write_contents(solution, d, mission, problem):
         if err is not None:
             files["n2_error"] = err
     summary = summary_dict(solution, mission)
+    files["report"] = REPORT
     summary["files"] = files
+    write_report(d / REPORT, summary, [d / p for p in files["plots"]],
+                 mission_file=getattr(mission, "source", None))
     with open(d / SUMMARY, "w", encoding="utf-8") as f:
         json.dump(summary, f, indent=2, allow_nan=False)
         f.write("\n")
