@@ -76,3 +76,12 @@ def test_summary_json_and_cli_lines(tmp_path):
     text = CR.format_constraints(s["constraints"])
     assert "active       q*alpha 150 kPa*deg (limit 150 kPa*deg)" in text
     assert "axial acceleration 1 g (5 g of 6 g" in text
+
+
+def test_progress_prints_the_objective_in_kg(capsys):
+    from mdo_ascent import cli
+    cli.print_progress({"iteration": 10, "objective": -0.7485, "infeasibility": 0.25, "stage": "5 seg",
+                        "objective_value": 7485.0, "objective_units": "kg", "objective_name": "final mass"})
+    out = capsys.readouterr().out
+    assert "[5 seg] iter    10  final mass 7485.000 kg  infeasibility 2.500000e-01" in out
+    assert "-7.485" not in out

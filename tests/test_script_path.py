@@ -77,6 +77,8 @@ def test_payload_recipe_wiring():
 def test_payload_recipe_optimum_uses_every_kilogram():
     m = _delta3()
     prob, dry_kept = payload_problem(m, 5)
+    # from the plain optimum (the automatic guess ran into max_iter: 500 iterations)
+    ma.set_initial_guess(prob, m, ma.solve(m, grids=[5], simulate=False, name="t_payload_plain"))
     ok, _, msg, _ = T.run_problem(prob)
     assert ok, msg
     # the closure constraint is active: what reaches orbit is the payload plus the dry mass carried there
