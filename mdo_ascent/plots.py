@@ -554,7 +554,7 @@ def plot_eif_levels(ladder, path):
     for ax, c in zip(axes, ("CD", "CL")):
         ax.set_ylabel(f"EIF(-q, s') of {c}")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")   # outside: hides no curve
     axes[0].set_title("EIF along the flight, initial (unadapted) surfaces")
     axes[-1].set_xlabel("time [s]")
     return _save(fig, path)
@@ -575,7 +575,14 @@ def plot_eif_history(ladder, path):
     for ax, c in zip(axes, ("CD", "CL")):
         ax.set_ylabel(f"EIF of {c}")
         ax.grid(True, alpha=0.3)
-    axes[0].set_title("adaptive sampling: EIF per iteration (dark: first, light: last), x: samples")
+        ax.legend(handles=[Line2D([], [], marker="x", color="tab:red", linestyle="none", label="sample taken")],
+                  loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+    if hist:
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize
+        sm = ScalarMappable(norm=Normalize(0, max(len(hist) - 1, 1)), cmap=cmap)
+        fig.colorbar(sm, ax=list(axes), label="adaptive iteration")
+    axes[0].set_title("adaptive sampling: EIF per iteration (colour: iteration), x: samples")
     axes[-1].set_xlabel("time [s]")
     return _save(fig, path)
 

@@ -177,6 +177,9 @@ def _derived(ts):
             out[f"{key}_g"] = np.asarray(ts[key], dtype=float) / G0
     if "q_alpha" in ts:
         out["q_alpha_kPa_deg"] = np.degrees(np.asarray(ts["q_alpha"], dtype=float)) * 1e-3
+    for key in ("lat", "lon"):              # a reentry run: geocentric angles in rad (reentry.py)
+        if key in ts and f"{key}_deg" not in ts:
+            out[f"{key}_deg"] = np.degrees(np.asarray(ts[key], dtype=float))
     if "segment" not in ts and "phase" in ts and "time" in ts:
         out["segment"], out["node"] = segment_and_node(ts["time"], ts["phase"])
     return out

@@ -76,3 +76,14 @@ def test_reentry_runs_get_their_own_figures(tmp_path):
     assert {p.name for p in paths} == {"ground_track.png", "altitude_velocity.png", "alpha_bank.png",
                                        "heating_loads.png", "altitude.png"}
     _nonblank(paths)
+
+
+def test_eif_figures_draw(tmp_path):
+    from types import SimpleNamespace as NS
+    t = np.linspace(0.0, 200.0, 50)
+
+    def path(k):
+        return NS(dense_time=t, dense_eif={"CD": np.exp(-t / 50) * (k + 1), "CL": np.exp(-t / 80) * (k + 1)})
+    hist = [NS(path=path(j), new_samples=[{"time_s": 50.0, "eif_CD": 0.1, "eif_CL": 0.2}]) for j in range(4)]
+    lad = NS(eif_history=hist, levels=[NS(initial_eif=path(k), level=NS(name=f"level {k}")) for k in range(5)])
+    _nonblank([plots.plot_eif_history(lad, tmp_path / "h.png"), plots.plot_eif_levels(lad, tmp_path / "l.png")])
