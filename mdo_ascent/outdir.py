@@ -41,8 +41,9 @@ RUN, LAUNCH_WINDOW = "run", "launch-window"
 LAUNCH_WINDOW_SUBDIR = "launch_window"
 PROGRESS_FILES = ("ladder_progress.json", "aero_samples.csv")     # checkpoint.PROGRESS, AERO_SAMPLES
 
-#: Top-level entries of a result written before the marker existed (results.py layout).
-LEGACY_RUN_FILES = ("summary.json", "timeseries.csv", "plots", "n2.html", "aero_samples.csv")
+#: Top-level entries of a result written without a marker (results.py layout; report.html since issue #13,
+#: recognised so that a result whose marker was lost is still one).
+LEGACY_RUN_FILES = ("summary.json", "timeseries.csv", "plots", "n2.html", "aero_samples.csv", "report.html")
 #: What the launch-window command writes (launch_window.py TABLE, SOUNDINGS_SUBDIR, PLANNING_FILE).
 _LAUNCH_WINDOW_FILE = re.compile(r"^(launch_window\.(csv|json|png)|planning\.npz|\.planning\.npz\.fingerprint"
                                  r"|soundings/[^/]+\.json|(soundings/)?\.[^/]+\.tmp-[^/]+|\.mdo-ascent-result)$")
