@@ -76,10 +76,20 @@ def _near_multiplier(mults, names, margins_scaled):
     without multipliers. ``names``: driver constraint name per node block, in timeseries order."""
     if mults is None:
         return None
-    lam = np.concatenate([np.asarray(mults.get(n, np.zeros(k)), float)[:k] if n in mults else np.zeros(k)
-                          for n, k in names])
+    blocks = [np.asarray(mults[n], float) if n in mults else np.zeros(k) for n, k in names]
     near = margins_scaled <= ACTIVE_MARGIN
-    return float(np.max(lam[near])) if np.any(near) and lam.size == near.size else 0.0
+    if not np.any(near):
+        return 0.0
+    if all(b.size == k for b, (_, k) in zip(blocks, names)):
+        return float(np.max(np.concatenate(blocks)[near]))
+    # constraint nodes other than the timeseries nodes (a transcription that constrains a subset): the
+    # largest multiplier of the phases where the limit is reached
+    out, start = 0.0, 0
+    for b, (_, k) in zip(blocks, names):
+        if np.any(near[start:start + k]) and b.size:
+            out = max(out, float(np.max(b)))
+        start += k
+    return out
 
 
 def constraint_table(mission, ts, terminal, *, pids=None, stability=(), multipliers=None):
@@ -140,7 +150,8 @@ def constraint_table(mission, ts, terminal, *, pids=None, stability=(), multipli
                 W = np.asarray(ts.get("W", np.full(t.size, np.nan)), float)[sel]
                 near = (rec["w_max"] - W) / rec["w_max"] <= ACTIVE_MARGIN
                 lam = np.asarray(lam, float)
-                mult = float(np.max(lam[near])) if np.any(near) and lam.size == near.size else 0.0
+                mult = (0.0 if not np.any(near) else float(np.max(lam[near])) if lam.size == near.size
+                        else float(np.max(lam)))
             else:
                 mult = 0.0
         out.append(_entry(f"stability W ({rec['phase']}, tau {rec['tau_s']:g} s)", "path", "-", "<=",
