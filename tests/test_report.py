@@ -1,4 +1,5 @@
 """report.html: self-contained, every figure embedded; rendered in headless Chromium (Debian's package)."""
+import os
 import re
 import shutil
 import subprocess
@@ -50,8 +51,10 @@ def test_report_is_self_contained_and_embeds_every_figure(report_dir):
     assert REPORT in marker
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (apt-get install chromium)")
+@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"),
+                    reason="chromium not installed (apt-get install chromium); under CI=true this fails instead")
 def test_report_renders_in_headless_chromium(report_dir):
+    assert CHROMIUM is not None, "chromium not found: .ci/run installs Debian's chromium package"
     out, _ = report_dir
     with tempfile.TemporaryDirectory() as profile:
         res = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",

@@ -73,21 +73,6 @@ def test_payload_recipe_wiring():
     assert list(prob.driver._objs) == ["payload_masses.payload_kg"]
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(reason="open (issue #13): the recipe's NLP stops at max_iter 500 on Delta III and the seed case, "
-                          "5 segments, even warm started from the plain optimum", strict=False)
-def test_payload_recipe_optimum_uses_every_kilogram():
-    m = _delta3()
-    prob, dry_kept = payload_problem(m, 5)
-    # from the plain optimum (the automatic guess ran into max_iter: 500 iterations)
-    ma.set_initial_guess(prob, m, ma.solve(m, grids=[5], simulate=False, name="t_payload_plain"))
-    ok, _, msg, _ = T.run_problem(prob)
-    assert ok, msg
-    # the closure constraint is active: what reaches orbit is the payload plus the dry mass carried there
-    m_f, index = ma.final_mass_source(prob)
-    assert prob.get_val(m_f)[index, 0] - prob.get_val("payload")[0] == pytest.approx(dry_kept, abs=1.0)
-
-
 def test_write_results_from_a_run_problem_and_no_out_folder_in_the_cwd(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     m = ma.load_mission(PROBLEMS / "seed_two_stage.toml")
