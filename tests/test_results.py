@@ -10,11 +10,19 @@ from matplotlib.image import imread
 from numpy.testing import assert_allclose
 
 from mdo_ascent import constants as C
-from mdo_ascent import plots, results
+from mdo_ascent import flight, plots, results
 from mdo_ascent.solution import PhaseSummary, Solution
 
 T_STAGE, T_END = 100.0, 400.0
 M0, MDOT1, DROP, MDOT2 = 300000.0, 1000.0, 20000.0, 300.0
+
+
+class _PLANET:                              # WGS 84, as the mission's default planet
+    radius, omega = C.WGS84_A, C.WGS84_OMEGA
+
+
+class _LAUNCH:                              # launched from (0 deg, 0 deg), heading east along the equator
+    latitude = longitude = 0.0
 
 
 def _ascent(t):
@@ -49,7 +57,9 @@ def synthetic_solution(name="synthetic two-stage", converged=True, infeasibility
         "mach": speed_air / 340.0, "alpha": 0.05 * np.sin(np.pi * t / T_END),
         "q": 0.5 * C.RHO_SL * np.exp(-h / 7300.0) * speed_air**2,
         "thrust": np.where(phase == "stage1", 4.0e6, 1.0e6), "v_rel": v_rel,
+        "a_axial": np.where(phase == "stage1", 4.0e6, 1.0e6) / m, "W": 0.5 * np.sin(np.pi * t / T_END) ** 2,
     }
+    ts.update(flight.flight_quantities(ts, _PLANET, _LAUNCH))   # lat/lon, downrange, angles as the extraction adds
     m1_end = M0 - MDOT1 * T_STAGE
     return Solution(
         mission=name, converged=converged, final_mass=np.float64(m[-1]), final_time=np.float64(T_END),
@@ -257,7 +267,13 @@ def test_plot_all_skips_figures_without_data(tmp_path):
     for key in ("mach", "u", "w"):
         del sol.timeseries[key]
     names = {p.name for p in plots.plot_all(sol, tmp_path)}
-    assert names == {"altitude.png", "velocity.png", "mass.png", "q_alpha.png"}
+    assert names == {"altitude.png", "velocity.png", "mass.png", "q_alpha.png", "loads.png", "stability.png",
+                     "ground_track.png", "altitude_downrange.png", "flight_angles.png", "steering.png"}
+    for key in ("lat_deg", "W", "a_axial"):
+        del sol.timeseries[key]
+    assert {p.name for p in plots.plot_all(sol, tmp_path / "fewer")} == {
+        "altitude.png", "velocity.png", "mass.png", "q_alpha.png", "altitude_downrange.png", "flight_angles.png",
+        "steering.png"}
     sol.timeseries = {}
     assert plots.plot_all(sol, tmp_path / "empty") == []
 
