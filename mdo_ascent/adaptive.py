@@ -40,6 +40,8 @@ from __future__ import annotations
 import contextlib
 import copy
 import dataclasses
+import os
+import tempfile
 import time as _time
 from dataclasses import dataclass, field
 
@@ -52,6 +54,10 @@ from .eif import path_eif
 from .mission import AdaptiveOptions
 from .surrogates import (AeroSurrogate, AnalyticAeroSource, KrigingAeroComp, KrigingWindProfile,
                          TableAeroSource, loo_scvr)
+from .surrogates import user_sources as U
+
+#: Sub-folder of a ladder's checkpoint folder holding a command source's run folders.
+AERO_RUNS = "aero_runs"
 
 COEFFICIENTS = ("CD", "CL")
 
@@ -60,14 +66,43 @@ COEFFICIENTS = ("CD", "CL")
 # Surrogates of a mission
 # ======================================================================================================
 
-def aero_source(mission):
-    """The expensive aero data source of ``mission.surrogates.aero`` (counts its evaluations)."""
+def aero_source(mission, *, allow_code=False, run_root=None, workers=None):
+    """The expensive aero data source of ``mission.surrogates.aero`` (counts its evaluations).
+
+    A ``python`` or ``command`` source runs code the mission file names: it is refused
+    (`user_sources.CodeNotAllowed`, one line) unless ``allow_code`` or the mission file's folder is
+    trusted (``MDO_ASCENT_TRUSTED_DIRS``). ``run_root``: the folder of a command source's run folders
+    (default a new temporary folder; `run_ladder` puts them in its checkpoint folder). ``workers``:
+    concurrent samples (default ``[adaptive] workers``)."""
     opt = mission.surrogates.aero
     if opt.source == "analytic":
         return AnalyticAeroSource()
     if opt.source == "file":
         return TableAeroSource(opt.file)
-    raise ValueError(f"surrogates.aero.source must be 'analytic' or 'file', got {opt.source!r}")
+    if opt.source in U.CODE_SOURCES:
+        src_file = getattr(mission, "source", None)
+        base = os.path.dirname(os.path.abspath(src_file)) if src_file else None
+        nw = int(workers if workers is not None else getattr(mission.adaptive, "workers", 1))
+        if opt.source == "python":
+            U.check_code_allowed("python", opt.function, src_file, allow_code)
+            try:
+                return U.PythonAeroSource(opt.function, search_dir=base, workers=nw)
+            except ValueError as exc:
+                raise U.CodeNotAllowed(f"{src_file or 'mission'}: surrogates.aero.function = {opt.function!r}: "
+                                       f"{' '.join(str(exc).split())}") from None
+        U.check_code_allowed("command", " ".join(opt.command), src_file, allow_code)
+        if run_root is None:
+            run_root = tempfile.mkdtemp(prefix="mdo_ascent_aero_runs_")
+        return U.CommandAeroSource(opt.command, run_root, timeout_s=opt.timeout_s, workers=nw, base_dir=base)
+    raise ValueError(f"surrogates.aero.source must be one of 'analytic', 'file', 'python', 'command', "
+                     f"got {opt.source!r}")
+
+
+def aero_runs_dir(checkpoint):
+    """Where `run_ladder` puts a command source's run folders: ``<checkpoint>/aero_runs/run-<UTC time>-<pid>``
+    (a resumed run adds its own, the earlier runs' folders are kept)."""
+    stamp = _time.strftime("%Y%m%dT%H%M%SZ", _time.gmtime())
+    return os.path.join(os.fspath(checkpoint), AERO_RUNS, f"run-{stamp}-{os.getpid()}")
 
 
 def aero_bounds(mission):
@@ -320,6 +355,7 @@ def analytic_truth(mach, alpha):
 def _truth_of(source):
     """The exact aero functions behind a source, when known: seed eqs. 13-14 for the analytic source, a
     source's own ``truth`` attribute (e.g. `reentry.polynomial_aero_source`), else None."""
+    source = getattr(source, "inner", source)          # a resumed run's CachedAeroSource: the source behind it
     if isinstance(source, AnalyticAeroSource):
         return analytic_truth
     return getattr(source, "truth", None)
@@ -762,6 +798,28 @@ def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, 
     return sol, rec
 
 
+def _failed_samples(source, err=None, with_log=False):
+    """Samples to keep in the checkpoint beside the surrogate's: a resumed run's file rows not asked for
+    yet (`CachedAeroSource.unused`), the completed samples of a failed call (`user_sources.AeroSampleError`
+    ``completed``) and, with ``with_log`` (no surrogate yet), every sample the source logged. None if none."""
+    parts = []
+    if hasattr(source, "unused"):
+        parts.append(source.unused())
+    if with_log:
+        smp = source.samples()
+        parts.append((smp["mach"], smp["alpha"], smp["CD"], smp["CL"]))
+    done = getattr(err, "completed", None)
+    if done is not None and not with_log:
+        parts.append(done)
+    parts = [tuple(np.atleast_1d(np.asarray(a, float)) for a in p) for p in parts if np.size(p[0])]
+    if not parts:
+        return None
+    arr = np.column_stack([np.concatenate([p[j] for p in parts]) for j in range(4)])
+    _, first = np.unique(np.round(arr[:, :2], 12), axis=0, return_index=True)
+    arr = arr[np.sort(first)]
+    return tuple(arr[:, j] for j in range(4))
+
+
 def _hopeless(mission):
     """True when the ideal delta-v of all the propellant is below the orbital speed (trajectory's pre-check)."""
     dv_ideal, dv_needed = T.ideal_delta_v(mission)
@@ -781,10 +839,19 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     plan = ladder_plan(mission, chosen, num_segments, reuse=reuse, intermediate_segments=intermediate_segments,
                        loop_segments=loop_segments)
     grids = [p.grid for p in plan]
-    source = source if source is not None else aero_source(mission)
+    if source is None:
+        source = aero_source(mission, run_root=aero_runs_dir(checkpoint) if checkpoint is not None else None)
+    ckpt = LadderCheckpoint(checkpoint) if checkpoint is not None else None
     if surrogate is None and any(lv.aero == "kriging" for lv in chosen):
         t0 = _time.perf_counter()
-        surrogate = initial_surrogate(mission, source)
+        try:
+            surrogate = initial_surrogate(mission, source)
+        except BaseException as err:        # the initial design's completed (paid) samples are kept
+            if ckpt is not None:
+                with contextlib.suppress(Exception):
+                    ckpt.write([], [], status=f"failed: {type(err).__name__}: {err}",
+                               samples=_failed_samples(source, err, with_log=True))
+            raise
         say(f"aero surfaces: {surrogate.n_samples} LHS samples, {surrogate.settings['CD']['poly']}/"
             f"{surrogate.settings['CD']['corr']} (CD), {surrogate.settings['CL']['poly']}/"
             f"{surrogate.settings['CL']['corr']} (CL), {_time.perf_counter() - t0:.1f} s")
@@ -797,14 +864,13 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     prev, prev_name = guess, "given" if guess is not None else None
     base = name or f"ladder_{T._phase_id(mission.name).lower()}"      # build_problem makes repeats unique
     held = None                 # (problem, level, segments) of the previous level, kept for reuse
-    ckpt = LadderCheckpoint(checkpoint) if checkpoint is not None else None
     live = {"hist": []}              # EIF iterations of the running level, for the checkpoint
 
-    def save(status="running"):
+    def save(status="running", err=None):
         if ckpt is not None:
             ckpt.write(results, live["hist"], surrogate=surrogate,
                        n_initial=initial.n_samples if initial is not None else 0, status=status,
-                       extra_samples=source.unused() if hasattr(source, "unused") else None)
+                       extra_samples=_failed_samples(source, err))
 
     def on_cycle(hist):
         live["hist"] = hist
@@ -916,7 +982,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
             held[0].cleanup()
     except BaseException as err:
         try:
-            save(f"failed: {type(err).__name__}: {err}")
+            save(f"failed: {type(err).__name__}: {err}", err)
         except Exception:  # noqa: BLE001 - a checkpoint that cannot be written never hides the error
             pass
         raise

@@ -92,16 +92,29 @@ class LadderCheckpoint:
     def samples_path(self):
         return self.dir / AERO_SAMPLES
 
-    def write(self, levels, eif_history=(), *, surrogate=None, n_initial=0, status="running", extra_samples=None):
+    def write(self, levels, eif_history=(), *, surrogate=None, n_initial=0, status="running", extra_samples=None,
+              samples=None):
         """levels: `adaptive.LevelResult` of the finished levels; eif_history: EIF iterations of the running
         level (`adaptive.EIFIteration`) not yet in a LevelResult; surrogate: the aero surfaces (their
-        samples go to aero_samples.csv, then ``extra_samples``: `aero_data.CachedAeroSource.unused`)."""
+        samples go to aero_samples.csv, then ``extra_samples``: `aero_data.CachedAeroSource.unused`, the
+        completed samples of a failed batch). ``samples`` (mach, alpha rad, CD, CL) without a surrogate: the
+        completed samples of an initial design that failed part way."""
         hist = [h.record() for lv in levels for h in lv.eif_history] + [h.record() for h in eif_history]
         data = {"status": str(status), "levels": [lv.record() for lv in levels], "eif_history": hist,
                 "n_aero_samples": int(surrogate.n_samples) if surrogate is not None else 0}
         _replace(self.progress_path, json.dumps(data, indent=1, default=_jsonable, allow_nan=True) + "\n")
         if surrogate is not None:
             write_aero_samples(surrogate, self.samples_path, n_initial, extra_samples)
+        elif samples is not None and np.size(samples[0]):
+            _replace(self.samples_path, raw_samples_text(samples))
+
+
+def raw_samples_text(samples, note="samples of the initial design completed before it failed (--resume)"):
+    """(mach, alpha rad, CD, CL) arrays as ``mach,alpha_deg,CD,CL`` CSV text."""
+    mach, alpha, cd, cl = (np.atleast_1d(np.asarray(a, dtype=float)) for a in samples)
+    lines = [f"# mdo_ascent aero samples: {note}", "mach,alpha_deg,CD,CL"]
+    lines += [",".join(repr(float(v)) for v in (mach[i], alpha[i] / C.DEG, cd[i], cl[i])) for i in range(mach.size)]
+    return "\n".join(lines) + "\n"
 
 
 def _jsonable(obj):

@@ -330,14 +330,19 @@ def cmd_run(args):
                 return EXIT_BAD_INPUT
             say = (lambda msg: None) if args.quiet else (lambda msg: print(f"  {msg}", flush=True))
             progress_dir = out_dir.with_name(out_dir.name + ".progress")
-            source = None
             cached = progress_dir / checkpoint.AERO_SAMPLES
+            try:                # a python / command source runs only with --allow-code (or a trusted folder)
+                source = adaptive.aero_source(mission, allow_code=getattr(args, "allow_code", False),
+                                              run_root=adaptive.aero_runs_dir(progress_dir))
+            except ValueError as err:           # user_sources.CodeNotAllowed, or a function that cannot be imported
+                _err(f"error: {_one_line(err)}")
+                return EXIT_BAD_INPUT
             if getattr(args, "resume", False):
                 if not cached.is_file():
                     _err(f"error: --resume: no {cached} (no failed ladder run to resume)")
                     return EXIT_BAD_INPUT
                 from .surrogates import CachedAeroSource
-                source = CachedAeroSource(adaptive.aero_source(mission), cached)
+                source = CachedAeroSource(source, cached)
                 say(f"resuming: {source.table.mach.size} aero samples of the failed run from {cached}")
             elif cached.is_file():          # never overwrite samples a failed run paid for
                 _err(f"error: {progress_dir}/ holds the aero samples of a failed run: --resume reuses them "
@@ -413,6 +418,9 @@ def build_parser():
     run.add_argument("--resume", action="store_true",
                      help="after a failed fidelity-ladder run: take the aero samples it left in DIR.progress/ "
                           "instead of evaluating them again (only new points are evaluated)")
+    run.add_argument("--allow-code", action="store_true",
+                     help="run the aero code the mission file names ([surrogates.aero] source = \"python\" or "
+                          "\"command\"); refused without it unless the file's folder is in MDO_ASCENT_TRUSTED_DIRS")
     run.add_argument("--no-n2", action="store_true", help="do not write the n2.html diagram")
     run.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress lines")
     run.set_defaults(func=cmd_run)

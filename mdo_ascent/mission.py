@@ -186,7 +186,11 @@ class Optimizer:
 class AeroSurrogateOptions:
     """Initial aerodynamic response surfaces (seed Sec. VI.A): a Latin hypercube of the data source."""
     source: str = "analytic"            # "analytic" (seed eqs. 13-14) | "file" (a CSV of samples, `file`)
+                                        # | "python" (`function`) | "command" (`command`, one run per sample)
     file: Optional[str] = None          # CSV mach,alpha_deg,CD,CL (source = "file": the tabulated runs)
+    function: Optional[str] = None      # "package.module:callable" (source = "python")
+    command: Optional[list] = None      # program and arguments, no shell (source = "command")
+    timeout_s: float = 3600.0           # per run of `command` (then killed; one retry)
     initial_samples: int = 50           # LHS points
     mach_min: float = 0.0               # -, sample box
     mach_max: float = 3.0
@@ -220,6 +224,8 @@ class AdaptiveOptions:
     min_distance: float = 0.01          # reject candidates closer than this to a sample (box-scaled units)
     retune: bool = False                # re-choose the kernels by SCVR after every refit
     loop_segments: int = 0              # segments per phase of the ladder's EIF loop (0: the level's grid)
+    workers: int = 1                    # expensive samples of one batch run at once (python/command sources)
+    min_q_fraction: float = 0.0         # no sample where q < this fraction of the path's max q
 
 
 @dataclass
@@ -629,8 +635,11 @@ _OPTIMIZER_KEYS = (
     _i("print_level", "print_level", "a print level", lo=0, hi=12),
 )
 _AERO_SURROGATE_KEYS = (
-    _c("source", "source", "the aero data source", ("analytic", "file")),
+    _c("source", "source", "the aero data source", ("analytic", "file", "python", "command")),
     _s("file", "file", "a CSV path (mach, alpha_deg, CD, CL)"),
+    _s("function", "function", "a Python callable 'package.module:callable' (source = \"python\")"),
+    _n("command", "command", "a list of strings: the program and its arguments (source = \"command\")"),
+    _f("timeout_s", "timeout_s", "a time per command run in s", lo=0, lo_open=True),
     _i("initial_samples", "initial_samples", "a number of Latin-hypercube samples", lo=2, hi=100000),
     _f("mach_min", "mach_min", "a Mach number", lo=0, hi=100),
     _f("mach_max", "mach_max", "a Mach number", lo=0, hi=100, lo_open=True),
@@ -652,6 +661,8 @@ _ADAPTIVE_KEYS = (
     _f("min_distance", "min_distance", "a distance in sample-box units", lo=0, hi=1),
     _b("retune", "retune", "true or false (re-choose the kernels after each refit)"),
     _i("loop_segments", "loop_segments", "a number of segments per phase (0: the level's grid)", lo=0, hi=1000),
+    _i("workers", "workers", "a number of concurrent expensive samples", lo=1, hi=1024),
+    _f("min_q_fraction", "min_q_fraction", "a fraction of the path's max dynamic pressure", lo=0, hi=1, hi_open=True),
 )
 _LEVEL_KEYS = (
     _s("name", "name", "a level name (text)", required=True),
@@ -1196,6 +1207,7 @@ def _read_surrogates(ctx, d, source):
             ctx.missing("surrogates.aero.file", "a CSV path (mach, alpha_deg, CD, CL) for source = \"file\"")
         aero.file = _data_file(ctx, "surrogates.aero.file", aero.file, source,
                                "an aero table CSV (mach,alpha_deg,CD,CL)", _load_aero_csv)
+    _check_code_source(ctx, aero)
     if aero.mach_min >= aero.mach_max:
         ctx.fail("surrogates.aero.mach_min", aero.mach_min, "a Mach number < surrogates.aero.mach_max")
     if aero.alpha_min >= aero.alpha_max:
@@ -1203,6 +1215,27 @@ def _read_surrogates(ctx, d, source):
                  "an angle < surrogates.aero.alpha_max_deg")
     wind = WindSurrogateOptions(**_table(ctx, d.get("wind", {}), "surrogates.wind", _WIND_SURROGATE_KEYS))
     return Surrogates(aero=aero, wind=wind)
+
+
+def _check_code_source(ctx, aero):
+    """source = "python" / "command": the function spec or the argument list, checked without running or
+    importing anything (surrogates.user_sources; whether it may run is the run's choice)."""
+    from .surrogates.user_sources import check_command, parse_function_spec
+    if aero.source == "python":
+        if not aero.function:
+            ctx.missing("surrogates.aero.function", "'package.module:callable' for source = \"python\"")
+        try:
+            parse_function_spec(aero.function)
+        except ValueError as exc:
+            ctx.fail("surrogates.aero.function", aero.function, str(exc).replace("expected ", "", 1))
+    if aero.source == "command":
+        if aero.command is None:
+            ctx.missing("surrogates.aero.command", "a list of strings for source = \"command\", e.g. "
+                        "[\"{python}\", \"cfd.py\", \"{mach}\", \"{alpha_deg}\", \"{run_dir}\"]")
+        try:
+            check_command(aero.command)
+        except ValueError as exc:
+            ctx.fail("surrogates.aero.command", aero.command, str(exc))
 
 
 def _read_ladder(ctx, d):

@@ -40,6 +40,8 @@ MARKER = ".mdo-ascent-result"
 RUN, LAUNCH_WINDOW = "run", "launch-window"
 LAUNCH_WINDOW_SUBDIR = "launch_window"
 PROGRESS_FILES = ("ladder_progress.json", "aero_samples.csv")     # checkpoint.PROGRESS, AERO_SAMPLES
+#: A command aero source's run folders inside DIR.progress (adaptive.AERO_RUNS): kept, never removed.
+PROGRESS_RUNS = "aero_runs"
 
 #: Top-level entries of a result written without a marker (results.py layout; report.html since issue #13,
 #: recognised so that a result whose marker was lost is still one).
@@ -314,7 +316,8 @@ def check_progress_dir(progress):
     if os.path.lexists(progress) and not progress.is_dir():
         raise NotAFolderError(f"{progress} (the ladder's progress folder) exists and is not a folder")
     if progress.is_dir():
-        foreign = [f for f in _files(progress) if f not in PROGRESS_FILES and not _PROGRESS_TMP.match(f)]
+        foreign = [f for f in _files(progress) if f not in PROGRESS_FILES and not _PROGRESS_TMP.match(f)
+                   and not f.startswith(PROGRESS_RUNS + "/")]
         if foreign:
             raise OutDirError(f"{progress} (the ladder's progress folder) holds other files ({_named(foreign)}): "
                               "refusing to use it; choose another --out, or move them")

@@ -195,7 +195,14 @@ class CachedAeroSource(AeroDataSource):
         self.n_cached += int(np.count_nonzero(hit))
         miss = ~hit
         if np.any(miss):
-            cd[miss], cl[miss] = self.inner.evaluate(mach[miss], alpha[miss], None if re is None else re[miss])
+            try:
+                cd[miss], cl[miss] = self.inner.evaluate(mach[miss], alpha[miss], None if re is None else re[miss])
+            except Exception as exc:
+                done = getattr(exc, "completed", None)
+                if done is not None:        # user_sources.AeroSampleError: keep the file's answers too
+                    exc.completed = tuple(np.concatenate([a[hit], np.asarray(b, float)])
+                                          for a, b in zip((mach, alpha, cd, cl), done))
+                raise
         return cd, cl
 
     def unused(self):
