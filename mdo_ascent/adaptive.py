@@ -290,12 +290,21 @@ def _distances(x, samples, scale):
     return np.sqrt(np.sum(d * d, axis=-1))
 
 
-def select_samples(path, surrogate, batch=1, min_distance=0.01):
+def admissible(path, min_q_fraction=0.0):
+    """Mask of the dense path's points where a sample may go: q >= ``min_q_fraction`` * the path's max q
+    (``[adaptive] min_q_fraction``; 0: everywhere). Where the dynamic pressure is a small fraction of its
+    maximum the aerodynamic force hardly moves the trajectory, whatever the surrogate's s' there."""
+    q = np.asarray(path.dense_q, float)
+    return q >= float(min_q_fraction) * float(np.max(q)) if q.size else np.zeros(0, bool)
+
+
+def select_samples(path, surrogate, batch=1, min_distance=0.01, min_q_fraction=0.0):
     """The next sample points: the ``batch`` largest local maxima (in time) of the combined EIF along the
     dense path, each farther than ``min_distance`` (in units of the sample box) from every sample and from
-    the points already chosen. Returns (points (k, 2) of (M, alpha rad), indices into the dense path,
-    number of maxima rejected as too close)."""
-    e = path.dense_eif["combined"]
+    the points already chosen, among the points where q >= ``min_q_fraction`` * max q (`admissible`; the
+    criterion is taken as 0 elsewhere, so the edge of the admissible stretch can be a maximum). Returns
+    (points (k, 2) of (M, alpha rad), indices into the dense path, number of maxima rejected as too close)."""
+    e = np.where(admissible(path, min_q_fraction), path.dense_eif["combined"], 0.0)
     x = np.column_stack([path.dense_mach, path.dense_alpha])
     # local maxima along each phase's time axis (plateaus: first point)
     same_l = np.concatenate([[False], path.dense_phase[1:] == path.dense_phase[:-1]])
@@ -460,6 +469,9 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
     while True:
         path = path_eif_along(solution, surrogate)
         emax = path.max_eif()
+        fq = float(getattr(opt, "min_q_fraction", 0.0))
+        if fq > 0.0:                    # the stop test sees only where a sample may go
+            emax["combined_admissible"] = float(np.max(path.dense_eif["combined"][admissible(path, fq)]))
         quality = surrogate_quality(surrogate, path, truth)
         rec = EIFIteration(cycle, surrogate.n_samples, float(solution.final_mass), bool(solution.converged),
                            int(solution.nlp_iterations), float(solution.wall_time), emax, [], 0, quality,
@@ -468,15 +480,17 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
         remaining = int(opt.budget) - added
         if remaining <= 0:
             rec.stop = "budget spent"
-        elif emax["combined"] < float(opt.eif_tol):
-            rec.stop = f"max EIF {emax['combined']:.3g} below eif_tol {float(opt.eif_tol):.3g}"
+        elif emax.get("combined_admissible", emax["combined"]) < float(opt.eif_tol):
+            rec.stop = (f"max EIF {emax.get('combined_admissible', emax['combined']):.3g} below eif_tol "
+                        f"{float(opt.eif_tol):.3g}" + (f" where q >= {fq:g} max q" if fq > 0.0 else ""))
         elif max_cycles is not None and cycle >= max_cycles:
             rec.stop = "max_cycles reached"
         if rec.stop:
             say(f"adaptive: stop ({rec.stop}) with {surrogate.n_samples} samples")
             notify(history)
             break
-        pts, idx, rej = select_samples(path, surrogate, min(int(opt.batch), remaining), float(opt.min_distance))
+        pts, idx, rej = select_samples(path, surrogate, min(int(opt.batch), remaining), float(opt.min_distance),
+                                       min_q_fraction=fq)
         rec.rejected = rej
         if pts.shape[0] == 0:
             rec.stop = "no admissible candidate (all maxima too close to samples)"
@@ -489,6 +503,7 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
             rec.new_samples.append({"mach": float(pts[j, 0]), "alpha_deg": float(pts[j, 1] / C.DEG),
                                     "CD": float(cd[j]), "CL": float(cl[j]), "time_s": float(path.dense_time[i]),
                                     "phase": str(path.dense_phase[i]),
+                                    "q_fraction": float(path.dense_q[i] / max(np.max(path.dense_q), 1e-300)),
                                     "eif_CD": float(path.dense_eif["CD"][i]),
                                     "eif_CL": float(path.dense_eif["CL"][i])})
         notify(history)                 # the new (expensive) samples are on disk before the re-solve

@@ -20,7 +20,7 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 CFD = str(PROBLEMS / "stand_in_cfd.py")
 
 
-def _small(mission, source, **aero):
+def _small(mission, source, min_q_fraction=0.0, **aero):
     """One adaptive level (level 1 physics) on 2 segments, a few IPOPT iterations, 8 untuned LHS samples,
     budget 2 in one batch of 2 run by 2 workers."""
     lv = dataclasses.replace(mission.ladder[0], name="a", adaptive=True)
@@ -29,7 +29,8 @@ def _small(mission, source, **aero):
         mission, ladder=[lv], grid=dataclasses.replace(mission.grid, num_segments=2),
         optimizer=dataclasses.replace(mission.optimizer, max_iter=4),
         surrogates=dataclasses.replace(mission.surrogates, aero=sa),
-        adaptive=dataclasses.replace(mission.adaptive, budget=2, batch=2, workers=2, loop_segments=0))
+        adaptive=dataclasses.replace(mission.adaptive, budget=2, batch=2, workers=2, loop_segments=0,
+                                     min_q_fraction=min_q_fraction))
 
 
 @pytest.fixture(scope="module")
@@ -38,14 +39,15 @@ def example():
 
 
 def test_python_source_through_an_adaptive_run_reports_errors_against_itself(example):
-    m = _small(example, "python", function="stand_in_cfd:aero", command=None)
+    m = _small(example, "python", function="stand_in_cfd:aero", command=None, min_q_fraction=0.2)
     with pytest.raises(U.CodeNotAllowed):
         A.run_ladder(m, name="user_py_refused")            # the default source needs permission
     src = A.aero_source(m, allow_code=True)
     res = A.run_ladder(m, source=src, name="user_py")
     hist = res.solution.extra["eif_history"]
     assert res.surrogate.n_samples == 10 and src.n_evaluations == 10
-    assert sum(len(h["new_samples"]) for h in hist) == 2
+    new = [smp for h in hist for smp in h["new_samples"]]
+    assert len(new) == 2 and all(smp["q_fraction"] >= 0.2 for smp in new)       # min_q_fraction respected
     q = hist[0]["quality"]                                  # errors against the user's own truth
     assert q["path_rms_error_CD"] > 0.0 and q["path_q_rms_error_CL"] > 0.0
     pred = res.surrogate.predict(res.surrogate.x[:, 0], res.surrogate.x[:, 1])
