@@ -55,6 +55,7 @@ from .mission import AdaptiveOptions
 from .surrogates import (AeroSurrogate, AnalyticAeroSource, KrigingAeroComp, KrigingWindProfile,
                          TableAeroSource, loo_scvr)
 from .surrogates import user_sources as U
+from .surrogates.source_aero import source_aero_factory
 
 #: Sub-folder of a ladder's checkpoint folder holding a command source's run folders.
 AERO_RUNS = "aero_runs"
@@ -362,11 +363,9 @@ def analytic_truth(mach, alpha):
 
 
 def _truth_of(source):
-    """The exact aero functions behind a source, when known: seed eqs. 13-14 for the analytic source, a
-    source's own ``truth`` attribute (e.g. `reentry.polynomial_aero_source`), else None."""
-    source = getattr(source, "inner", source)          # a resumed run's CachedAeroSource: the source behind it
-    if isinstance(source, AnalyticAeroSource):
-        return analytic_truth
+    """The exact aero functions behind a source, when known (`aero_data.AeroDataSource.truth`: seed eqs.
+    13-14 for the analytic source, the user's function for a python source, the source behind a resumed
+    run's cache, a CallableAeroSource's ``truth``), else None (a table, a command)."""
     return getattr(source, "truth", None)
 
 
@@ -895,7 +894,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         for k, lv in enumerate(chosen):
             lm = level_mission(mission, lv)
             nseg = grids[k]
-            factory = kriging_aero_factory(surrogate) if lv.aero == "kriging" else None
+            factory = (kriging_aero_factory(surrogate) if lv.aero == "kriging"
+                       else source_aero_factory(source) if lv.aero == "source" else None)
             t0 = _time.perf_counter()
             continue_on = held is not None
             if continue_on:
@@ -952,7 +952,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 sol = T.extract_solution(prob, lm, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
                 say(f"level {k + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
                     f"final mass {sol.final_mass:.3f} kg ({msg})")
-            res = LevelResult(lv, sol, surrogate.n_samples if surrogate is not None and factory else 0, gtxt,
+            res = LevelResult(lv, sol, surrogate.n_samples if surrogate is not None and lv.aero == "kriging" else 0,
+                              gtxt,
                               bool(lv.stability and lm.constraints.stability), applied, setup_time_s=t_setup,
                               num_segments=plan[k].final_grid)
             if initial is not None:

@@ -240,6 +240,7 @@ class FidelityLevel:
     wind: bool = False
     thrust_at_altitude: bool = False
     aero: str = "kriging"               # "kriging" (the surrogates) | "analytic" | "constant"
+                                        # | "source" (the [surrogates.aero] source's exact functions)
     q_alpha: bool = False
     stability: bool = False
     adaptive: bool = False              # EIF adaptive aero sampling ([adaptive]) after the first optimum
@@ -670,7 +671,7 @@ _LEVEL_KEYS = (
     _c("atmosphere", "atmosphere", "the atmosphere model", ("exponential", "msis")),
     _b("wind", "wind", "true or false (wind profile on/off)"),
     _b("thrust_at_altitude", "thrust_at_altitude", "true or false (seed eq. 10 on/off)"),
-    _c("aero", "aero", "the aerodynamics model", ("kriging", "analytic", "constant")),
+    _c("aero", "aero", "the aerodynamics model", ("kriging", "analytic", "constant", "source")),
     _b("q_alpha", "q_alpha", "true or false (constraints.max_q_alpha_kPa_deg on/off)"),
     _b("stability", "stability", "true or false (constraints.stability on/off)"),
     _b("adaptive", "adaptive", "true or false (EIF adaptive aero sampling)"),
@@ -917,6 +918,11 @@ def mission_from_dict(d: dict, source: Optional[str] = None) -> Mission:
     surrogates = _read_surrogates(ctx, _subtable(ctx, d, "surrogates"), source)
     adaptive = AdaptiveOptions(**_table(ctx, _subtable(ctx, d, "adaptive"), "adaptive", _ADAPTIVE_KEYS))
     ladder = _read_ladder(ctx, d)
+    for j, lv in enumerate(ladder):
+        if lv.aero == "source" and surrogates.aero.source not in ("analytic", "python"):
+            ctx.fail(f"ladder[{j}].aero", lv.aero, f"a model other than \"source\" with surrogates.aero.source = "
+                     f"{surrogates.aero.source!r} (aero = \"source\" evaluates the source at every node and "
+                     "iteration: an analytic or python source only)")
 
     mission = Mission(launch=launch, target=target, vehicle=vehicle, phases=phases, planet=planet,
                       physics=physics, atmosphere=atmosphere, msis=msis, wind=wind,

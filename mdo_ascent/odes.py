@@ -47,7 +47,7 @@ from .mission import ExponentialAtmosphere, LaunchSite, MsisOptions, Physics, Pl
 
 _GRAVITY = ("spherical", "j2")
 _ATMOSPHERE = ("exponential", "msis")
-_AERO = ("constant", "analytic", "kriging")
+_AERO = ("constant", "analytic", "kriging", "source")    # kriging, source: aero_factory
 
 
 def _check_choice(name, value, choices):
@@ -104,8 +104,8 @@ class AscentODE(om.Group):
         _check_choice("physics.gravity", phys.gravity, _GRAVITY)
         _check_choice("physics.atmosphere", phys.atmosphere, _ATMOSPHERE)
         _check_choice("physics.aero", phys.aero, _AERO)
-        if phys.aero == "kriging" and o["aero_factory"] is None:
-            raise ValueError("AscentODE: physics.aero == 'kriging' needs option 'aero_factory'")
+        if phys.aero in ("kriging", "source") and o["aero_factory"] is None:
+            raise ValueError(f"AscentODE: physics.aero == {phys.aero!r} needs option 'aero_factory'")
 
         rates = o["stability_rates"]
         self.add_subsystem("geometry", AltitudeComp(num_nodes=nn, radius=planet.radius, output_rate=rates),

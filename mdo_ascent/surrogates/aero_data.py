@@ -5,6 +5,9 @@ Interface (`AeroDataSource`): ``evaluate(mach, alpha, re=None) -> (CD, CL)`` at 
 rad, Re' the Reynolds number per metre, optional). Every evaluated point is an expensive sample: the
 source counts them (``n_evaluations``) and logs them (``log``: one record per call with the points and the
 results; ``samples()`` concatenates them), so an adaptive loop can report its sampling budget.
+``truth``: the source's exact functions ``(mach, alpha) -> (CD, CL)`` when they are cheap to call (not
+counted as samples): the adaptive loop reports the surfaces' errors against them and ``aero = "source"``
+flies them (`source_aero.SourceAeroComp`); None when the source cannot answer cheaply (a table, a command).
 
 * `AnalyticAeroSource`: the seed's analytic model, eqs. 13-14 (``components.aero.seed_cd``/``seed_cl``),
   the stand-in for CFD / wind-tunnel runs in the seed's example (Sec. VI.A). Re' is ignored.
@@ -40,6 +43,7 @@ class AeroDataSource:
     """Base class: subclasses implement ``_evaluate(mach, alpha, re) -> (CD, CL)`` on 1-D float arrays."""
 
     uses_re = False
+    truth = None            # exact (mach, alpha) -> (CD, CL), or None (module docstring)
 
     def __init__(self):
         self.n_evaluations = 0
@@ -78,18 +82,26 @@ class AeroDataSource:
 class AnalyticAeroSource(AeroDataSource):
     """Seed eqs. 13-14 (``seed_cd``, ``seed_cl``) as an expensive source."""
 
+    @staticmethod
+    def truth(mach, alpha):
+        """Seed eqs. 13-14 (not counted as samples)."""
+        return seed_cd(mach, alpha), seed_cl(mach, alpha)
+
     def _evaluate(self, mach, alpha, re):
         return seed_cd(mach, alpha), seed_cl(mach, alpha)
 
 
 class CallableAeroSource(AeroDataSource):
-    """A user callable ``fn(mach, alpha) -> (CD, CL)`` (or ``fn(mach, alpha, re)`` with uses_re=True)."""
+    """A user callable ``fn(mach, alpha) -> (CD, CL)`` (or ``fn(mach, alpha, re)`` with uses_re=True);
+    ``truth``: its exact functions, if cheap (e.g. ``truth=fn``; default None: not called outside samples)."""
 
-    def __init__(self, fn, uses_re=False):
+    def __init__(self, fn, uses_re=False, truth=None):
         if not callable(fn):
             raise ValueError(f"option 'fn' must be callable, got {fn!r}")
         super().__init__()
         self.fn = fn
+        if truth is not None:
+            self.truth = truth
         self.uses_re = bool(uses_re)
 
     def _evaluate(self, mach, alpha, re):
@@ -186,6 +198,11 @@ class CachedAeroSource(AeroDataSource):
         self.table = TableAeroSource(path)
         self.n_cached = 0
         self._used = np.zeros(self.table.mach.size, dtype=bool)
+
+    @property
+    def truth(self):
+        """The exact functions of the source behind the file."""
+        return self.inner.truth
 
     def _evaluate(self, mach, alpha, re):
         idx, hit = self.table.lookup(mach, alpha)
