@@ -215,6 +215,7 @@ class EIFPath:
     dense_q: np.ndarray
     dense_eif: dict             # coefficient -> EIF; plus "combined"
     scale: dict                 # coefficient -> normalisation of s' (std of the samples)
+    dense_score: np.ndarray = None    # the "sensitivity" criterion on the dense path (None: EIF's "combined")
 
     def max_eif(self):
         return {k: float(np.max(v)) for k, v in self.dense_eif.items()}
@@ -291,6 +292,84 @@ def _distances(x, samples, scale):
     return np.sqrt(np.sum(d * d, axis=-1))
 
 
+# ======================================================================================================
+# The goal-oriented criterion ("sensitivity")
+# ======================================================================================================
+
+@dataclass
+class AeroSensitivity:
+    """dL/dC_k at every node of the optimum's timeseries (``node``: coefficient -> array in the
+    timeseries' order; L = f + lambda^T g, the driver-scaled objective and non-linear constraints with
+    IPOPT's multipliers) and their density in time (``rate``: per second of flight, the node's value divided
+    by its share of the phase's duration; nodes at the same time, a segment boundary, are summed)."""
+    time: np.ndarray
+    phase: np.ndarray
+    node: dict
+    rate: dict
+
+
+def _aero_components(prob):
+    from .surrogates.source_aero import SourceAeroComp
+    return list(prob.model.system_iter(recurse=True, typ=(KrigingAeroComp, SourceAeroComp)))
+
+
+def aero_sensitivities(prob, mission, solution):
+    """`AeroSensitivity` of the optimum ``solution`` of ``prob`` (the problem the driver left at it): the
+    envelope theorem's dJ*/dC_k(t_i) = df/dC_k(t_i) + lambda^T dg/dC_k(t_i), from OpenMDAO's totals of the
+    objective and the non-linear constraints with respect to the aero components' CD and CL outputs
+    (treated as independent at each node) and the multipliers of the IPOPT driver's last run."""
+    drv = prob.driver
+    mult = getattr(drv, "multipliers", None)
+    if mult is None or not hasattr(drv, "_con_slices"):
+        raise ValueError("[adaptive] criterion = \"sensitivity\" needs the optimizer's multipliers: the IPOPT "
+                         "driver (optimizer name = \"ipopt\") after a solve")
+    comps = _aero_components(prob)
+    phases = [c.pathname.split(".")[2] for c in comps]           # traj.phases.<pid>.rhs_all.aero
+    obj = drv._obj_name
+    cons = [c for c in drv._nl_cons if np.any(mult["lagrange"][drv._con_slices[c]] != 0.0)]
+    wrt = [f"{c.pathname}.{k}" for c in comps for k in COEFFICIENTS]
+    jac = prob.compute_totals(of=[obj] + cons, wrt=wrt, driver_scaling=True, return_format="dict")
+    ts = solution.timeseries
+    t_all = np.asarray(ts["time"], float).ravel()
+    ph_all = np.asarray(ts["phase"]).astype(str)
+    node = {k: np.zeros(t_all.size) for k in COEFFICIENTS}
+    rate = {k: np.zeros(t_all.size) for k in COEFFICIENTS}
+    names = {p.pid: p.name for p in T.plan_phases(mission)}
+    for comp, pid in zip(comps, phases):
+        sel = np.flatnonzero(ph_all == names.get(pid, pid))
+        for k in COEFFICIENTS:
+            w = f"{comp.pathname}.{k}"
+            g = np.array(jac[obj][w], dtype=float).ravel()
+            for c in cons:
+                g = g + mult["lagrange"][drv._con_slices[c]] @ np.asarray(jac[c][w], dtype=float)
+            if sel.size != g.size:
+                raise RuntimeError(f"aero_sensitivities: phase {pid}: {g.size} aero nodes, {sel.size} timeseries rows")
+            node[k][sel] = g
+            t = t_all[sel]
+            # nodes at one time summed, then divided by the node's share of the phase's duration
+            ut, inv = np.unique(np.round(t, 9), return_inverse=True)
+            gs = np.bincount(inv, weights=g, minlength=ut.size)
+            share = np.gradient(ut) if ut.size > 1 else np.ones(1)
+            rate[k][sel] = (gs / np.maximum(share, 1e-12))[inv]
+    return AeroSensitivity(t_all, ph_all, node, rate)
+
+
+def sensitivity_scores(path, sens, surrogate):
+    """The "sensitivity" criterion along the dense path: |dJ/dCD(t)| s'_CD + |dJ/dCL(t)| s'_CL with the
+    sensitivity densities (`AeroSensitivity.rate`, linear in time within each phase) and the surrogate's
+    raw s' (not normalised: the product is in objective units per second)."""
+    pred = surrogate.predict(path.dense_mach, path.dense_alpha)
+    score = np.zeros(path.dense_time.size)
+    for name in dict.fromkeys(path.dense_phase):
+        sel = path.dense_phase == name
+        nsel = sens.phase == str(name)
+        t, keep = np.unique(sens.time[nsel], return_index=True)
+        for k in COEFFICIENTS:
+            r = np.abs(sens.rate[k][nsel][keep])
+            score[sel] += np.interp(path.dense_time[sel], t, r) * pred[k + "_std"][0][sel]
+    return score
+
+
 def admissible(path, min_q_fraction=0.0):
     """Mask of the dense path's points where a sample may go: q >= ``min_q_fraction`` * the path's max q
     (``[adaptive] min_q_fraction``; 0: everywhere). Where the dynamic pressure is a small fraction of its
@@ -305,7 +384,8 @@ def select_samples(path, surrogate, batch=1, min_distance=0.01, min_q_fraction=0
     the points already chosen, among the points where q >= ``min_q_fraction`` * max q (`admissible`; the
     criterion is taken as 0 elsewhere, so the edge of the admissible stretch can be a maximum). Returns
     (points (k, 2) of (M, alpha rad), indices into the dense path, number of maxima rejected as too close)."""
-    e = np.where(admissible(path, min_q_fraction), path.dense_eif["combined"], 0.0)
+    crit = path.dense_eif["combined"] if path.dense_score is None else path.dense_score
+    e = np.where(admissible(path, min_q_fraction), crit, 0.0)
     x = np.column_stack([path.dense_mach, path.dense_alpha])
     # local maxima along each phase's time axis (plateaus: first point)
     same_l = np.concatenate([[False], path.dense_phase[1:] == path.dense_phase[:-1]])
@@ -469,8 +549,12 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
         path = path_eif_along(solution, surrogate)
         emax = path.max_eif()
         fq = float(getattr(opt, "min_q_fraction", 0.0))
-        if fq > 0.0:                    # the stop test sees only where a sample may go
-            emax["combined_admissible"] = float(np.max(path.dense_eif["combined"][admissible(path, fq)]))
+        if getattr(opt, "criterion", "eif") == "sensitivity":
+            path.dense_score = sensitivity_scores(path, aero_sensitivities(prob, mission, solution), surrogate)
+            emax["sensitivity"] = float(np.max(path.dense_score))
+        crit = path.dense_eif["combined"] if path.dense_score is None else path.dense_score
+        if fq > 0.0 or path.dense_score is not None:    # the stop test sees only where a sample may go
+            emax["combined_admissible"] = float(np.max(crit[admissible(path, fq)]))
         quality = surrogate_quality(surrogate, path, truth)
         rec = EIFIteration(cycle, surrogate.n_samples, float(solution.final_mass), bool(solution.converged),
                            int(solution.nlp_iterations), float(solution.wall_time), emax, [], 0, quality,
@@ -504,7 +588,9 @@ def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, option
                                     "phase": str(path.dense_phase[i]),
                                     "q_fraction": float(path.dense_q[i] / max(np.max(path.dense_q), 1e-300)),
                                     "eif_CD": float(path.dense_eif["CD"][i]),
-                                    "eif_CL": float(path.dense_eif["CL"][i])})
+                                    "eif_CL": float(path.dense_eif["CL"][i]),
+                                    **({} if path.dense_score is None else
+                                       {"sensitivity_score": float(path.dense_score[i])})})
         notify(history)                 # the new (expensive) samples are on disk before the re-solve
         say(f"adaptive {cycle + 1}: +{pts.shape[0]} sample(s) at " + ", ".join(
             f"(M {p[0]:.3f}, alpha {p[1] / C.DEG:.2f} deg)" for p in pts)

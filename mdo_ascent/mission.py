@@ -226,6 +226,7 @@ class AdaptiveOptions:
     loop_segments: int = 0              # segments per phase of the ladder's EIF loop (0: the level's grid)
     workers: int = 1                    # expensive samples of one batch run at once (python/command sources)
     min_q_fraction: float = 0.0         # no sample where q < this fraction of the path's max q
+    criterion: str = "eif"              # "eif" (seed eq. 12) | "sensitivity" (|dJ/dC| s', adaptive.py)
 
 
 @dataclass
@@ -664,6 +665,7 @@ _ADAPTIVE_KEYS = (
     _i("loop_segments", "loop_segments", "a number of segments per phase (0: the level's grid)", lo=0, hi=1000),
     _i("workers", "workers", "a number of concurrent expensive samples", lo=1, hi=1024),
     _f("min_q_fraction", "min_q_fraction", "a fraction of the path's max dynamic pressure", lo=0, hi=1, hi_open=True),
+    _c("criterion", "criterion", "the sampling criterion", ("eif", "sensitivity")),
 )
 _LEVEL_KEYS = (
     _s("name", "name", "a level name (text)", required=True),
