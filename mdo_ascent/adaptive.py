@@ -31,9 +31,18 @@ and the two coefficients are comparable. The selection criterion is their sum,
 
 Truth
 -----
-When the source is the analytic one (seed eqs. 13-14), every iteration also records the surrogate's
-error against the exact functions along the path (RMS and q-weighted), which a real CFD source could
-not give; `bench/adaptive.py` compares final masses against the optimum with the exact functions.
+When the source has exact functions (`AeroDataSource.truth`: seed eqs. 13-14 for the analytic source, the
+user's function for ``source = "python"``), every iteration also records the surrogate's error against
+them along the path (RMS and q-weighted), which a command (CFD) or table source cannot give; a level with
+``aero = "source"`` flies them (`surrogates.source_aero`), the reference optimum of `bench/adaptive.py`
+and `bench/adaptive_criteria.py`.
+
+Where samples go (issue #14)
+----------------------------
+``[adaptive] min_q_fraction``: no sample where q < that fraction of the path's max q (`admissible`).
+``[adaptive] criterion = "sensitivity"``: instead of the EIF, the score |dJ/dCD(t)| s'_CD + |dJ/dCL(t)| s'_CL
+with dJ/dC the optimum's sensitivity to the aero coefficients at each node (`aero_sensitivities`: IPOPT's
+multipliers and OpenMDAO's totals with respect to the aero outputs; `sensitivity_scores`); docs/method.md.
 """
 from __future__ import annotations
 
