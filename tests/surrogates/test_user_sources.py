@@ -271,3 +271,21 @@ def test_cached_source_keeps_its_answers_when_the_inner_command_fails(tmp_path):
         src.evaluate(m, a)
     np.testing.assert_allclose(np.sort(exc.value.completed[0]), m[:3])
     assert inner.n_runs == 3 and src.n_cached == 2
+
+
+def test_cli_allow_code_gives_the_ladder_a_command_source_in_the_progress_folder(tmp_path, monkeypatch, capsys):
+    from mdo_ascent import cli
+    monkeypatch.delenv(U.TRUSTED_DIRS_ENV, raising=False)
+    seen = {}
+
+    def fake_ladder(mission, **kw):
+        seen.update(kw)
+        raise RuntimeError("stop here")
+    monkeypatch.setattr(A, "run_ladder", fake_ladder)
+    out = tmp_path / "out"
+    rc = cli.main(["run", str(PROBLEMS / "stand_in_cfd.toml"), "--out", str(out), "-q", "--allow-code"])
+    assert rc == 1 and "stop here" in capsys.readouterr().err
+    src = seen["source"]
+    assert isinstance(src, U.CommandAeroSource) and src.workers == 2 and src.timeout_s == 600.0
+    assert src.run_root.parent == (out.parent / "out.progress" / "aero_runs")
+    assert src.command[1] == CFD and src.command[0] == "{python}"
