@@ -83,6 +83,33 @@ def test_cli_bad_sounding_exits_2_before_any_optimisation(tmp_path, capsys):
     assert not (tmp_path / "out" / "planning.npz").exists()
 
 
+@pytest.mark.parametrize("line, message", [
+    ("3.00,5.0,720.0", "wind direction 720.0 deg outside [0, 360] deg"),
+    ("3.00,5.0,-10.0", "wind direction -10.0 deg outside [0, 360] deg"),
+    ("3.00,450.0,250.0", "wind speed 450.0 m/s is not physical (at most 200 m/s)"),
+])
+def test_physically_meaningless_values_are_rejected_with_file_and_line(tmp_path, capsys, line, message):
+    d = _bad_copy(tmp_path, line, at=14)
+    with pytest.raises(LW.SoundingError) as err:
+        LW.check_soundings(LW.list_soundings(d))
+    assert f"{d / 's02_light.csv'}:14: {message}" in str(err.value)
+    code = main(["launch-window", str(SEED), "--soundings", str(d), "--out", str(tmp_path / "out")])
+    assert code == 2 and f"s02_light.csv:14: {message}" in capsys.readouterr().err
+
+
+def test_altitude_out_of_range_is_rejected(tmp_path):
+    d = tmp_path / "s"
+    d.mkdir()
+    (d / "a.csv").write_text("altitude_km,speed_m_s,direction_deg\n-3.0,1,200\n1,2,210\n2,3,220\n3,4,230\n")
+    (d / "b.csv").write_text("altitude_km,speed_m_s,direction_deg\n0,1,200\n1,2,210\n2,3,220\n3000,4,230\n")
+    with pytest.raises(LW.SoundingError) as err:
+        LW.check_soundings(LW.list_soundings(d))
+    msg = str(err.value)
+    assert msg.startswith("2 bad sounding files")
+    assert f"{d / 'a.csv'}:2: altitude -3.0 km outside [-0.5, 60] km" in msg
+    assert f"{d / 'b.csv'}:5: altitude 3000.0 km outside [-0.5, 60] km" in msg
+
+
 def test_empty_or_missing_directory(tmp_path):
     with pytest.raises(LW.SoundingError, match="no sounding files"):
         LW.list_soundings(tmp_path)
@@ -102,9 +129,9 @@ def _row(**kw):
 def test_assess_go_and_every_no_go_reason():
     m = _seed()
     row = LW._finish_row(m, _row(), 0.0)
-    assert row["go"] == "GO" and row["reason"] == "" and row["max_W"] == 0.2 and row["W_limit"] == 1.0
+    assert row["verdict"] == "GO" and row["reason"] == "" and row["max_W"] == 0.2 and row["W_limit"] == 1.0
     # at the limit within the relative tolerance: GO (the NLP meets its constraints to its tolerance)
-    assert LW._finish_row(m, _row(max_q_alpha_kPa_deg=150.0 * (1 + 0.5 * LW.LIMIT_RTOL)), 0.0)["go"] == "GO"
+    assert LW._finish_row(m, _row(max_q_alpha_kPa_deg=150.0 * (1 + 0.5 * LW.LIMIT_RTOL)), 0.0)["verdict"] == "GO"
     cases = {
         "stability criterion W 1.3 > 1": _row(stability=[{"phase": "stage1", "w_max": 1.0, "max_W": 1.3,
                                                           "t_max_s": 80.0, "source": "trajectory"}]),
@@ -112,20 +139,45 @@ def test_assess_go_and_every_no_go_reason():
                                                           "t_max_s": 80.0, "source": "dense check"}]),
         "q*alpha 160.0 > 150.0": _row(max_q_alpha_kPa_deg=160.0),
         "axial acceleration 6.50 > 6.00 g": _row(max_axial_g=6.5),
-        "optimisation failed: not converged; worst": _row(converged=False,
-                                                         failure="not converged; worst constraint W"),
         "payload margin -5.0 kg < 0.0 kg": _row(payload_margin_kg=-5.0),
     }
     for reason, r in cases.items():
         out = LW._finish_row(m, r, 0.0)
-        assert out["go"] == "NO-GO" and reason in out["reason"], (reason, out["reason"])
-    assert LW._finish_row(m, _row(), 2000.0)["go"] == "NO-GO"            # --min-margin 2000 kg
+        assert out["verdict"] == "NO-GO" and reason in out["reason"], (reason, out["reason"])
+    assert LW._finish_row(m, _row(), 2000.0)["verdict"] == "NO-GO"            # --min-margin 2000 kg
+
+
+def test_a_solver_failure_is_no_verdict_never_no_go():
+    """Not converged: NO VERDICT with the optimizer's reason and what was tried, even when the unconverged
+    trajectory violates limits (they say nothing about the sounding)."""
+    m = _seed()
+    attempts = [{"start": "planning optimum", "converged": False, "iterations": 500, "outcome": "Maximum number"},
+                {"start": "cold automatic guess", "converged": False, "iterations": 300, "outcome": "Maximum number"}]
+    out = LW._finish_row(m, _row(converged=False, max_q_alpha_kPa_deg=170.0, attempts=attempts,
+                                 failure="not converged; worst constraint defect (violation 0.03)"), 0.0)
+    assert out["verdict"] == "NO VERDICT"
+    assert "the optimizer did not converge: not converged; worst constraint defect" in out["reason"]
+    assert "tried: planning optimum (500 it, Maximum number), cold automatic guess (300 it" in out["reason"]
+    assert "q*alpha" not in out["reason"]
+    raised = LW.failed_row("c", "evaluation raised RuntimeError: boom")
+    assert raised["verdict"] == "NO VERDICT"
+
+
+def test_exit_codes_of_the_verdicts():
+    m = _seed()
+    go = LW._finish_row(m, _row(), 0.0)
+    nogo = LW._finish_row(m, _row(max_axial_g=7.0), 0.0)
+    nov = LW.failed_row("c", "boom")
+    assert LW.exit_code([go, go]) == 0
+    assert LW.exit_code([go, nogo]) == LW.EXIT_NO_GO == 3
+    assert LW.exit_code([go, nogo, nov]) == LW.EXIT_NO_VERDICT == 4
+    assert len({0, 1, 2, 130, 143, LW.EXIT_NO_GO, LW.EXIT_NO_VERDICT}) == 7       # distinct from the others
 
 
 def test_w_not_available_is_reported_not_failed():
     m = _seed()
     row = LW._finish_row(m, _row(stability=[{"phase": "stage1", "w_max": 1.0, "max_W": None, "note": "x"}]), 0.0)
-    assert row["go"] == "GO" and row["max_W"] is None and row["W_source"] == "not available"
+    assert row["verdict"] == "GO" and row["max_W"] is None and row["W_source"] == "not available"
 
 
 # ---------------------------------------------------------------------------------------------- files
@@ -137,9 +189,13 @@ def test_table_files(tmp_path):
     csv_rows = LW.read_table_csv(tmp_path / "launch_window.csv")
     assert [r["sounding"] for r in csv_rows] == ["a", "b", "c"]
     assert list(csv_rows[0]) == list(LW.CSV_COLUMNS)
-    assert [r["go"] for r in csv_rows] == ["NO-GO", "GO", "NO-GO"]
+    assert [r["verdict"] for r in csv_rows] == ["NO-GO", "GO", "NO VERDICT"]
     doc = json.loads((tmp_path / "launch_window.json").read_text())
-    assert doc["summary"] == {"soundings": 3, "go": 1, "no_go": 2}
+    assert doc["summary"] == {"soundings": 3, "go": 1, "no_go": 1, "no_verdict": 1}
+    assert [r["verdict"] for r in doc["rows"]] == ["NO-GO", "GO", "NO VERDICT"]
+    text = LW.format_table(LW.read_table_csv(tmp_path / "launch_window.csv") and doc["rows"])
+    assert text.splitlines()[-1] == "1 GO, 1 NO-GO, 1 NO VERDICT of 3 soundings"
+    assert "NO VERDICT" in text.splitlines()[3]
     assert (tmp_path / "launch_window.png").stat().st_size > 10_000
 
 
@@ -167,7 +223,7 @@ def test_rows_written_per_sounding_survive_an_interruption_and_are_reused(tmp_pa
     with pytest.raises(KeyboardInterrupt):
         LW.run_launch_window(m, d, out, planning=planning)
     assert calls == ["s01_nominal", "s02_light"]
-    assert LW.read_row(out, "s01_nominal")["go"] == "GO"                 # the finished one is on disk
+    assert LW.read_row(out, "s01_nominal")["verdict"] == "GO"                 # the finished one is on disk
     assert [r["sounding"] for r in LW.read_table_csv(out / "launch_window.csv")] == ["s01_nominal"]
 
     calls.clear()
@@ -198,7 +254,7 @@ def test_process_pool_mechanics_with_fork(tmp_path, monkeypatch):
     assert sorted(p.stem for p in (tmp_path / "par" / "soundings").glob("*.json")) == [r["sounding"] for r in par.rows]
     assert calls == []                                  # evaluated in the workers, not here
     ser = LW.run_launch_window(m, SOUNDINGS, tmp_path / "ser", workers=1, planning=planning)
-    assert [(r["sounding"], r["go"]) for r in ser.rows] == [(r["sounding"], r["go"]) for r in par.rows]
+    assert [(r["sounding"], r["verdict"]) for r in ser.rows] == [(r["sounding"], r["verdict"]) for r in par.rows]
 
 
 def test_mpi_mode_without_mpi(capsys, tmp_path):
@@ -268,9 +324,9 @@ def test_three_sounding_ensemble_serial_and_parallel(tmp_path, capsys):
                                   max_iter=200)
     assert serial.planning_converged
     rows = {r["sounding"]: r for r in serial.rows}
-    assert rows["s01_nominal"]["go"] == "GO" and rows["s10_shear_moderate"]["go"] == "GO"
+    assert rows["s01_nominal"]["verdict"] == "GO" and rows["s10_shear_moderate"]["verdict"] == "GO"
     violent = rows["s12_shear_violent"]
-    assert violent["go"] == "NO-GO" and "stability criterion W" in violent["reason"], violent["reason"]
+    assert violent["verdict"] == "NO-GO" and "stability criterion W" in violent["reason"], violent["reason"]
     assert violent["max_W"] > 0.1 > rows["s10_shear_moderate"]["max_W"] > rows["s01_nominal"]["max_W"]
     for r in rows.values():
         assert r["W_source"] in ("trajectory", "dense check") and r["max_q_alpha_kPa_deg"] is not None
@@ -282,13 +338,13 @@ def test_three_sounding_ensemble_serial_and_parallel(tmp_path, capsys):
     code = main(["launch-window", str(mfile), "--soundings", str(d), "--out", str(tmp_path / "par"), "--workers", "2",
                  "--segments", "4", "--wind-model", "table", "--planning", str(tmp_path / "serial" / "planning.npz"),
                  "--max-iter", "200", "-q"])
-    assert code == 0
+    assert code == LW.EXIT_NO_GO
     out = capsys.readouterr().out
-    assert "2 GO, 1 NO-GO of 3 soundings" in out
+    assert "2 GO, 1 NO-GO, 0 NO VERDICT of 3 soundings" in out
     par = json.loads((tmp_path / "par" / "launch_window.json").read_text())["rows"]
     assert [r["sounding"] for r in par] == list(ENSEMBLE)
     for a, b in zip(serial.rows, par):
-        for key in ("go", "converged", "iterations", "reason"):
+        for key in ("verdict", "converged", "iterations", "reason"):
             assert a[key] == b[key], (a["sounding"], key)
         for key in ("final_mass_kg", "payload_margin_kg", "max_q_alpha_kPa_deg", "max_W"):
             assert b[key] == pytest.approx(a[key], rel=1e-9), (a["sounding"], key)
@@ -348,5 +404,5 @@ def test_mpi_spreads_the_soundings_over_the_ranks(tmp_path):
     rows = doc["rows"]
     assert [r["sounding"] for r in rows] == ["s01_nominal", "s02_light", "s03_strong"]
     assert {r["rank"] for r in rows} == {0, 1}                   # both ranks evaluated soundings
-    assert all(r["iterations"] <= 3 and r["go"] in ("GO", "NO-GO") for r in rows)
+    assert all(r["verdict"] in ("GO", "NO-GO", "NO VERDICT") for r in rows)
     assert len(list((out / "soundings").glob("*.json"))) == 3

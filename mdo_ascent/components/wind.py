@@ -36,6 +36,13 @@ from mdo_ascent.tables import read_numeric_rows
 
 WIND_CONVENTIONS = ("from", "towards")
 WIND_CSV_COLUMNS = ("altitude_km", "speed_m_s", "direction_deg")
+
+#: physically meaningful ranges of a sounding's samples (`TableWindProfile.from_csv` rejects the rest with the
+#: file and line): altitude from below the lowest land (-0.5 km) to above any balloon's burst height (60 km);
+#: speed 0 to 200 m/s (the strongest jet streams measured are ~110 m/s); direction an azimuth in [0, 360] deg.
+SOUNDING_ALTITUDE_KM = (-0.5, 60.0)
+SOUNDING_MAX_SPEED_M_S = 200.0
+SOUNDING_DIRECTION_DEG = (0.0, 360.0)
 REPRESENTATIVE_PROFILE_FILE = "wind_profile_representative.csv"
 
 
@@ -181,13 +188,23 @@ class TableWindProfile(WindProfile):
         """Load a profile from a CSV file with the header ``altitude_km,speed_m_s,direction_deg``.
 
         Blank lines and lines starting with '#' are skipped. A malformed row raises ValueError naming the
-        file and line number.
+        file and line number, as does a value outside its physical range (``SOUNDING_ALTITUDE_KM``,
+        ``SOUNDING_MAX_SPEED_M_S``, ``SOUNDING_DIRECTION_DEG``).
         """
         path = Path(path)
         alt, spd, dirn = [], [], []
         for lineno, (a, s, d) in read_numeric_rows(path, WIND_CSV_COLUMNS):
             if s < 0.0:
                 raise ValueError(f"{path}:{lineno}: negative wind speed {s}")
+            if s > SOUNDING_MAX_SPEED_M_S:
+                raise ValueError(f"{path}:{lineno}: wind speed {s} m/s is not physical (at most "
+                                 f"{SOUNDING_MAX_SPEED_M_S:g} m/s)")
+            lo, hi = SOUNDING_DIRECTION_DEG
+            if not lo <= d <= hi:
+                raise ValueError(f"{path}:{lineno}: wind direction {d} deg outside [{lo:g}, {hi:g}] deg")
+            lo, hi = SOUNDING_ALTITUDE_KM
+            if not lo <= a <= hi:
+                raise ValueError(f"{path}:{lineno}: altitude {a} km outside [{lo:g}, {hi:g}] km")
             if alt and a * 1000.0 <= alt[-1]:
                 raise ValueError(f"{path}:{lineno}: altitude {a} km does not increase")
             alt.append(a * 1000.0)
