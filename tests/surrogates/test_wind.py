@@ -78,13 +78,13 @@ def test_windcomp_accepts_kriging_profile(prof):
 def test_from_csv_and_tuned_fit(tmp_path):
     path = tmp_path / "sounding.csv"
     alt = np.arange(0.0, 10.01, 1.0)
-    rows = ["altitude_km,speed_m_s,direction_deg"] + [f"{a},{5 + 2 * a},{350 + 3 * a}" for a in alt]
+    rows = ["altitude_km,speed_m_s,direction_deg"] + [f"{a},{5 + 2 * a},{(350 + 3 * a) % 360}" for a in alt]
     path.write_text("\n".join(rows) + "\n")
     prof = KrigingWindProfile.from_csv(path, polys=("constant",), corrs=("matern52", "squar_exp"),
                                        theta_bounds_candidates=((1e-6, 20.0),), n_start=1)
     assert set(prof.tuning) == {"speed", "direction"}
     assert_allclose(prof.speed(alt * 1e3), 5 + 2 * alt, atol=1e-4)
-    # direction 350 -> 380 deg is unwrapped, continuous through north
+    # direction 350 -> 359, 2 -> 20 deg (a sounding's azimuths are in [0, 360]) is unwrapped, continuous through north
     assert_allclose(np.degrees(prof.direction(alt * 1e3)), 350 + 3 * alt, atol=1e-4)
     bad = tmp_path / "bad.csv"
     bad.write_text("altitude_km,speed_m_s,direction_deg\n0,1,2\n1,-1,2\n")
