@@ -82,14 +82,32 @@ SOUNDING_WARM_MU_INIT = 1e-2
 #: final masses within 0.2 kg. Keys set in the mission's [optimizer] options take precedence.
 SOUNDING_IPOPT = {"acceptable_obj_change_tol": 1e-5, "acceptable_iter": 5}
 
+#: the three verdicts of a sounding (never two: a solver failure is not a NO-GO)
+GO, NO_GO, NO_VERDICT = "GO", "NO-GO", "NO VERDICT"
+VERDICTS = (GO, NO_GO, NO_VERDICT)
+
+#: exit codes of `mdo-ascent launch-window` (docs/launch-window.md): 0 every sounding GO; 3 every sounding has a
+#: verdict and at least one is NO-GO; 4 at least one sounding has NO VERDICT (the optimizer did not converge
+#: from any start). 1 (the run raised), 2 (bad input), 130/143 (interrupted) as for every command.
+EXIT_NO_GO, EXIT_NO_VERDICT = 3, 4
+
+#: recovery of a sounding whose first start did not converge (`evaluate_sounding`, `run_launch_window`): the
+#: starts tried in this order, each bounded by RECOVERY_MAX_ITER IPOPT iterations (or --max-iter if smaller):
+#: the nearest converged sounding's optimum, a coarser grid (RECOVERY_COARSE_SEGMENTS per phase, warm from the
+#: planning optimum) then the mission grid warm from it, the automatic (cold) guess.
+RECOVERY_MAX_ITER = 300
+RECOVERY_COARSE_SEGMENTS = 4
+RECOVERY_STARTS = ("nearest converged sounding", "coarser grid then mission grid", "cold automatic guess")
+
 TABLE = "launch_window"
 SOUNDINGS_SUBDIR = "soundings"
 PLANNING_FILE = "planning.npz"
 
 #: the columns of launch_window.csv, in order
-CSV_COLUMNS = ("sounding", "go", "converged", "final_mass_kg", "payload_margin_kg", "margin_vs_planning_kg",
+CSV_COLUMNS = ("sounding", "verdict", "converged", "start", "final_mass_kg", "payload_margin_kg", "margin_vs_planning_kg",
                "max_q_alpha_kPa_deg", "q_alpha_limit_kPa_deg", "max_axial_g", "max_W", "W_limit", "W_source",
-               "iterations", "wall_time_s", "reason")
+               "sim_check", "wind_fit_max_error_m_s", "wind_fit_shear_ratio", "wind_misfit", "iterations",
+               "wall_time_s", "reason")
 
 #: guess keys written to / read from planning.npz (Solution.timeseries subset used by set_initial_guess)
 GUESS_KEYS = ("time", "phase", "r", "v", "m", "u", "w")
@@ -144,6 +162,63 @@ def sounding_wind(mission, path, *, model=None, tune=None):
         raise ValueError(f"wind model must be 'kriging' or 'table', got {model!r}")
     from .surrogates.wind import KrigingWindProfile
     return KrigingWindProfile.from_csv(path, convention=conv, tune=o.tune if tune is None else bool(tune))
+
+
+#: a wind surface misfits its sounding (row ``wind_fit.misfit``) when, at the balloon's points, its wind vector
+#: is more than WIND_FIT_TOL_M_S off the sounding's, or when its largest shear (|dV/dh| on a 25 m grid) is below
+#: WIND_FIT_SHEAR_RATIO of the sounding's own largest layer shear (|delta V| / delta h between consecutive
+#: samples): the surface has smoothed a shear layer away. Both over the altitudes the ascent flies in the
+#: atmosphere, up to WIND_FIT_TOP_M.
+WIND_FIT_TOL_M_S = 1.0
+WIND_FIT_SHEAR_RATIO = 0.8
+WIND_FIT_TOP_M = 20e3
+
+
+def _wind_vector(speed, direction):
+    return np.stack([speed * np.sin(direction), speed * np.cos(direction)], -1)
+
+
+def wind_fit(wind, path, convention="from"):
+    """How well the wind surface `wind` reproduces the sounding at `path` (a dict, the row's ``wind_fit``):
+    at the balloon's points below WIND_FIT_TOP_M, the largest speed error (m/s), direction error (deg, of
+    samples faster than 2 m/s: below that the direction is noise) and wind-vector error (m/s); the sounding's
+    largest layer shear and the surface's largest shear (m/s per km, vector), their ratio; ``misfit`` with
+    the reason when beyond the tolerances (WIND_FIT_TOL_M_S, WIND_FIT_SHEAR_RATIO)."""
+    from .components.wind import TableWindProfile
+    t = TableWindProfile.from_csv(path, convention=convention)
+    keep = t.alt_m <= WIND_FIT_TOP_M
+    h, s = t.alt_m[keep], t.speed_m_s[keep]
+    d = np.unwrap(np.radians(t.direction_deg))[keep]
+    sp, dr = np.asarray(wind.speed(h), float), np.asarray(wind.direction(h), float)
+    dd = np.degrees(np.angle(np.exp(1j * (dr - d))))
+    fast = s > 2.0
+    vec_err = np.linalg.norm(_wind_vector(sp, dr) - _wind_vector(s, d), axis=-1)
+    v = _wind_vector(s, d)
+    own = np.linalg.norm(np.diff(v, axis=0), axis=-1) / np.diff(h) * 1e3
+    hd = np.arange(h[0], h[-1] + 1e-9, 25.0)
+    vd = _wind_vector(np.asarray(wind.speed(hd), float), np.asarray(wind.direction(hd), float))
+    surf = np.linalg.norm(np.diff(vd, axis=0), axis=-1) / np.diff(hd) * 1e3
+    k = int(np.argmax(own))
+    out = {"model": type(wind).__name__, "points": int(h.size),
+           "max_speed_error_m_s": float(np.max(np.abs(sp - s))),
+           "max_direction_error_deg": float(np.max(np.abs(dd[fast]))) if np.any(fast) else 0.0,
+           "max_vector_error_m_s": float(np.max(vec_err)),
+           "rms_vector_error_m_s": float(np.sqrt(np.mean(vec_err ** 2))),
+           "worst_point_km": float(h[int(np.argmax(vec_err))] / 1e3),
+           "sounding_max_shear_m_s_per_km": float(own[k]), "sounding_shear_at_km": float(0.5 * (h[k] + h[k + 1]) / 1e3),
+           "surface_max_shear_m_s_per_km": float(np.max(surf))}
+    out["shear_ratio"] = out["surface_max_shear_m_s_per_km"] / max(out["sounding_max_shear_m_s_per_km"], 1e-12)
+    why = []
+    if out["max_vector_error_m_s"] > WIND_FIT_TOL_M_S:
+        why.append(f"wind off the sounding by {out['max_vector_error_m_s']:.2f} m/s at {out['worst_point_km']:.2f} km "
+                   f"(tolerance {WIND_FIT_TOL_M_S:g} m/s)")
+    if out["shear_ratio"] < WIND_FIT_SHEAR_RATIO:
+        why.append(f"largest shear {out['surface_max_shear_m_s_per_km']:.1f} m/s/km against the sounding's "
+                   f"{out['sounding_max_shear_m_s_per_km']:.1f} at {out['sounding_shear_at_km']:.2f} km "
+                   f"(ratio {out['shear_ratio']:.2f} < {WIND_FIT_SHEAR_RATIO:g})")
+    out["misfit"] = bool(why)
+    out["misfit_reason"] = "; ".join(why)
+    return out
 
 
 def planning_wind(mission, *, model=None, tune=None):
@@ -358,17 +433,29 @@ def _within(value, limit):
 
 
 def assess(mission, row, *, min_margin=0.0):
-    """(go, reasons) of one row against the mission's limits (see the module docstring)."""
-    reasons = []
+    """(verdict, reasons) of one row against the mission's limits (see the module docstring).
+
+    NO VERDICT when the optimisation did not converge (the reasons: the optimizer's, what was tried): the
+    limits of a trajectory that is not an optimum say nothing about the sounding. Otherwise NO-GO with every
+    violated limit (constraint, value, limit, where), or GO.
+    """
     if not row.get("converged"):
         why = row.get("failure") or row.get("message") or "no message"
-        reasons.append(f"optimisation failed: {why}")
+        reasons = [f"the optimizer did not converge: {why}"]
+        tried = row.get("attempts") or []
+        if tried:
+            reasons.append("tried: " + ", ".join(f"{a['start']} ({a.get('iterations', 0)} it, "
+                                                 f"{'converged' if a.get('converged') else a.get('outcome') or 'failed'})"
+                                                 for a in tried))
+        return NO_VERDICT, reasons
+    reasons = []
     cons = mission.constraints
     qa = row.get("max_q_alpha_kPa_deg")
     if cons.max_q_alpha is not None and qa is not None:
         lim = cons.max_q_alpha / (1e3 * C.DEG)
         if not _within(qa, lim):
-            reasons.append(f"q*alpha {qa:.1f} > {lim:.1f} kPa*deg")
+            where = "" if row.get("t_max_q_alpha_s") is None else f" (t = {row['t_max_q_alpha_s']:.1f} s)"
+            reasons.append(f"q*alpha {qa:.1f} > {lim:.1f} kPa*deg{where}")
     ax = row.get("max_axial_g")
     if cons.max_axial_accel is not None and ax is not None:
         lim = cons.max_axial_accel / C.G0
@@ -382,7 +469,7 @@ def assess(mission, row, *, min_margin=0.0):
     margin = row.get("payload_margin_kg")
     if margin is not None and margin < min_margin:
         reasons.append(f"payload margin {margin:.1f} kg < {min_margin:.1f} kg")
-    return (not reasons), reasons
+    return (NO_GO if reasons else GO), reasons
 
 
 def _finite(x):
@@ -394,7 +481,7 @@ def _finite(x):
 
 
 def solution_row(mission, sol, name, *, wind=None, aero_factory=None, planning_mass=None, min_margin=0.0,
-                 comm=None):
+                 comm=None, attempts=None):
     """The table row (dict) of one solved sounding."""
     ts = sol.timeseries
     row = {"sounding": name, "converged": bool(sol.converged), "final_mass_kg": _finite(sol.final_mass),
@@ -402,8 +489,12 @@ def solution_row(mission, sol, name, *, wind=None, aero_factory=None, planning_m
     row["payload_margin_kg"] = _finite(payload_margin(mission, sol.final_mass))
     row["margin_vs_planning_kg"] = (None if planning_mass is None or row["final_mass_kg"] is None
                                     else row["final_mass_kg"] - float(planning_mass))
+    row["t_max_q_alpha_s"] = None
     if "q_alpha" in ts:
-        row["max_q_alpha_kPa_deg"] = _finite(np.max(np.abs(np.asarray(ts["q_alpha"], float))) / (1e3 * C.DEG))
+        qa = np.abs(np.asarray(ts["q_alpha"], float).reshape(-1))
+        row["max_q_alpha_kPa_deg"] = _finite(np.max(qa) / (1e3 * C.DEG))
+        if qa.size == np.asarray(ts["time"]).size:
+            row["t_max_q_alpha_s"] = _finite(np.asarray(ts["time"], float)[int(np.argmax(qa))])
     else:
         row["max_q_alpha_kPa_deg"] = None
     row["max_axial_g"] = (_finite(np.max(np.asarray(ts["a_axial"], float)) / C.G0) if "a_axial" in ts else None)
@@ -412,6 +503,8 @@ def solution_row(mission, sol, name, *, wind=None, aero_factory=None, planning_m
         row["failure"] = (f"{inf.get('verdict')}; worst constraint {inf.get('worst_constraint') or '-'} "
                           f"(violation {inf.get('max_violation', float('nan')):.3g}); {sol.message}")
     row["stability"] = evaluate_stability(mission, sol, wind, aero_factory=aero_factory, comm=comm)
+    if attempts:
+        row["attempts"] = attempts
     _finish_row(mission, row, min_margin)
     return row
 
@@ -429,15 +522,15 @@ def _finish_row(mission, row, min_margin):
         row["W_source"] = "not available" if mission.constraints.stability else "no stability limit"
     lim = mission.constraints.max_q_alpha
     row["q_alpha_limit_kPa_deg"] = None if lim is None else lim / (1e3 * C.DEG)
-    go, reasons = assess(mission, row, min_margin=min_margin)
-    row["go"] = "GO" if go else "NO-GO"
+    verdict, reasons = assess(mission, row, min_margin=min_margin)
+    row["verdict"] = verdict
     row["reason"] = "; ".join(reasons)
     return row
 
 
 def failed_row(name, reason, wall_time=0.0):
-    """The row of a sounding whose evaluation raised (NO-GO, with the reason)."""
-    return {"sounding": name, "converged": False, "go": "NO-GO", "reason": reason, "final_mass_kg": None,
+    """The row of a sounding whose evaluation raised (NO VERDICT, with the reason)."""
+    return {"sounding": name, "converged": False, "verdict": NO_VERDICT, "reason": reason, "final_mass_kg": None,
             "payload_margin_kg": None, "margin_vs_planning_kg": None, "max_q_alpha_kPa_deg": None,
             "max_axial_g": None, "max_W": None, "W_limit": None, "W_source": "not available",
             "iterations": 0, "wall_time_s": float(wall_time), "message": reason, "stability": []}
@@ -503,31 +596,124 @@ def fingerprint(mission, sounding_path, options):
     return h.hexdigest()[:16]
 
 
+def _solve_start(mission, wind, start, guess, coarse, *, aero_factory, name, comm, max_iter):
+    """One start of a sounding: a Solution (coarse: the number of segments of a coarse grid solved first, the
+    mission grid then warm from it; the iterations are the sum)."""
+    if not coarse:
+        return solve_with_wind(mission, wind, guess=guess, aero_factory=aero_factory, name=name, comm=comm,
+                               max_iter=max_iter, ipopt=SOUNDING_IPOPT)
+    mc = launch_mission(mission, coarse)
+    sc = solve_with_wind(mc, wind, guess=guess, aero_factory=aero_factory, name=name + "_coarse", comm=comm,
+                         max_iter=max_iter, ipopt=SOUNDING_IPOPT)
+    if not sc.converged:
+        sc.message = f"coarse grid ({coarse} segments) did not converge: {sc.message}"
+        return sc
+    sol = solve_with_wind(mission, wind, guess=sc.timeseries, aero_factory=aero_factory, name=name, comm=comm,
+                          max_iter=max_iter, ipopt=SOUNDING_IPOPT)
+    sol.nlp_iterations += sc.nlp_iterations
+    sol.wall_time += sc.wall_time
+    return sol
+
+
+def simulation_check(mission, sol, wind, *, aero_factory=None):
+    """The optimal controls of `sol` integrated explicitly through `wind` (`trajectory.simulate_solution`):
+    a dict with the terminal errors, ``adequate`` (below `trajectory.SIMULATION_REL_TOL` of the target radius
+    and speed) and a one-word ``sim_check`` for the table ('ok', 'NOT ok', 'failed')."""
+    from .trajectory import simulate_solution
+    try:
+        sim = simulate_solution(mission, sol, aero_factory=aero_factory, wind=wind)
+    except Exception as err:  # noqa: BLE001 - reported, never raised
+        return {"sim_check": "failed", "error": f"{type(err).__name__}: {' '.join(str(err).split())}"}
+    out = {k: sim[k] for k in ("position_m", "velocity_m_s", "mass_kg", "adequate", "threshold_position_m",
+                               "threshold_velocity_m_s")}
+    out["sim_check"] = "ok" if sim["adequate"] else "NOT ok"
+    return out
+
+
 def evaluate_sounding(mission, sounding_path, guess, *, wind_model=None, tune=None, cold=False,
-                      planning_mass=None, min_margin=0.0, aero_factory=None, comm=None, max_iter=None):
+                      planning_mass=None, min_margin=0.0, aero_factory=None, comm=None, max_iter=None,
+                      recover=True, nearest=None, previous=None, simulate=True, recovery_max_iter=RECOVERY_MAX_ITER):
     """Re-optimise `mission` through one sounding and return its table row; never raises.
 
     guess: the planning optimum (warm start); ``cold=True`` starts from the automatic guess instead.
-    max_iter: the IPOPT iteration limit of this re-optimisation (None: the mission's optimizer.max_iter).
+    max_iter: the IPOPT iteration limit of the first start (None: the mission's optimizer.max_iter).
+    recover: when the first start does not converge, try the recovery starts in turn (RECOVERY_STARTS, each
+    bounded by `recovery_max_iter` IPOPT iterations) until one converges: `nearest` (``(name, timeseries)``
+    of the nearest converged sounding's optimum, when given), the coarse grid then the mission grid, the cold
+    automatic guess. previous: the row of an earlier pass whose first start failed (its attempts are kept,
+    the first start is not repeated). The row's ``start`` names the start that converged, ``attempts`` every
+    start tried. simulate: a converged optimum is checked by the explicit simulation (`simulation_check`).
     """
     path = Path(sounding_path)
     name = path.stem
     t0 = _time.perf_counter()
+    attempts = list((previous or {}).get("attempts") or [])
     try:
         wind = sounding_wind(mission, path, model=wind_model, tune=tune)
-        sol = solve_with_wind(mission, wind, guess=None if cold else guess, aero_factory=aero_factory,
-                              name=f"lw_{name}_{os.getpid()}_{uuid.uuid4().hex[:6]}", comm=comm, max_iter=max_iter,
-                              ipopt=SOUNDING_IPOPT)
-        row = solution_row(mission, sol, name, wind=wind, aero_factory=aero_factory, planning_mass=planning_mass,
-                           min_margin=min_margin, comm=comm)
+        try:
+            fit = wind_fit(wind, path, mission.wind.direction_convention)
+        except Exception as err:  # noqa: BLE001 - reported, never raised
+            fit = {"error": f"{type(err).__name__}: {err}"}
+        starts = []
+        if previous is None:
+            starts.append(("cold automatic guess", None, 0) if cold else ("planning optimum", guess, 0))
+        if recover:
+            if nearest is not None:
+                starts.append((f"nearest converged sounding {nearest[0]}", nearest[1], 0))
+            n_mission = max([mission.grid.num_segments, *mission.grid.segments.values()])
+            n_coarse = min(RECOVERY_COARSE_SEGMENTS, n_mission // 2)
+            if n_coarse >= 1:
+                starts.append((RECOVERY_STARTS[1], None if cold else guess, n_coarse))
+            if not cold:
+                starts.append((RECOVERY_STARTS[2], None, 0))
+        bound = int(recovery_max_iter)
+        sol = best = None
+        for k, (label, g, coarse) in enumerate(starts):
+            first = previous is None and k == 0
+            sol = _solve_start(mission, wind, label, g, coarse, aero_factory=aero_factory,
+                               name=f"lw_{name}_{os.getpid()}_{uuid.uuid4().hex[:6]}", comm=comm,
+                               max_iter=max_iter if first else bound)
+            attempts.append({"start": label, "converged": bool(sol.converged), "iterations": int(sol.nlp_iterations),
+                             "wall_time_s": float(sol.wall_time), "max_iter": max_iter if first else bound,
+                             "outcome": "converged" if sol.converged else " ".join(str(sol.message).split())})
+            if best is None or sol.converged:
+                best = sol                  # the reported trajectory: the converged one, else the first start's
+            if sol.converged:
+                break
+        row = solution_row(mission, best, name, wind=wind, aero_factory=aero_factory, planning_mass=planning_mass,
+                           min_margin=min_margin, comm=comm, attempts=attempts)
+        row["start"] = attempts[-1]["start"] if best.converged else "none converged"
+        row["wind_fit"] = fit
+        row["wind_fit_max_error_m_s"] = fit.get("max_vector_error_m_s")
+        row["wind_fit_shear_ratio"] = fit.get("shear_ratio")
+        row["wind_misfit"] = fit.get("misfit")
+        if fit.get("misfit"):
+            row["reason"] = "; ".join(x for x in (row.get("reason"), "wind surface misfits the sounding: "
+                                                  + fit["misfit_reason"]) if x)
+        row["iterations"] = int(sum(a["iterations"] for a in attempts))
+        if best.converged:
+            row["_guess"] = {k: np.asarray(best.timeseries[k]) for k in GUESS_KEYS}
+            if simulate:
+                sim = row["simulation"] = simulation_check(mission, best, wind, aero_factory=aero_factory)
+                row["sim_check"] = sim["sim_check"]
+                if sim["sim_check"] != "ok":
+                    note = ("explicit simulation through the sounding failed: " + sim.get("error", "")
+                            if sim["sim_check"] == "failed" else
+                            f"explicit simulation through the sounding misses the final state by "
+                            f"{sim['position_m']:.0f} m, {sim['velocity_m_s']:.2f} m/s (grid tolerance "
+                            f"{sim['threshold_position_m']:.0f} m, {sim['threshold_velocity_m_s']:.2f} m/s): "
+                            f"the verdict is the grid's, a finer --segments checks it")
+                    row["reason"] = "; ".join(x for x in (row.get("reason"), note) if x)
     except Exception as err:  # noqa: BLE001 - one bad sounding must not stop the others
         tb = traceback.format_exc(limit=3)
         row = failed_row(name, f"evaluation raised {type(err).__name__}: {' '.join(str(err).split())}",
                          _time.perf_counter() - t0)
         row["traceback"] = tb
+        row["attempts"] = attempts
+        row["start"] = "none converged"
     row["file"] = str(path)
-    row["start"] = "cold" if cold else "warm"
-    row["wall_time_s"] = _time.perf_counter() - t0
+    row["recovery_tried"] = bool(recover)
+    row["wall_time_s"] = _time.perf_counter() - t0 + float((previous or {}).get("wall_time_s") or 0.0)
     return row
 
 
@@ -586,14 +772,43 @@ def write_table(out_dir, rows, meta=None):
             cells.append(f'"{s}"' if ("," in s or '"' in s) else s)
         lines.append(",".join(cells))
     _atomic_write_text(out / f"{TABLE}.csv", "\n".join(lines) + "\n")
-    n_go = sum(r.get("go") == "GO" for r in rows)
-    doc = {"summary": {"soundings": len(rows), "go": n_go, "no_go": len(rows) - n_go}, **(meta or {}),
-           "rows": [{k: v for k, v in r.items() if k != "traceback"} for r in rows]}
+    doc = {"summary": summary(rows), **(meta or {}),
+           "rows": [{k: v for k, v in r.items() if k not in ("traceback", "_guess")} for r in rows]}
     _atomic_write_text(out / f"{TABLE}.json", _json(doc))
     try:
         plot_table(rows, out / f"{TABLE}.png")
     except Exception as err:  # noqa: BLE001 - the figure is a nicety, the table is not
         print(f"mdo-ascent: warning: {TABLE}.png not written: {type(err).__name__}: {err}", file=sys.stderr)
+
+
+def summary(rows):
+    """{'soundings', 'go', 'no_go', 'no_verdict'}: the count of each verdict."""
+    v = [r.get("verdict") for r in rows]
+    return {"soundings": len(rows), "go": v.count(GO), "no_go": v.count(NO_GO), "no_verdict": v.count(NO_VERDICT)}
+
+
+def summary_line(rows):
+    n = summary(rows)
+    return f"{n['go']} GO, {n['no_go']} NO-GO, {n['no_verdict']} NO VERDICT of {n['soundings']} soundings"
+
+
+def exit_code(rows):
+    """0: every sounding GO; EXIT_NO_GO (3): every one has a verdict, some NO-GO; EXIT_NO_VERDICT (4): some
+    sounding without a verdict (whatever the others)."""
+    n = summary(rows)
+    return EXIT_NO_VERDICT if n["no_verdict"] else EXIT_NO_GO if n["no_go"] else 0
+
+
+#: colours of the verdicts in launch_window.png
+VERDICT_COLOURS = {GO: "tab:green", NO_GO: "tab:red", NO_VERDICT: "tab:gray"}
+
+
+def bar_styles(rows):
+    """(colours, hatches) of the rows' bars in launch_window.png: by verdict (VERDICT_COLOURS), NO VERDICT
+    hatched."""
+    verdicts = [r.get("verdict") or NO_VERDICT for r in rows]
+    return ([VERDICT_COLOURS.get(v, VERDICT_COLOURS[NO_VERDICT]) for v in verdicts],
+            ["//" if v == NO_VERDICT else "" for v in verdicts])
 
 
 def read_table_csv(path):
@@ -603,13 +818,13 @@ def read_table_csv(path):
 
 
 def plot_table(rows, path):
-    """Per sounding: max W / W limit, max q*alpha / limit and the payload margin; NO-GO bars in red."""
+    """Per sounding: max W / W limit, max q*alpha / limit and the payload margin; GO bars green, NO-GO red,
+    NO VERDICT grey and hatched (the values of a trajectory that did not converge), with a legend."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     names = [r["sounding"] for r in rows]
     x = np.arange(len(rows))
-    go = np.array([r.get("go") == "GO" for r in rows])
-    colours = np.where(go, "tab:green", "tab:red")
+    colours, hatches = bar_styles(rows)
 
     def ratio(r, key, lim):
         v, lv = r.get(key), r.get(lim)
@@ -625,13 +840,19 @@ def plot_table(rows, path):
                "payload margin [kg]", 0.0))
     for ax, vals, label, line in panels:
         vals = np.asarray(vals, float)
-        ax.bar(x, np.nan_to_num(vals), color=colours)
+        bars = ax.bar(x, np.nan_to_num(vals), color=colours)
+        for b, hatch in zip(bars, hatches):
+            b.set_hatch(hatch)
         for k in np.flatnonzero(~np.isfinite(vals)):
             ax.text(x[k], 0.0, "n/a", ha="center", va="bottom", fontsize=7)
         ax.axhline(line, color="k", lw=0.8, ls="--")
         ax.set_ylabel(label)
         ax.grid(axis="y", alpha=0.3)
-    axes[0].set_title(f"launch window: {int(go.sum())} GO, {int((~go).sum())} NO-GO of {len(rows)} soundings")
+    from matplotlib.patches import Patch
+    axes[0].legend(handles=[Patch(facecolor=VERDICT_COLOURS[v], hatch="//" if v == NO_VERDICT else "",
+                                  label=v + (" (optimizer did not converge)" if v == NO_VERDICT else ""))
+                            for v in VERDICTS], loc="upper left", fontsize=7, ncol=3)
+    axes[0].set_title(f"launch window: {summary_line(rows)}")
     axes[2].set_xticks(x, names, rotation=60, ha="right", fontsize=8)
     fig.savefig(path)
     return Path(path)
@@ -698,19 +919,53 @@ class LaunchWindowResult:
 
     @property
     def go(self):
-        return [r["sounding"] for r in self.rows if r.get("go") == "GO"]
+        return [r["sounding"] for r in self.rows if r.get("verdict") == GO]
+
+    @property
+    def exit_code(self):
+        return exit_code(self.rows)
+
+
+def guess_path(out_dir, name):
+    """soundings/<name>.npz: the optimum of a converged sounding (a recovery start of its neighbours)."""
+    return Path(out_dir) / SOUNDINGS_SUBDIR / f"{name}.npz"
+
+
+def _store(out_dir, row):
+    """Write a row (and the optimum of a converged one) into out_dir; the row without its arrays."""
+    g = row.pop("_guess", None)
+    if out_dir is not None:
+        if g is not None:
+            sol = _GuessHolder(g, row.get("final_mass_kg"), True)
+            save_guess(guess_path(out_dir, row["sounding"]), sol)
+        write_row(out_dir, row)
+    return row
+
+
+@dataclass
+class _GuessHolder:
+    timeseries: dict
+    final_mass: float
+    converged: bool
 
 
 def _task(args):
-    """A worker's job: one sounding, its row written by the worker itself (nothing lost on interruption)."""
+    """A worker's job: one sounding, its row written by the worker itself (nothing lost on interruption).
+    opts["pass"] 1: the first start only; 2: the recovery of an earlier row (opts["previous"], ["nearest"])."""
     (mission, path, guess, out_dir, opts) = args
+    extra = {}
+    if opts.get("pass") == 2:
+        extra = {"recover": True, "previous": opts["previous"][path.stem], "nearest": opts["nearest"].get(path.stem)}
+        if extra["nearest"] is not None and out_dir is not None:
+            nb = extra["nearest"]
+            extra["nearest"] = (nb, load_guess(guess_path(out_dir, nb))[0])
+    else:
+        extra = {"recover": opts.get("recover_inline", False)}
     row = evaluate_sounding(mission, path, guess, wind_model=opts["wind_model"], tune=opts["tune"],
                             cold=opts["cold"], planning_mass=opts["planning_mass"], min_margin=opts["min_margin"],
-                            max_iter=opts["max_iter"])
+                            max_iter=opts["max_iter"], **extra)
     row["fingerprint"] = opts["fingerprints"][str(path)]
-    if out_dir is not None:
-        write_row(out_dir, row)
-    return row
+    return _store(out_dir, row)
 
 
 def _executor(workers, start_method):
@@ -720,15 +975,16 @@ def _executor(workers, start_method):
 
 def run_launch_window(mission, soundings, out_dir, *, workers=1, num_segments=None, planning=None,
                       wind_model=None, tune=None, cold=False, min_margin=0.0, max_iter=None, resume=True,
-                      start_method="spawn", progress=None):
+                      start_method="spawn", progress=None, recover=True):
     """Evaluate every sounding of `soundings` (a directory or a list of CSV paths); see the module docstring.
 
     mission: a loaded Mission (wind is switched on); num_segments: grid of every solve (None: the mission's
     num_segments, without per-phase segments or mesh sequence). planning: None (solve it, or reuse
     ``out_dir/planning.npz`` when resuming), a Solution, or a path for `load_guess`. cold: start every
     sounding from the automatic guess instead of the planning optimum. max_iter: IPOPT iteration limit of each
-    sounding (not of the planning optimum; None: the mission's): a time box, a sounding that needs more is
-    NO-GO. Returns a LaunchWindowResult; the table files are in `out_dir`.
+    sounding's first start (not of the planning optimum; None: the mission's). recover: a sounding whose first
+    start does not converge is re-solved from the recovery starts (`evaluate_sounding`) in a second pass; one
+    that converges from none is NO VERDICT. Returns a LaunchWindowResult; the table files are in `out_dir`.
     """
     say = progress or (lambda s: None)
     t_start = _time.perf_counter()
@@ -767,18 +1023,22 @@ def run_launch_window(mission, soundings, out_dir, *, workers=1, num_segments=No
 
     def done(row):
         rows[row["sounding"]] = row
-        say(f"{row['sounding']}: {row['go']}" + (f" ({row['reason']})" if row.get("reason") else "")
+        say(f"{row['sounding']}: {row['verdict']}" + (f" ({row['reason']})" if row.get("reason") else "")
             + f", {row.get('iterations', 0)} iterations, {row.get('wall_time_s', 0.0):.1f} s")
         write_table(out, list(rows.values()), meta)
 
     workers = max(1, int(workers))
     mode = "serial" if workers == 1 or len(todo) <= 1 else "processes"
-    if mode == "serial":
-        for p in todo:
-            done(_task((m, p, guess, out, opts)))
-    else:
+
+    def run_pass(todo, popts):
+        if not todo:
+            return
+        if mode == "serial" or len(todo) == 1:
+            for p in todo:
+                done(_task((m, p, guess, out, popts)))
+            return
         with _executor(min(workers, len(todo)), start_method) as ex:
-            futures = {ex.submit(_task, (m, p, guess, out, opts)): p for p in todo}
+            futures = {ex.submit(_task, (m, p, guess, out, popts)): p for p in todo}
             for fut in as_completed(futures):
                 p = futures[fut]
                 try:
@@ -788,10 +1048,45 @@ def run_launch_window(mission, soundings, out_dir, *, workers=1, num_segments=No
                     row["fingerprint"] = None
                     write_row(out, row)
                 done(row)
+
+    # pass 1: every sounding from its first start; pass 2: the recovery of those without a verdict, the
+    # nearest converged sounding's optimum as their first recovery start (deterministic whatever the workers)
+    run_pass(todo, {**opts, "pass": 1})
+    if recover:
+        again = [p for p in paths if rows.get(p.stem, {}).get("verdict") == NO_VERDICT
+                 and not rows[p.stem].get("recovery_tried") and rows[p.stem].get("fingerprint")]
+        if again:
+            near = nearest_converged(again, paths, rows, out, mission.wind.direction_convention)
+            say(f"recovering {len(again)} sounding(s) without a verdict: " + ", ".join(
+                f"{p.stem} (nearest converged: {near.get(p.stem) or 'none'})" for p in again))
+            run_pass(again, {**opts, "pass": 2, "previous": {p.stem: rows[p.stem] for p in again},
+                             "nearest": near})
     write_table(out, list(rows.values()), {**meta, "workers": workers, "mode": mode,
                                            "wall_time_s": _time.perf_counter() - t_start})
     return LaunchWindowResult(sorted(rows.values(), key=lambda r: r["sounding"]), out, planning_mass, planning_ok,
                               _time.perf_counter() - t_start, workers, mode, reused)
+
+
+def sounding_distance(a, b, top_m=20e3, n=201):
+    """RMS difference of two soundings' horizontal wind vectors (spline tables) over 0..top_m, m/s."""
+    h = np.linspace(0.0, top_m, n)
+
+    def vec(p):
+        sp, d = p.speed(h), p.direction(h)
+        return np.stack([sp * np.sin(d), sp * np.cos(d)], -1)
+    return float(np.sqrt(np.mean(np.sum((vec(a) - vec(b)) ** 2, -1))))
+
+
+def nearest_converged(todo, paths, rows, out_dir, convention="from"):
+    """{name: the nearest (`sounding_distance`) sounding whose optimum converged and is stored, or None}."""
+    from .components.wind import TableWindProfile
+    ok = [p for p in paths if rows.get(p.stem, {}).get("converged") and guess_path(out_dir, p.stem).is_file()]
+    prof = {p.stem: TableWindProfile.from_csv(p, convention=convention) for p in set(ok) | set(todo)}
+    out = {}
+    for p in todo:
+        cands = sorted((sounding_distance(prof[p.stem], prof[q.stem]), q.stem) for q in ok if q.stem != p.stem)
+        out[p.stem] = cands[0][1] if cands else None
+    return out
 
 
 def _limits(m, min_margin):
@@ -873,7 +1168,7 @@ def _sounding_comp_class():
             self.add_input("index", val=0.0, units=None, desc="sounding number (0-based, integer valued)")
             self.add_output("final_mass", val=0.0, units="kg", desc="final mass of the re-optimised ascent")
             self.add_output("payload_margin", val=0.0, units="kg", desc="payload margin (NaN: not converged)")
-            self.add_output("go", val=0.0, units=None, desc="1: GO, 0: NO-GO")
+            self.add_output("go", val=0.0, units=None, desc="1: GO, 0: NO-GO, -1: NO VERDICT")
             self.rows = []
 
         def compute(self, inputs, outputs):
@@ -883,20 +1178,20 @@ def _sounding_comp_class():
             s = o["settings"]
             row = evaluate_sounding(o["mission"], path, o["guess"], wind_model=s["wind_model"], tune=s["tune"],
                                     cold=s["cold"], planning_mass=s["planning_mass"], min_margin=s["min_margin"],
-                                    comm=self.comm, max_iter=s["max_iter"])
+                                    comm=self.comm, max_iter=s["max_iter"], recover=s.get("recover", True))
             row["fingerprint"] = s["fingerprints"][str(path)]
             row["rank"] = int(getattr(self.comm, "rank", 0))
-            write_row(o["out_dir"], row)
+            _store(o["out_dir"], row)
             self.rows.append(row)
             outputs["final_mass"] = row["final_mass_kg"] if row["final_mass_kg"] is not None else np.nan
             outputs["payload_margin"] = row["payload_margin_kg"] if row["payload_margin_kg"] is not None else np.nan
-            outputs["go"] = 1.0 if row["go"] == "GO" else 0.0
+            outputs["go"] = {GO: 1.0, NO_GO: 0.0}.get(row["verdict"], -1.0)
 
     return SoundingComp
 
 
 def run_mpi(mission, soundings, out_dir, *, num_segments=None, planning=None, wind_model=None, tune=None,
-            cold=False, min_margin=0.0, max_iter=None, resume=True, progress=None, comm=None):
+            cold=False, min_margin=0.0, max_iter=None, resume=True, progress=None, comm=None, recover=True):
     """`run_launch_window` over the MPI ranks (``mpirun -n K``): rank 0 checks the soundings and finds the
     planning optimum, an OpenMDAO ``DOEDriver`` (``ListGenerator`` of the sounding numbers not already
     done, ``run_parallel=True``, one rank per case) evaluates `SoundingComp` on every case, rank 0 gathers
@@ -912,7 +1207,7 @@ def run_mpi(mission, soundings, out_dir, *, num_segments=None, planning=None, wi
     m = launch_mission(mission, num_segments)
     out = Path(out_dir)
     opts = {"wind_model": wind_model, "tune": tune, "cold": bool(cold), "min_margin": float(min_margin),
-            "max_iter": max_iter}
+            "max_iter": max_iter, "recover": bool(recover)}
     setup = None
     if rank == 0:
         try:
@@ -949,7 +1244,7 @@ def run_mpi(mission, soundings, out_dir, *, num_segments=None, planning=None, wi
                                                                     out_dir=out, settings=opts), promotes=["*"])
         prob.model.add_design_var("index", lower=0, upper=max(len(paths) - 1, 0))
         prob.model.add_objective("final_mass", scaler=-1.0)
-        prob.model.add_constraint("go", lower=0.0)
+        prob.model.add_constraint("go", lower=-1.0)
         prob.driver = om.DOEDriver(om.ListGenerator([[("index", float(k))] for k in setup["todo"]]))
         prob.driver.options["run_parallel"] = True
         prob.driver.options["procs_per_model"] = 1
@@ -966,10 +1261,11 @@ def run_mpi(mission, soundings, out_dir, *, num_segments=None, planning=None, wi
             if j % comm.size == rank:
                 row = evaluate_sounding(m, paths[k], setup["guess"], wind_model=opts["wind_model"], tune=opts["tune"],
                                         cold=opts["cold"], planning_mass=opts["planning_mass"],
-                                        min_margin=opts["min_margin"], comm=MPI.COMM_SELF, max_iter=opts["max_iter"])
+                                        min_margin=opts["min_margin"], comm=MPI.COMM_SELF, max_iter=opts["max_iter"],
+                                        recover=opts["recover"])
                 row["fingerprint"] = opts["fingerprints"][str(paths[k])]
                 row["rank"] = rank
-                write_row(out, row)
+                _store(out, row)
                 mine.append(row)
     say(f"MPI engine: {engine}")
     gathered = comm.gather(mine, root=0)
@@ -986,7 +1282,7 @@ def run_mpi(mission, soundings, out_dir, *, num_segments=None, planning=None, wi
             "workers": comm.size, "mode": "mpi", "mpi_engine": engine, "wall_time_s": _time.perf_counter() - t_start}
     write_table(out, list(rows.values()), meta)
     for r in sorted(rows.values(), key=lambda r: r["sounding"]):
-        say(f"{r['sounding']}: {r['go']}" + (f" ({r['reason']})" if r.get("reason") else ""))
+        say(f"{r['sounding']}: {r['verdict']}" + (f" ({r['reason']})" if r.get("reason") else ""))
     return LaunchWindowResult(sorted(rows.values(), key=lambda r: r["sounding"]), out, setup["mass"], setup["ok"],
                               _time.perf_counter() - t_start, comm.size, "mpi", list(setup["done"]))
 
@@ -1023,6 +1319,8 @@ def add_parser(sub):
     p.add_argument("--max-iter", type=_positive_int, default=None, metavar="N",
                    help="IPOPT iteration limit of each sounding's re-optimisation (a time box; default: the "
                         "mission's optimizer.max_iter; the planning optimum keeps the mission's)")
+    p.add_argument("--no-recover", action="store_true",
+                   help="no recovery starts: a sounding whose first start does not converge is NO VERDICT at once")
     p.add_argument("--no-resume", action="store_true", help="recompute soundings already in the output")
     p.add_argument("--start-method", choices=("spawn", "fork", "forkserver"), default="spawn",
                    help="process start method of the worker pool (default spawn)")
@@ -1034,25 +1332,32 @@ def add_parser(sub):
 
 
 def format_table(rows):
-    """The launch-window table as text."""
-    head = (f"{'sounding':24s} {'GO?':6s} {'conv':4s} {'final kg':>10s} {'margin kg':>10s} {'q*a kPa deg':>11s} "
-            f"{'max W':>8s} {'iter':>5s}  reason")
+    """The launch-window table as text: the verdict, the start that converged, the explicit-simulation check,
+    the wind surface's fit, and the reason of every NO-GO / NO VERDICT."""
+    head = (f"{'sounding':24s} {'verdict':10s} {'start':22s} {'final kg':>9s} {'margin kg':>9s} "
+            f"{'q*a kPa deg':>11s} {'max W':>7s} {'sim':6s} {'wind fit':14s} {'iter':>5s}  reason")
     lines = [head]
     for r in rows:
         def num(key, fmt):
             v = r.get(key)
             return "n/a" if v is None else format(v, fmt)
-        lines.append(f"{r['sounding'][:24]:24s} {r['go']:6s} {'yes' if r.get('converged') else 'NO':4s} "
-                     f"{num('final_mass_kg', '10.1f'):>10s} {num('payload_margin_kg', '10.1f'):>10s} "
-                     f"{num('max_q_alpha_kPa_deg', '11.1f'):>11s} {num('max_W', '8.4f'):>8s} "
-                     f"{r.get('iterations', 0):5d}  {r.get('reason') or ''}")
-    n_go = sum(r["go"] == "GO" for r in rows)
-    lines.append(f"{n_go} GO, {len(rows) - n_go} NO-GO of {len(rows)} soundings")
+        fit = r.get("wind_fit") or {}
+        fit_s = "n/a" if not fit else (f"{fit['max_vector_error_m_s']:.2f} m/s" + (" MISFIT" if fit.get("misfit")
+                                                                                   else ""))
+        start = str(r.get("start") or "")
+        start = {"planning optimum": "planning", "cold automatic guess": "cold",
+                 "coarser grid then mission grid": "coarse->mission"}.get(start, start.replace(
+                     "nearest converged sounding ", "nearest "))
+        lines.append(f"{r['sounding'][:24]:24s} {r.get('verdict', ''):10s} {start[:22]:22s} "
+                     f"{num('final_mass_kg', '9.1f'):>9s} {num('payload_margin_kg', '9.1f'):>9s} "
+                     f"{num('max_q_alpha_kPa_deg', '11.1f'):>11s} {num('max_W', '7.4f'):>7s} "
+                     f"{str(r.get('sim_check') or '-'):6s} {fit_s:14s} {r.get('iterations', 0):5d}  {r.get('reason') or ''}")
+    lines.append(summary_line(rows))
     return "\n".join(lines)
 
 
 def cmd_launch_window(args):
-    from .cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, _err, _load_error, _one_line, default_out_dir
+    from .cli import EXIT_BAD_INPUT, EXIT_FAILED, _err, _load_error, _one_line, default_out_dir
     from .mission import check_run_options, load_mission
     comm = mpi_world() if args.mpi != "off" else None
     rank = comm.rank if comm is not None else 0
@@ -1078,7 +1383,7 @@ def cmd_launch_window(args):
     say = (lambda s: None) if args.quiet or rank != 0 else (lambda s: print(f"  {s}", flush=True))
     kw = dict(num_segments=args.segments, planning=args.planning, wind_model=args.wind_model,
               tune=False if args.no_tune else None, cold=args.cold, min_margin=args.min_margin,
-              max_iter=args.max_iter,
+              max_iter=args.max_iter, recover=not args.no_recover,
               resume=not args.no_resume, progress=say)
     if rank == 0:
         where = (f"MPI, {comm.size} ranks" if comm is not None else
@@ -1107,4 +1412,4 @@ def cmd_launch_window(args):
     if rank == 0:
         print(format_table(res.rows))
         print(f"results in {out} ({res.wall_time:.1f} s, {res.mode})")
-    return EXIT_OK
+    return exit_code(res.rows)

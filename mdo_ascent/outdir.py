@@ -48,7 +48,7 @@ PROGRESS_RUNS = "aero_runs"
 LEGACY_RUN_FILES = ("summary.json", "timeseries.csv", "plots", "n2.html", "aero_samples.csv", "report.html")
 #: What the launch-window command writes (launch_window.py TABLE, SOUNDINGS_SUBDIR, PLANNING_FILE).
 _LAUNCH_WINDOW_FILE = re.compile(r"^(launch_window\.(csv|json|png)|planning\.npz|\.planning\.npz\.fingerprint"
-                                 r"|soundings/[^/]+\.json|(soundings/)?\.[^/]+\.tmp-[^/]+|\.mdo-ascent-result)$")
+                                 r"|soundings/[^/]+\.(json|npz)|(soundings/)?\.[^/]+\.tmp-[^/]+|\.mdo-ascent-result)$")
 #: ``.NAME.tmp-<pid>-<token>`` / ``.NAME.old-<pid>-<token>`` next to a results directory.
 _LEFTOVER = re.compile(r"^\.(?P<name>.+)\.(?P<kind>tmp|old)-(?P<pid>\d+)-(?P<token>[0-9a-f]{8})$")
 #: A temporary file of checkpoint._replace inside DIR.progress.

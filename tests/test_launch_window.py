@@ -406,3 +406,99 @@ def test_mpi_spreads_the_soundings_over_the_ranks(tmp_path):
     assert {r["rank"] for r in rows} == {0, 1}                   # both ranks evaluated soundings
     assert all(r["verdict"] in ("GO", "NO-GO", "NO VERDICT") for r in rows)
     assert len(list((out / "soundings").glob("*.json"))) == 3
+
+
+# ------------------------------------------------------------------------ three verdicts, recovery (#17)
+def _one_sounding(tmp_path, name="s01_nominal"):
+    d = tmp_path / "one"
+    d.mkdir()
+    shutil.copy(SOUNDINGS / f"{name}.csv", d / f"{name}.csv")
+    return d
+
+
+def _guess_file(tmp_path, segments=2):
+    """The automatic guess through the representative wind as a planning.npz (not an optimum)."""
+    m = LW.launch_mission(_seed(), segments)
+    prob = LW.build_with_wind(m, T.wind_profile(m), name=f"t_lw_guess_{segments}")
+    prob.run_model()
+    LW.save_guess(tmp_path / "guess.npz", T.extract_solution(prob, m, converged=True, nlp_iterations=0))
+    return tmp_path / "guess.npz"
+
+
+def test_a_sounding_forced_to_fail_is_no_verdict_everywhere(tmp_path, capsys):
+    """max_iter 2, no recovery: NO VERDICT (not NO-GO) in the row file, the CSV, the JSON, the printed table,
+    the plot's colour, and the exit code 4."""
+    d = _one_sounding(tmp_path)
+    out = tmp_path / "out"
+    code = main(["launch-window", str(SEED), "--soundings", str(d), "--out", str(out), "--segments", "2",
+                 "--wind-model", "table", "--planning", str(_guess_file(tmp_path)), "--max-iter", "2",
+                 "--no-recover", "-q"])
+    printed = capsys.readouterr().out
+    assert code == LW.EXIT_NO_VERDICT == 4
+    row = json.loads((out / "soundings" / "s01_nominal.json").read_text())
+    assert row["verdict"] == "NO VERDICT" and not row["converged"]
+    assert row["reason"].startswith("the optimizer did not converge: ")
+    assert "tried: planning optimum (2 it" in row["reason"]
+    assert [r["verdict"] for r in LW.read_table_csv(out / "launch_window.csv")] == ["NO VERDICT"]
+    doc = json.loads((out / "launch_window.json").read_text())
+    assert doc["summary"] == {"soundings": 1, "go": 0, "no_go": 0, "no_verdict": 1}
+    assert "0 GO, 0 NO-GO, 1 NO VERDICT of 1 soundings" in printed
+    line = next(t for t in printed.splitlines() if t.startswith("s01_nominal"))
+    assert line.split()[1:3] == ["NO", "VERDICT"] and "NO-GO" not in line
+    colours, hatches = LW.bar_styles(doc["rows"])
+    assert colours == [LW.VERDICT_COLOURS["NO VERDICT"]] and hatches == ["//"]
+    assert len(set(LW.VERDICT_COLOURS.values())) == 3
+    assert (out / "launch_window.png").stat().st_size > 10_000
+
+
+def test_the_second_pass_recovers_from_the_nearest_converged_sounding(tmp_path, monkeypatch):
+    """run_launch_window: pass 1 gives s03 NO VERDICT; pass 2 re-solves it with the earlier row and the
+    optimum of the nearest converged sounding (by wind, `sounding_distance`) as its first recovery start."""
+    m = _seed()
+    d = tmp_path / "s"
+    d.mkdir()
+    for name in ("s01_nominal", "s02_light", "s03_strong"):
+        shutil.copy(SOUNDINGS / f"{name}.csv", d / f"{name}.csv")
+    planning = Solution(mission="seed", converged=True, final_mass=9900.0, final_time=460.0, nlp_iterations=1,
+                        wall_time=0.0, timeseries={})
+    calls = []
+    ts = {"time": np.linspace(0, 1, 3), "phase": np.array(["a"] * 3, dtype=object), "m": np.ones(3),
+          **{k: np.ones((3, 3)) for k in ("r", "v", "u", "w")}}
+
+    def fake(mission, path, guess, **kw):
+        name = Path(path).stem
+        calls.append((name, kw.get("previous") is not None, (kw.get("nearest") or (None,))[0]))
+        if name == "s03_strong" and kw.get("previous") is None:
+            row = LW.failed_row(name, "x")
+            row.update(converged=False, recovery_tried=bool(kw.get("recover")),
+                       attempts=[{"start": "planning optimum", "converged": False, "iterations": 500}])
+            return LW._finish_row(mission, row, 0.0)
+        row = LW._finish_row(mission, _row(sounding=name), 0.0)
+        row.update(start=f"nearest converged sounding {kw['nearest'][0]}" if kw.get("nearest") else
+                   "planning optimum", _guess=dict(ts), recovery_tried=bool(kw.get("recover")))
+        return row
+
+    monkeypatch.setattr(LW, "evaluate_sounding", fake)
+    res = LW.run_launch_window(m, d, tmp_path / "out", planning=planning)
+    # s03 (wind x1.35) is nearer s01 (x1) than s02 (x0.6)
+    assert calls[-1] == ("s03_strong", True, "s01_nominal")
+    assert sorted(calls[:3]) == [("s01_nominal", False, None), ("s02_light", False, None), ("s03_strong", False, None)]
+    rows = {r["sounding"]: r for r in res.rows}
+    assert rows["s03_strong"]["verdict"] == "GO" and rows["s03_strong"]["start"] == "nearest converged sounding s01_nominal"
+    assert LW.guess_path(tmp_path / "out", "s01_nominal").is_file()
+    assert res.exit_code == 0
+
+
+@pytest.mark.slow
+def test_recovery_turns_a_failing_start_into_a_converged_one(tmp_path):
+    """A first start cut at 3 iterations does not converge; the recovery starts (coarse grid then the
+    mission grid, then cold) give a converged optimum and a verdict; the row says which start converged."""
+    m = LW.launch_mission(_seed(), 2)
+    guess, _ = LW.load_guess(_guess_file(tmp_path))
+    row = LW.evaluate_sounding(m, SOUNDINGS / "s01_nominal.csv", guess, wind_model="table", max_iter=3)
+    first = row["attempts"][0]
+    assert first["start"] == "planning optimum" and not first["converged"] and first["iterations"] <= 3
+    assert row["converged"] and row["verdict"] in ("GO", "NO-GO")
+    assert row["attempts"][-1]["converged"] and row["start"] == row["attempts"][-1]["start"] != "planning optimum"
+    assert row["sim_check"] in ("ok", "NOT ok")
+    assert row["iterations"] == sum(a["iterations"] for a in row["attempts"])
