@@ -1,7 +1,8 @@
 """Launch-window benchmark: the 12 shipped soundings, serial vs N workers, warm vs cold starts.
 
 Run from the repository root:
-    python bench/launch_window.py [--segments 4] [--workers 2] [--wind-model table] [--no-cold]
+    python bench/launch_window.py [--segments N] [--workers 2] [--wind-model table|kriging] [--no-cold]
+    (defaults: the default command's: the mission's grid, the launch-window's default wind model)
 
 1. the planning optimum (cold, representative profile);
 2. the ensemble warm started, serial (workers = 1): wall time;
@@ -36,7 +37,7 @@ def same_table(a, b, rtol=1e-6):
     """Whether two row lists agree: GO/NO-GO, convergence, iterations exactly, masses and W to rtol."""
     bad = []
     for ra, rb in zip(a, b):
-        for key in ("sounding", "go", "converged", "iterations"):
+        for key in ("sounding", "verdict", "converged", "start", "iterations"):
             if ra.get(key) != rb.get(key):
                 bad.append(f"{ra['sounding']}: {key} {ra.get(key)} != {rb.get(key)}")
         for key in ("final_mass_kg", "payload_margin_kg", "max_q_alpha_kPa_deg", "max_W"):
@@ -50,9 +51,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--mission", default=str(ROOT / "problems" / "seed_two_stage.toml"))
     ap.add_argument("--soundings", default=str(ROOT / "problems" / "data" / "soundings"))
-    ap.add_argument("--segments", type=int, default=4)
+    ap.add_argument("--segments", type=int, default=None, help="segments per phase (default: the mission's)")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--wind-model", choices=("kriging", "table"), default="table")
+    ap.add_argument("--wind-model", choices=("kriging", "table"), default=None,
+                    help="wind surfaces (default: the launch-window's default)")
     ap.add_argument("--start-method", default="spawn")
     ap.add_argument("--no-cold", action="store_true", help="skip the cold starts")
     ap.add_argument("--out", default=None, help="work directory (default: a temporary one)")
@@ -84,7 +86,7 @@ def main(argv=None):
 
     print(f"\nplanning optimum: {sol.final_mass:.2f} kg, {sol.nlp_iterations} iterations, {t_plan:.1f} s "
           f"({args.segments} segments, wind {args.wind_model})")
-    print(f"{'sounding':24s} {'GO?':6s} {'warm it':>8s} {'cold it':>8s} {'warm/cold':>9s}  reason")
+    print(f"{'sounding':24s} {'verdict':10s} {'start':32s} {'warm it':>8s} {'cold it':>8s} {'warm/cold':>9s}  reason")
     cold_rows = {r["sounding"]: r for r in (cold.rows if cold else [])}
     w_tot = c_tot = 0
     ratios = []
@@ -96,7 +98,7 @@ def main(argv=None):
         c_tot += ci or 0
         if ratio is not None:
             ratios.append(ratio)
-        print(f"{r['sounding']:24s} {r['go']:6s} {r['iterations']:8d} {ci if ci is not None else '-':>8} "
+        print(f"{r['sounding']:24s} {r['verdict']:10s} {str(r.get('start'))[:32]:32s} {r['iterations']:8d} {ci if ci is not None else '-':>8} "
               f"{'-' if ratio is None else format(ratio, '.2f'):>9s}  {r['reason']}")
     print(f"total iterations: warm {w_tot}" + (f", cold {c_tot}, warm/cold {w_tot / c_tot:.2f} "
                                                  f"(target <= 0.5: {'met' if w_tot <= 0.5 * c_tot else 'NOT met'}); "
@@ -106,6 +108,7 @@ def main(argv=None):
           f"speed-up {serial.wall_time / par.wall_time:.2f}" + (f"; cold ({args.workers} workers) {cold.wall_time:.1f} s"
                                                                 if cold else ""))
     print(f"serial and parallel tables {'identical' if ok else 'DIFFER: ' + '; '.join(diffs)}")
+    print(f"verdicts: {LW.summary_line(serial.rows)}")
     print(f"work directory: {work}")
     return 0 if ok else 1
 

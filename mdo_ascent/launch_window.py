@@ -9,7 +9,7 @@ every limit?". `run_launch_window` answers it for every sounding of a directory:
    by an earlier run, or a results directory of ``mdo-ascent run``);
 2. per sounding (CSV ``altitude_km,speed_m_s,direction_deg``, the loader of
    `components.wind.TableWindProfile.from_csv`, whose errors name file and line): the wind surfaces
-   rebuilt (`KrigingWindProfile` when ``[surrogates.wind] model = "kriging"``, else the spline table),
+   rebuilt (the spline table by default, `DEFAULT_WIND_MODEL`; `KrigingWindProfile` with `wind_model="kriging"`),
    the trajectory re-optimised warm started from the planning optimum, and a row of the table:
    converged, final mass, payload margin, max q*alpha, max stability criterion W (seed eq. 4), GO/NO-GO
    with the reasons;
@@ -149,12 +149,19 @@ def check_soundings(paths, convention="from"):
                             + "; ".join(" ".join(e.split()) for e in errors))
 
 
+#: the launch-window's wind surfaces unless --wind-model says otherwise, whatever the mission's
+#: [surrogates.wind] model: the spline table passes through every balloon sample and keeps a sounding's sharp
+#: shear layers (docs/launch-window.md, "Wind surfaces": measured against the tuned Kriging surface); 'kriging'
+#: fits the mission's Kriging surfaces (seed Sec. VI.B) instead.
+DEFAULT_WIND_MODEL = "table"
+
+
 def sounding_wind(mission, path, *, model=None, tune=None):
-    """The wind surfaces of one sounding: Kriging (seed Sec. VI.B) or the spline table, per
-    ``mission.surrogates.wind`` unless `model` / `tune` override it."""
+    """The wind surfaces of one sounding: the spline table (DEFAULT_WIND_MODEL) or Kriging (seed Sec. VI.B,
+    with ``mission.surrogates.wind``'s tuning) when `model` is 'kriging'."""
     from .components.wind import TableWindProfile
     o = mission.surrogates.wind
-    model = model or o.model
+    model = model or DEFAULT_WIND_MODEL
     conv = mission.wind.direction_convention
     if model == "table":
         return TableWindProfile.from_csv(path, convention=conv)
@@ -226,7 +233,7 @@ def planning_wind(mission, *, model=None, tune=None):
     from .components.wind import representative_profile
     if mission.wind.file:
         return sounding_wind(mission, mission.wind.file, model=model, tune=tune)
-    if (model or mission.surrogates.wind.model) == "table":
+    if (model or DEFAULT_WIND_MODEL) == "table":
         return representative_profile(convention=mission.wind.direction_convention)
     from .surrogates.wind import KrigingWindProfile
     o = mission.surrogates.wind
@@ -650,6 +657,7 @@ def evaluate_sounding(mission, sounding_path, guess, *, wind_model=None, tune=No
     attempts = list((previous or {}).get("attempts") or [])
     try:
         wind = sounding_wind(mission, path, model=wind_model, tune=tune)
+        timing = {"wind_surfaces_s": _time.perf_counter() - t0}
         try:
             fit = wind_fit(wind, path, mission.wind.direction_convention)
         except Exception as err:  # noqa: BLE001 - reported, never raised
@@ -668,6 +676,7 @@ def evaluate_sounding(mission, sounding_path, guess, *, wind_model=None, tune=No
                 starts.append((RECOVERY_STARTS[2], None, 0))
         bound = int(recovery_max_iter)
         sol = best = None
+        n_prev = len(attempts)
         for k, (label, g, coarse) in enumerate(starts):
             first = previous is None and k == 0
             sol = _solve_start(mission, wind, label, g, coarse, aero_factory=aero_factory,
@@ -680,8 +689,12 @@ def evaluate_sounding(mission, sounding_path, guess, *, wind_model=None, tune=No
                 best = sol                  # the reported trajectory: the converged one, else the first start's
             if sol.converged:
                 break
+        timing["solves_s"] = float(sum(a["wall_time_s"] for a in attempts[n_prev:]))
+        t1 = _time.perf_counter()
         row = solution_row(mission, best, name, wind=wind, aero_factory=aero_factory, planning_mass=planning_mass,
                            min_margin=min_margin, comm=comm, attempts=attempts)
+        timing["stability_check_s"] = _time.perf_counter() - t1
+        row["timing"] = timing
         row["start"] = attempts[-1]["start"] if best.converged else "none converged"
         row["wind_fit"] = fit
         row["wind_fit_max_error_m_s"] = fit.get("max_vector_error_m_s")
@@ -694,8 +707,10 @@ def evaluate_sounding(mission, sounding_path, guess, *, wind_model=None, tune=No
         if best.converged:
             row["_guess"] = {k: np.asarray(best.timeseries[k]) for k in GUESS_KEYS}
             if simulate:
+                t1 = _time.perf_counter()
                 sim = row["simulation"] = simulation_check(mission, best, wind, aero_factory=aero_factory)
                 row["sim_check"] = sim["sim_check"]
+                timing["simulation_s"] = _time.perf_counter() - t1
                 if sim["sim_check"] != "ok":
                     note = ("explicit simulation through the sounding failed: " + sim.get("error", "")
                             if sim["sim_check"] == "failed" else
@@ -1308,7 +1323,8 @@ def add_parser(sub):
     p.add_argument("--segments", type=_positive_int, metavar="N",
                    help="segments in every phase (default: the mission's num_segments)")
     p.add_argument("--wind-model", choices=("kriging", "table"), default=None,
-                   help="wind surfaces of each sounding (default: the mission's [surrogates.wind] model)")
+                   help=f"wind surfaces of each sounding (default {DEFAULT_WIND_MODEL}: the spline table through the "
+                        "samples, which keeps sharp shears; kriging: the mission's [surrogates.wind] Kriging)")
     p.add_argument("--no-tune", action="store_true", help="Kriging wind surfaces with the default kernel")
     p.add_argument("--planning", metavar="PATH",
                    help="planning optimum to warm start from: planning.npz of an earlier launch-window run or a "
