@@ -502,3 +502,41 @@ def test_recovery_turns_a_failing_start_into_a_converged_one(tmp_path):
     assert row["attempts"][-1]["converged"] and row["start"] == row["attempts"][-1]["start"] != "planning optimum"
     assert row["sim_check"] in ("ok", "NOT ok")
     assert row["iterations"] == sum(a["iterations"] for a in row["attempts"])
+
+
+# ------------------------------------------------------------------------------- wind surface fidelity
+def _sharp_shear(tmp_path, factor=4.0):
+    """s01_nominal with the speeds x`factor` between 10 and 12 km (a sharp shear; x5 would exceed 200 m/s)."""
+    lines = (SOUNDINGS / "s01_nominal.csv").read_text().splitlines()
+    out = [lines[0]]
+    for line in lines[1:]:
+        a, s, d = line.split(",")
+        s = float(s) * (factor if 10.0 <= float(a) <= 12.0 else 1.0)
+        out.append(f"{a},{s:.2f},{d}")
+    path = tmp_path / "sharp_shear.csv"
+    path.write_text("\n".join(out) + "\n")
+    return path
+
+
+def test_wind_fit_of_a_sharp_shear(tmp_path):
+    """The table reproduces the sharp-shear sounding at its points and keeps its shear; a surface that has
+    smoothed the layer away (the unsheared profile) is flagged, with the error, where, and the shear ratio,
+    against an independent computation from the file."""
+    from mdo_ascent.components.wind import TableWindProfile
+    path = _sharp_shear(tmp_path)
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    h, s, d = data[:, 0] * 1e3, data[:, 1], np.radians(data[:, 2])
+    keep = h <= LW.WIND_FIT_TOP_M
+    vec = np.stack([s * np.sin(d), s * np.cos(d)], -1)[keep]
+    own = np.max(np.hypot(*np.diff(vec, axis=0).T) / np.diff(h[keep])) * 1e3          # m/s per km
+    table = LW.wind_fit(TableWindProfile.from_csv(path), path)
+    assert table["max_vector_error_m_s"] < 1e-9 and not table["misfit"]
+    assert table["sounding_max_shear_m_s_per_km"] == pytest.approx(own, rel=1e-12)
+    assert own > 100.0 and table["shear_ratio"] >= 1.0           # the spline keeps (at least) the shear
+    smooth = LW.wind_fit(TableWindProfile.from_csv(SOUNDINGS / "s01_nominal.csv"), path)
+    # the unsheared profile is off by 3x the layer's speed at the worst point
+    k = int(np.argmax(np.where(keep, s, 0.0)))
+    assert smooth["max_vector_error_m_s"] == pytest.approx(s[k] * 0.75, rel=1e-2)
+    assert smooth["misfit"] and smooth["shear_ratio"] < LW.WIND_FIT_SHEAR_RATIO
+    assert "wind off the sounding by" in smooth["misfit_reason"] and "largest shear" in smooth["misfit_reason"]
+    assert 10.0 <= smooth["worst_point_km"] <= 12.0
