@@ -11,14 +11,9 @@ Run from the repository root:
 Prints one line per sounding (GO/NO-GO, warm and cold iterations, ratio) and the totals. Not part of the
 test run.
 
-Measured in session 2 (4 segments, wind table, idle 2-core machine): planning optimum 9912.09 kg, 253 iterations,
-9.8 s; warm 606 vs cold 1484 iterations (0.41); serial 28.8 s, 2 workers 17.3 s (speed-up 1.67), cold 32.0 s.
-Session 1 (4 segments, spline wind, 2-core machine shared with other jobs):
-    planning optimum: 9911.91 kg, 145 iterations, 12.5 s
-    warm iterations 21 35 59 28 40 27 27 54 25 54 77 293 (s01..s12), cold 105 114 73 92 97 120 129 245 49 188 335 96
-    total warm 740, cold 1643: warm/cold 0.45 (target <= 0.5 met), median per-sounding ratio 0.30
-    wall: serial 105.2 s, 2 workers 119.0 s (speed-up 0.88, the second core busy with other jobs), cold 197.5 s
-    serial and parallel tables identical; all 12 GO against the seed file's limits
+Earlier sessions' figures (4 segments, wind table: serial 28.8 s, 2 workers 17.3 s, 606 warm iterations) did
+not reproduce on a fresh clone (issue #17: 71.3 s, 57.1 s, 835 iterations) and are withdrawn; the default
+command's measured verdicts and wall time are in docs/launch-window.md.
 """
 import argparse
 import math
@@ -85,7 +80,7 @@ def main(argv=None):
                                     cold=True, resume=False, progress=say, **common)
 
     print(f"\nplanning optimum: {sol.final_mass:.2f} kg, {sol.nlp_iterations} iterations, {t_plan:.1f} s "
-          f"({args.segments} segments, wind {args.wind_model})")
+          f"({args.segments or mission.grid.num_segments} segments, wind {args.wind_model or LW.DEFAULT_WIND_MODEL})")
     print(f"{'sounding':24s} {'verdict':10s} {'start':32s} {'warm it':>8s} {'cold it':>8s} {'warm/cold':>9s}  reason")
     cold_rows = {r["sounding"]: r for r in (cold.rows if cold else [])}
     w_tot = c_tot = 0

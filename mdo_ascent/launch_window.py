@@ -27,7 +27,14 @@ the ranks with OpenMDAO's ``DOEDriver`` (a ``ListGenerator`` of sounding indices
 each case evaluates `SoundingComp`, whose compute re-optimises one sounding in a nested Problem on
 ``MPI.COMM_SELF``.
 
-GO / NO-GO (`assess`) against the limits of the mission file: the optimisation converged; max q*alpha
+Three verdicts (`assess`): NO VERDICT when the optimisation did not converge from any start (a first start
+from the planning optimum, then the recovery starts of `evaluate_sounding`: the nearest converged sounding's
+optimum, a coarser grid then the mission grid, the cold guess), or the evaluation raised; otherwise NO-GO
+when a limit is violated, GO when none is. Every converged optimum is also checked by the explicit
+simulation of its controls through the sounding (`simulation_check`), and the wind surface's fit to the
+sounding is measured (`wind_fit`). Exit codes: 0 all GO, EXIT_NO_GO (3), EXIT_NO_VERDICT (4).
+
+GO / NO-GO against the limits of the mission file: the optimisation converged; max q*alpha
 <= ``constraints.max_q_alpha_kPa_deg``; max axial acceleration <= ``constraints.max_axial_g``; for each
 ``[[constraints.stability]]`` entry, max W over its phase <= ``w_max``; payload margin >= ``min_margin``
 (kg, default 0). Each limit is checked with the relative tolerance ``LIMIT_RTOL`` (the NLP satisfies its
@@ -215,6 +222,11 @@ def wind_fit(wind, path, convention="from"):
            "sounding_max_shear_m_s_per_km": float(own[k]), "sounding_shear_at_km": float(0.5 * (h[k] + h[k + 1]) / 1e3),
            "surface_max_shear_m_s_per_km": float(np.max(surf))}
     out["shear_ratio"] = out["surface_max_shear_m_s_per_km"] / max(out["sounding_max_shear_m_s_per_km"], 1e-12)
+    if not isinstance(wind, TableWindProfile):      # between the points: against the spline through them
+        vt = _wind_vector(np.asarray(t.speed(hd), float), np.asarray(t.direction(hd), float))
+        st = np.linalg.norm(np.diff(vt, axis=0), axis=-1) / np.diff(hd) * 1e3
+        out["max_vs_spline_m_s"] = float(np.max(np.linalg.norm(vd - vt, axis=-1)))
+        out["max_shear_vs_spline_m_s_per_km"] = float(np.max(np.abs(surf - st)))
     why = []
     if out["max_vector_error_m_s"] > WIND_FIT_TOL_M_S:
         why.append(f"wind off the sounding by {out['max_vector_error_m_s']:.2f} m/s at {out['worst_point_km']:.2f} km "
