@@ -634,13 +634,20 @@ def _solve_start(mission, wind, start, guess, coarse, *, aero_factory, name, com
     return sol
 
 
+#: relative tolerance of the explicit simulation check (DOP853). Measured on s01's optimum (10 segments, table
+#: wind): terminal position error 98.77 m at rtol 1e-9 (113.6 s, 2276 evaluations), 98.91 m at 1e-7 (60.2 s),
+#: 98.32 m at 1e-6 (30.8 s, 1460), on the loaded 2-core machine: the integration adds < 0.5 m to an error of
+#: the collocation judged against 656 m.
+SIM_CHECK_RTOL = 1e-6
+
+
 def simulation_check(mission, sol, wind, *, aero_factory=None):
     """The optimal controls of `sol` integrated explicitly through `wind` (`trajectory.simulate_solution`):
     a dict with the terminal errors, ``adequate`` (below `trajectory.SIMULATION_REL_TOL` of the target radius
     and speed) and a one-word ``sim_check`` for the table ('ok', 'NOT ok', 'failed')."""
     from .trajectory import simulate_solution
     try:
-        sim = simulate_solution(mission, sol, aero_factory=aero_factory, wind=wind)
+        sim = simulate_solution(mission, sol, aero_factory=aero_factory, wind=wind, rtol=SIM_CHECK_RTOL)
     except Exception as err:  # noqa: BLE001 - reported, never raised
         return {"sim_check": "failed", "error": f"{type(err).__name__}: {' '.join(str(err).split())}"}
     out = {k: sim[k] for k in ("position_m", "velocity_m_s", "mass_kg", "adequate", "threshold_position_m",
