@@ -111,7 +111,8 @@ SOUNDINGS_SUBDIR = "soundings"
 PLANNING_FILE = "planning.npz"
 
 #: the columns of launch_window.csv, in order
-CSV_COLUMNS = ("sounding", "verdict", "converged", "start", "final_mass_kg", "payload_margin_kg", "margin_vs_planning_kg",
+CSV_COLUMNS = ("sounding", "verdict", "converged", "start", "final_mass_kg", "payload_margin_kg",
+               "margin_vs_planning_kg",
                "max_q_alpha_kPa_deg", "q_alpha_limit_kPa_deg", "max_axial_g", "max_W", "W_limit", "W_source",
                "sim_check", "wind_fit_max_error_m_s", "wind_fit_shear_ratio", "wind_misfit", "iterations",
                "wall_time_s", "reason")
@@ -463,9 +464,10 @@ def assess(mission, row, *, min_margin=0.0):
         reasons = [f"the optimizer did not converge: {why}"]
         tried = row.get("attempts") or []
         if tried:
-            reasons.append("tried: " + ", ".join(f"{a['start']} ({a.get('iterations', 0)} it, "
-                                                 f"{'converged' if a.get('converged') else a.get('outcome') or 'failed'})"
-                                                 for a in tried))
+            def one(a):
+                outcome = "converged" if a.get("converged") else a.get("outcome") or "failed"
+                return f"{a['start']} ({a.get('iterations', 0)} it, {outcome})"
+            reasons.append("tried: " + ", ".join(one(a) for a in tried))
         return NO_VERDICT, reasons
     reasons = []
     cons = mission.constraints
@@ -1043,7 +1045,9 @@ def run_launch_window(mission, soundings, out_dir, *, workers=1, num_segments=No
     rows, reused, todo = {}, [], []
     for p in paths:
         old = read_row(out, p.stem) if resume else None
-        if old is not None and old.get("fingerprint") == opts["fingerprints"][str(p)]:
+        # a row of an older version (two verdicts, key "go") is recomputed
+        if (old is not None and old.get("verdict") in VERDICTS
+                and old.get("fingerprint") == opts["fingerprints"][str(p)]):
             rows[p.stem] = old
             reused.append(p.stem)
         else:
@@ -1256,7 +1260,8 @@ def run_mpi(mission, soundings, out_dir, *, num_segments=None, planning=None, wi
             done, todo = {}, []
             for k, p in enumerate(paths):
                 old = read_row(out, p.stem) if resume else None
-                if old is not None and old.get("fingerprint") == fps[str(p)]:
+                if (old is not None and old.get("verdict") in VERDICTS
+                        and old.get("fingerprint") == fps[str(p)]):
                     done[p.stem] = old
                 else:
                     todo.append(k)
@@ -1386,7 +1391,8 @@ def format_table(rows):
         lines.append(f"{r['sounding'][:24]:24s} {r.get('verdict', ''):10s} {start[:22]:22s} "
                      f"{num('final_mass_kg', '9.1f'):>9s} {num('payload_margin_kg', '9.1f'):>9s} "
                      f"{num('max_q_alpha_kPa_deg', '11.1f'):>11s} {num('max_W', '7.4f'):>7s} "
-                     f"{str(r.get('sim_check') or '-'):6s} {fit_s:14s} {r.get('iterations', 0):5d}  {r.get('reason') or ''}")
+                     f"{str(r.get('sim_check') or '-'):6s} {fit_s:14s} {r.get('iterations', 0):5d}  "
+                     f"{r.get('reason') or ''}")
     lines.append(summary_line(rows))
     return "\n".join(lines)
 

@@ -484,7 +484,8 @@ def test_the_second_pass_recovers_from_the_nearest_converged_sounding(tmp_path, 
     assert calls[-1] == ("s03_strong", True, "s01_nominal")
     assert sorted(calls[:3]) == [("s01_nominal", False, None), ("s02_light", False, None), ("s03_strong", False, None)]
     rows = {r["sounding"]: r for r in res.rows}
-    assert rows["s03_strong"]["verdict"] == "GO" and rows["s03_strong"]["start"] == "nearest converged sounding s01_nominal"
+    assert rows["s03_strong"]["verdict"] == "GO"
+    assert rows["s03_strong"]["start"] == "nearest converged sounding s01_nominal"
     assert LW.guess_path(tmp_path / "out", "s01_nominal").is_file()
     assert res.exit_code == 0
 
