@@ -100,7 +100,8 @@ EXIT_NO_GO, EXIT_NO_VERDICT = 3, 4
 
 #: recovery of a sounding whose first start did not converge (`evaluate_sounding`, `run_launch_window`): the
 #: starts tried in this order, each bounded by RECOVERY_MAX_ITER IPOPT iterations (or --max-iter if smaller):
-#: the nearest converged sounding's optimum, a coarser grid (RECOVERY_COARSE_SEGMENTS per phase, warm from the
+#: the nearest converged sounding's optimum, a coarser grid (RECOVERY_COARSE_SEGMENTS per phase, at most half the
+#: mission's and at least 2, warm from the
 #: planning optimum) then the mission grid warm from it, the automatic (cold) guess.
 RECOVERY_MAX_ITER = 300
 RECOVERY_COARSE_SEGMENTS = 4
@@ -691,7 +692,7 @@ def evaluate_sounding(mission, sounding_path, guess, *, wind_model=None, tune=No
                 starts.append((f"nearest converged sounding {nearest[0]}", nearest[1], 0))
             n_mission = max([mission.grid.num_segments, *mission.grid.segments.values()])
             n_coarse = min(RECOVERY_COARSE_SEGMENTS, n_mission // 2)
-            if n_coarse >= 1:
+            if n_coarse >= 2:               # measured: a 1-segment grid ran to 500 iterations unconverged
                 starts.append((RECOVERY_STARTS[1], None if cold else guess, n_coarse))
             if not cold:
                 starts.append((RECOVERY_STARTS[2], None, 0))

@@ -492,11 +492,13 @@ def test_the_second_pass_recovers_from_the_nearest_converged_sounding(tmp_path, 
 
 @pytest.mark.slow
 def test_recovery_turns_a_failing_start_into_a_converged_one(tmp_path):
-    """A first start cut at 3 iterations does not converge; the recovery starts (coarse grid then the
-    mission grid, then cold) give a converged optimum and a verdict; the row says which start converged."""
+    """A first start cut at 3 iterations does not converge; the recovery (on 2 segments: no coarser grid,
+    the cold automatic guess, measured at 347 iterations here) gives a converged optimum and a verdict; the
+    row says which start converged."""
     m = LW.launch_mission(_seed(), 2)
     guess, _ = LW.load_guess(_guess_file(tmp_path))
-    row = LW.evaluate_sounding(m, SOUNDINGS / "s01_nominal.csv", guess, wind_model="table", max_iter=3)
+    row = LW.evaluate_sounding(m, SOUNDINGS / "s01_nominal.csv", guess, wind_model="table", max_iter=3,
+                               recovery_max_iter=800)
     first = row["attempts"][0]
     assert first["start"] == "planning optimum" and not first["converged"] and first["iterations"] <= 3
     assert row["converged"] and row["verdict"] in ("GO", "NO-GO")
