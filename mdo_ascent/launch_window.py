@@ -1,4 +1,4 @@
-"""Day-of-launch wind ensembles: re-optimise the ascent against each balloon sounding, GO / NO-GO each one.
+"""Day-of-launch wind ensembles: re-optimise the ascent against each balloon sounding: GO, NO-GO or NO VERDICT.
 
 Seed paper Secs. I and VII: the wind is sampled shortly before lift-off and changes continuously, so the
 question on launch day is, for each new sounding, "does an optimal trajectory through this wind satisfy
@@ -11,7 +11,7 @@ every limit?". `run_launch_window` answers it for every sounding of a directory:
    `components.wind.TableWindProfile.from_csv`, whose errors name file and line): the wind surfaces
    rebuilt (the spline table by default, `DEFAULT_WIND_MODEL`; `KrigingWindProfile` with `wind_model="kriging"`),
    the trajectory re-optimised warm started from the planning optimum, and a row of the table:
-   converged, final mass, payload margin, max q*alpha, max stability criterion W (seed eq. 4), GO/NO-GO
+   converged, final mass, payload margin, max q*alpha, max stability criterion W (seed eq. 4), verdict
    with the reasons;
 3. the rows are written one file per sounding (``soundings/<name>.json``, atomically, by the process that
    computed it) and the table (``launch_window.csv``, ``launch_window.json``, ``launch_window.png``)
@@ -1333,11 +1333,13 @@ def add_parser(sub):
     """The ``launch-window`` subcommand on an argparse subparsers object (cli.build_parser)."""
     from .cli import _positive_int
     p = sub.add_parser(
-        "launch-window", help="re-optimise against every wind sounding of a directory: GO / NO-GO table",
+        "launch-window", help="re-optimise against every wind sounding of a directory: GO / NO-GO / NO VERDICT",
         description="For every sounding (CSV altitude_km,speed_m_s,direction_deg) in DIR: rebuild the wind "
                     "surfaces, re-optimise warm started from the mission-planning optimum, and report "
                     "converged, final mass, payload margin, max q*alpha, max W and GO / NO-GO against the "
-                    "mission's limits. Writes launch_window.csv, launch_window.json, launch_window.png and "
+                    "mission's limits, NO VERDICT when the optimizer converges from no start (recovery: the "
+                    "nearest converged sounding, a coarser grid, a cold guess). Exit 0 all GO, 3 some NO-GO, "
+                    "4 some NO VERDICT. Writes launch_window.csv, launch_window.json, launch_window.png and "
                     "soundings/<name>.json (one per sounding, as soon as it is done). Under `mpirun -n K` "
                     "(mpi4py installed) the soundings are spread over the ranks.")
     p.add_argument("mission", metavar="MISSION.toml", help="mission file (physics.wind is switched on)")
