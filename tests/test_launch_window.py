@@ -543,3 +543,31 @@ def test_wind_fit_of_a_sharp_shear(tmp_path):
     assert smooth["misfit"] and smooth["shear_ratio"] < LW.WIND_FIT_SHEAR_RATIO
     assert "wind off the sounding by" in smooth["misfit_reason"] and "largest shear" in smooth["misfit_reason"]
     assert 10.0 <= smooth["worst_point_km"] <= 12.0
+
+
+@pytest.mark.slow
+def test_sharp_shear_through_both_wind_models(tmp_path):
+    """The x4 sharp shear re-optimised through the table and through the tuned Kriging surface (4 segments):
+    both give a verdict; Kriging passes through the samples (it interpolates) but differs from the spline
+    between them, and each optimum's W is evaluated through the other surface too (`W_cross`), which is what
+    the two margins differ by. Prints the figures docs/launch-window.md quotes."""
+    m = LW.launch_mission(_seed(), 4)
+    path = _sharp_shear(tmp_path)
+    plan = LW.solve_with_wind(m, LW.planning_wind(m, model="table"), name="t_lw_sharp_plan")
+    assert plan.converged
+    rows, winds = {}, {}
+    for model in ("table", "kriging"):
+        rows[model] = LW.evaluate_sounding(m, path, plan.timeseries, wind_model=model,
+                                           planning_mass=plan.final_mass)
+        winds[model] = LW.sounding_wind(m, path, model=model)
+    for model, row in rows.items():
+        assert row["verdict"] in ("GO", "NO-GO"), (model, row["reason"])
+        assert row["wind_fit"]["max_vector_error_m_s"] < 1e-6
+    assert rows["kriging"]["wind_fit"]["max_vs_spline_m_s"] > 0.1
+    for a, b in (("table", "kriging"), ("kriging", "table")):
+        sol = Solution(mission="seed", converged=True, final_mass=rows[a]["final_mass_kg"], final_time=0.0,
+                       nlp_iterations=0, wall_time=0.0, timeseries=rows[a]["_guess"])
+        cross = LW.evaluate_stability(m, sol, winds[b])[0]["max_W"]
+        assert cross is not None and np.isfinite(cross)
+        print(f"{a}: {rows[a]['verdict']}, final mass {rows[a]['final_mass_kg']:.1f} kg, max W {rows[a]['max_W']:.3f} "
+              f"({rows[a]['W_source']}), the same trajectory through the {b} surface: W {cross:.3f}")
