@@ -4,11 +4,13 @@ import pytest
 from numpy.testing import assert_allclose
 from openmdao.utils.assert_utils import assert_check_partials
 
+
 from mdo_ascent import constants as C
 from mdo_ascent.components.aero import seed_cd, seed_cl
 from mdo_ascent.surrogates.aero_data import AnalyticAeroSource
 from mdo_ascent.surrogates.kriging import SMT_DEFAULT_THETA0, fit_kriging
 from mdo_ascent.surrogates.kriging_aero import WARM_REFIT_STARTS, AeroSurrogate, KrigingAeroComp, saturate
+from tests.partials import assert_partials_scaled
 
 OUTS = ("CD", "CL", "CD_std", "CL_std", "CL_mach", "CL_alpha")
 
@@ -40,10 +42,14 @@ OUTSIDE = (np.array([2.95, 3.2, 4.0, 8.0, 25.0, 1.0, 0.5, 3.5]),
 def test_partials(surrogate, pts):
     p = _problem(f"kaero_partials_{len(pts[0])}", surrogate, *pts)
     # complex step (compute is cs-safe by the value + i J.imag trick) ...
-    assert_check_partials(p.check_partials(method="cs", out_stream=None), atol=1e-10, rtol=1e-10)
+    assert_partials_scaled(p.check_partials(method="cs", out_stream=None), rtol=1e-10)
     # ... and central differences of the real compute, the independent check of the analytic partials
     d = p.check_partials(method="fd", form="central", step=1e-6, out_stream=None)
     assert_check_partials(d, atol=2e-6, rtol=2e-6)
+    for key, jac in d["c"].items():     # and relative to each Jacobian's own magnitude (1e-5 of it: the central
+        # differences' truncation error on the standard errors, measured 5e-6 of the CL_std Jacobian's scale)
+        scale = max(np.max(np.abs(jac["J_fd"])), np.max(np.abs(jac["J_fwd"])), 1e-300)
+        assert_allclose(jac["J_fwd"], jac["J_fd"], rtol=1e-5, atol=1e-5 * scale, err_msg=str(key))
     # CL_mach/CL_alpha partials are nonzero second derivatives inside the box
     if pts is INSIDE:
         assert np.max(np.abs(d["c"]["CL_alpha", "alpha"]["J_fwd"])) > 1e-3
@@ -111,7 +117,7 @@ def test_retrain_in_place_without_new_setup():
     assert not np.allclose(p.get_val("CD"), cd0)
     assert np.all(p.get_val("CD_std") < 1e-3 * std0)
     assert s.box[1, 1] == pytest.approx(np.radians(30.0))  # the box grew to the new sample
-    assert_check_partials(p.check_partials(method="cs", out_stream=None), atol=1e-9, rtol=1e-9)
+    assert_partials_scaled(p.check_partials(method="cs", out_stream=None), rtol=1e-9)
 
 
 @pytest.mark.parametrize("corr", ["squar_exp", "matern52"])

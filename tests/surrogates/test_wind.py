@@ -2,12 +2,12 @@ import numpy as np
 import openmdao.api as om
 import pytest
 from numpy.testing import assert_allclose
-from openmdao.utils.assert_utils import assert_check_partials
 
 from mdo_ascent import constants as C
 from mdo_ascent.components.wind import WindComp, representative_profile
 from mdo_ascent.surrogates.wind import KrigingWindProfile
 from tests.components.test_geometry import _positions
+from tests.partials import assert_partials_scaled
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +70,7 @@ def test_windcomp_accepts_kriging_profile(prof):
     p.set_val("r", r)
     p.set_val("h", np.sqrt(np.sum(r * r, -1)) - C.WGS84_A)
     p.run_model()
-    assert_check_partials(p.check_partials(method="cs", out_stream=None), atol=1e-9, rtol=1e-9)
+    assert_partials_scaled(p.check_partials(method="cs", out_stream=None), rtol=1e-9)
     w = p.get_val("v_air") - C.WGS84_OMEGA * np.stack([-r[:, 1], r[:, 0], np.zeros(nn)], -1)
     assert_allclose(np.sqrt(np.sum(w * w, -1)), prof.speed(p.get_val("h")), rtol=1e-10)
 
