@@ -6,7 +6,7 @@ import types
 import pytest
 
 import mdo_ascent
-from mdo_ascent import cli, mission as mission_mod, results
+from mdo_ascent import cli, mission as mission_mod, plots, results
 from mdo_ascent.mission import LaunchSite, Mission, MissionError, Phase, Target, Vehicle
 from tests.test_results import synthetic_solution
 
@@ -92,7 +92,7 @@ def test_success_writes_results_and_prints_summary(tmp_path, capsys, fake):
     assert rc == 0
     s = results.read_summary(out)
     assert s["converged"] is True and s["mission"] == "synthetic two-stage"
-    assert (out / "timeseries.csv").is_file() and len(list((out / "plots").glob("*.png"))) == 6
+    assert (out / "timeseries.csv").is_file() and len(list((out / "plots").glob("*.png"))) == len(plots.FIGURES)
     assert "iter     1  objective -1.234500e+03 (scaled)  infeasibility 2.500000e-01" in stdout
     assert "iter     2" in stdout
     assert f"{s['final_mass_kg']:.1f} kg" in stdout and "200.00 km" in stdout and str(out) in stdout

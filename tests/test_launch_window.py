@@ -397,7 +397,7 @@ def test_mpi_spreads_the_soundings_over_the_ranks(tmp_path):
            str(d), "--out", str(out), "--segments", "2", "--wind-model", "table", "--planning",
            str(tmp_path / "guess.npz"), "--max-iter", "3", "--mpi", "require"]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
-    assert res.returncode == 0, res.stderr[-3000:]
+    assert res.returncode in (0, LW.EXIT_NO_GO, LW.EXIT_NO_VERDICT), res.stderr[-3000:]
     assert "MPI, 2 ranks" in res.stdout
     doc = json.loads((out / "launch_window.json").read_text())
     assert doc["mode"] == "mpi" and doc["workers"] == 2
@@ -405,6 +405,12 @@ def test_mpi_spreads_the_soundings_over_the_ranks(tmp_path):
     assert [r["sounding"] for r in rows] == ["s01_nominal", "s02_light", "s03_strong"]
     assert {r["rank"] for r in rows} == {0, 1}                   # both ranks evaluated soundings
     assert all(r["verdict"] in ("GO", "NO-GO", "NO VERDICT") for r in rows)
+    # 3 iterations from a guess that is not an optimum: a sounding that did not converge is NO VERDICT (never
+    # NO-GO), and the exit code is the documented one for the verdicts the ranks gathered
+    assert all(r["verdict"] == "NO VERDICT" for r in rows if not r["converged"])
+    verdicts = {r["verdict"] for r in rows}
+    assert res.returncode == (LW.EXIT_NO_VERDICT if "NO VERDICT" in verdicts
+                              else LW.EXIT_NO_GO if "NO-GO" in verdicts else 0)
     assert len(list((out / "soundings").glob("*.json"))) == 3
 
 
