@@ -209,12 +209,18 @@ def _fake_evaluate(calls, fail_on=()):
     return fake
 
 
-def test_rows_written_per_sounding_survive_an_interruption_and_are_reused(tmp_path, monkeypatch):
-    m = _seed()
+def _three_soundings(tmp_path):
+    """s01, s02 and s03 of the shipped soundings copied into tmp_path / "s"."""
     d = tmp_path / "s"
     d.mkdir()
     for name in ("s01_nominal", "s02_light", "s03_strong"):
         shutil.copy(SOUNDINGS / f"{name}.csv", d / f"{name}.csv")
+    return d
+
+
+def test_rows_written_per_sounding_survive_an_interruption_and_are_reused(tmp_path, monkeypatch):
+    m = _seed()
+    d = _three_soundings(tmp_path)
     planning = Solution(mission="seed", converged=True, final_mass=9900.0, final_time=460.0, nlp_iterations=1,
                         wall_time=0.0, timeseries={})
     out = tmp_path / "out"
@@ -388,10 +394,7 @@ def test_mpi_spreads_the_soundings_over_the_ranks(tmp_path):
     prob = LW.build_with_wind(m, T.wind_profile(m), name="t_lw_mpi_guess")
     prob.run_model()
     LW.save_guess(tmp_path / "guess.npz", T.extract_solution(prob, m, converged=True, nlp_iterations=0))
-    d = tmp_path / "s"
-    d.mkdir()
-    for name in ("s01_nominal", "s02_light", "s03_strong"):
-        shutil.copy(SOUNDINGS / f"{name}.csv", d / f"{name}.csv")
+    d = _three_soundings(tmp_path)
     out = tmp_path / "out"
     cmd = [_mpiexec(), "-n", "2", sys.executable, "-m", "mdo_ascent", "launch-window", str(SEED), "--soundings",
            str(d), "--out", str(out), "--segments", "2", "--wind-model", "table", "--planning",
@@ -461,10 +464,7 @@ def test_the_second_pass_recovers_from_the_nearest_converged_sounding(tmp_path, 
     """run_launch_window: pass 1 gives s03 NO VERDICT; pass 2 re-solves it with the earlier row and the
     optimum of the nearest converged sounding (by wind, `sounding_distance`) as its first recovery start."""
     m = _seed()
-    d = tmp_path / "s"
-    d.mkdir()
-    for name in ("s01_nominal", "s02_light", "s03_strong"):
-        shutil.copy(SOUNDINGS / f"{name}.csv", d / f"{name}.csv")
+    d = _three_soundings(tmp_path)
     planning = Solution(mission="seed", converged=True, final_mass=9900.0, final_time=460.0, nlp_iterations=1,
                         wall_time=0.0, timeseries={})
     calls = []
