@@ -100,5 +100,9 @@ def declare_driver_options(options):
                     desc="Start IPOPT from the previous run's constraint and bound multipliers "
                          "(warm_start_init_point) when the NLP has the same sizes: for re-solves "
                          "of one problem after a small change (EIF surrogate update, new wind).")
+    options.declare('reuse_structure', types=bool, default=True,
+                    desc="Run again without a new setup: reuse the previous run's dynamic total "
+                         "coloring and Jacobian structure (the same design variables and responses) "
+                         "instead of computing them again (OpenMDAO forgets them at every run_driver).")
     options.declare('print_results', types=bool, default=True,
                     desc='Print a one-line summary of the IPOPT result.')

@@ -107,6 +107,10 @@ class IpoptDriver(IpoptCallbacks, NLPLayout, Driver):
         self.ipopt_history = []
         self.timings = {}
         self._exc_info = None
+        #: (key, coloring, Jacobian structure) of the last run (`_reuse_structure`)
+        self._structure_cache = None
+        #: whether the last run reused the previous run's coloring and structure
+        self.structure_reused = False
         self._reset_state()
 
     def _declare_options(self):
@@ -228,17 +232,20 @@ class IpoptDriver(IpoptCallbacks, NLPLayout, Driver):
 
         self._build_layout(x0)
 
-        # Total coloring (computes it if dynamic and not yet computed).
+        # Total coloring (computes it if dynamic and not yet computed) and the Jacobian structure, or both
+        # from the previous run of this set-up problem (`_reuse_structure`).
         t0 = time.perf_counter()
         info = self._coloring_info
-        coloring = None
-        if self.options['coloring'] == 'fast' and info.dynamic and info.static is None \
-                and info.do_compute_coloring():
-            coloring = fast_total_coloring(self, self.options['sparsity_full_jacs'])
+        coloring = self._reuse_structure(problem)
         if coloring is None:
-            coloring = problem.get_total_coloring(info, run_model=False)
+            if self.options['coloring'] == 'fast' and info.dynamic and info.static is None \
+                    and info.do_compute_coloring():
+                coloring = fast_total_coloring(self, self.options['sparsity_full_jacs'])
+            if coloring is None:
+                coloring = problem.get_total_coloring(info, run_model=False)
+            self._build_jac_structure(coloring)
+            self._keep_structure(problem, coloring)
         self.timings['coloring'] = time.perf_counter() - t0
-        self._build_jac_structure(coloring)
         self._build_linear_constraints(x0)
         self._setup_sparse_totals(coloring)
 
@@ -248,6 +255,54 @@ class IpoptDriver(IpoptCallbacks, NLPLayout, Driver):
         else:
             self._hess = None
         return x0
+
+    #: what `_build_jac_structure` computes: kept with the coloring for the next run of the same problem
+    _STRUCTURE_ATTRS = ('_obj_size', '_obj_sparsity_cols', '_grad_idx', '_jac_rows_dense', '_jac_cols',
+                        '_jac_flat', '_jac_nnz_nl')
+
+    def _structure_key(self, problem):
+        """What the total Jacobian's structure depends on: the model's set-up (its variable metadata,
+        replaced by every ``setup``), the design variables, responses and coloring settings."""
+        info = self._coloring_info
+        return (problem.model, problem.model._var_allprocs_abs2meta,
+                tuple((n, m['size']) for n, m in self._designvars.items()),
+                tuple((n, m['size'], bool(m.get('linear'))) for n, m in self._responses.items()),
+                self.options['coloring'], self.options['sparsity_full_jacs'], info.tol, info.orders)
+
+    def _reuse_structure(self, problem):
+        """The coloring of this driver's previous run, installed again with its Jacobian structure, when the
+        problem was not set up again since and has the same design variables and responses (option
+        ``reuse_structure``); None otherwise.
+
+        OpenMDAO forgets a dynamic coloring at every ``final_setup``, i.e. at every ``run_driver``, and so
+        would compute it again: for the EIF loop's re-solves of one problem (only the surrogate's values
+        change) that was a full sparsity Jacobian and the coloring per re-solve. The sparsity is
+        structural (random sub-Jacobians), so it is the same."""
+        cached, self.structure_reused = self._structure_cache, False
+        info = self._coloring_info
+        if (cached is None or not self.options['reuse_structure'] or not info.dynamic
+                or info.static is not None):
+            return None
+        key = self._structure_key(problem)
+        old = cached[0]
+        if old[0] is not key[0] or old[1] is not key[1] or old[2:] != key[2:]:     # identity, then values
+            return None
+        coloring, structure = cached[1], cached[2]
+        info.coloring = coloring
+        self._setup_tot_jac_sparsity(coloring)
+        for name, val in structure.items():
+            setattr(self, name, val)
+        self.structure_reused = True
+        return coloring
+
+    def _keep_structure(self, problem, coloring):
+        """Keep a dynamic coloring and the structure built from it for `_reuse_structure`."""
+        info = self._coloring_info
+        if coloring is None or not info.dynamic or info.static is not None:
+            self._structure_cache = None
+            return
+        self._structure_cache = (self._structure_key(problem), coloring,
+                                 {name: getattr(self, name) for name in self._STRUCTURE_ATTRS})
 
     def _make_nlp(self, user_settings):
         """The cyipopt Problem with `DEFAULT_OPT_SETTINGS` overridden by the user's (checked) settings."""

@@ -437,6 +437,44 @@ def test_dymos_brachistochrone():
     assert rows.size < 0.2 * p.driver._m * p.driver._n
 
 
+def _perturbed_rerun(p):
+    """Run the driver again from a perturbed optimum (the EIF loop's re-solve of one set-up problem)."""
+    p.set_val('traj.phase0.t_duration', 1.05 * p.get_val('traj.phase0.t_duration'))
+    p.run_driver()
+    return p.driver
+
+
+def test_rerun_reuses_the_coloring_and_structure_with_the_same_iterates():
+    """A second run_driver of the same set-up problem reuses the first run's coloring and Jacobian
+    structure (OpenMDAO would compute them again) and follows exactly the path it follows without it; a
+    new setup computes them again."""
+    runs = {}
+    for reuse in (True, False):
+        p = brachistochrone(f'brach_reuse_{reuse}', reuse_structure=reuse)
+        p.run_driver()
+        assert not p.driver.structure_reused
+        first = p.driver._coloring_info.coloring
+        drv = _perturbed_rerun(p)
+        assert drv.structure_reused is reuse
+        assert (drv._coloring_info.coloring is first) is reuse
+        runs[reuse] = (drv.ipopt_iterations, np.array(drv.ipopt_info['x']),
+                       tuple(np.asarray(a).copy() for a in drv.jacobianstructure()))
+        if reuse:                       # a new setup (new variables): computed again
+            phase = p.model.traj.phases.phase0
+            p.setup()
+            phase.set_time_val(initial=0.0, duration=2.0)
+            for name, val in (('x', [0, 10]), ('y', [10, 5]), ('v', [0, 9.9])):
+                phase.set_state_val(name, val)
+            phase.set_control_val('theta', [5, 100.5])
+            p.run_driver()
+            assert not p.driver.structure_reused
+            assert p.driver.result.success
+    assert runs[True][0] == runs[False][0]
+    np.testing.assert_array_equal(runs[True][1], runs[False][1])
+    for a, b in zip(runs[True][2], runs[False][2]):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_dymos_ssto():
     """Dymos SSTO example (has a linear boundary constraint), t_f about 143 s."""
     p = _bench().build_ssto(IpoptDriver(print_results=False), num_segments=8, name='ssto_ipopt')
