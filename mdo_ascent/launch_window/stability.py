@@ -44,6 +44,7 @@ def stability_chain_problem(mission, plan, nn, stab, wind, *, aero_factory=None,
     """
     import openmdao.api as om
     from ..components.airflow import RelativeAirflowComp
+    from ..trajectory.problem import default_comm
     from ..components.geometry import AltitudeComp
     from ..components.stability import LiftRateComp, StabilityComp
     from ..components.wind import WindComp
@@ -53,7 +54,8 @@ def stability_chain_problem(mission, plan, nn, stab, wind, *, aero_factory=None,
     aero = _aero_with_cl_derivatives(mission, nn, aero_factory)
     if aero is None:
         return None
-    p = om.Problem(name=name or f"lw_stab_{os.getpid()}_{uuid.uuid4().hex[:8]}", reports=False, comm=comm)
+    p = om.Problem(name=name or f"lw_stab_{os.getpid()}_{uuid.uuid4().hex[:8]}", reports=False,
+                   comm=comm if comm is not None else default_comm())
     m = p.model
     ivc = m.add_subsystem("nodes", om.IndepVarComp(), promotes=["*"])
     ivc.add_output("time", np.zeros(nn), units="s")

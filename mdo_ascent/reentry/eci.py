@@ -12,6 +12,7 @@ from ..components.entry import BankLiftComp, GlideEOMComp, RangeComp
 from ..components.geometry import AltitudeComp
 from ..components.gravity import GravityComp
 from ..components.wind import WindComp
+from ..trajectory.problem import new_problem
 from .geometry import _heading_vector, entry_state
 from .models import _add_aero, _add_heating_and_loads, _atmosphere_comp, _declare_ode_options
 
@@ -66,7 +67,7 @@ class _ODEEval:
     """The ReentryODE at a single node as a plain function of (t, r, v, alpha, bank)."""
 
     def __init__(self, mission, name):
-        p = om.Problem(name=name, reports=False)
+        p = new_problem(name)
         p.model.add_subsystem("ode", ReentryODE(num_nodes=1, mission=mission), promotes=["*"])
         p.setup(check=False)
         p.set_val("m", [mission.vehicle.mass], units="kg")

@@ -12,6 +12,7 @@ from openmdao.utils.units import unit_conversion
 from ..components.atmosphere import ExponentialAtmosphereComp, MSISAtmosphereComp
 from ..components.entry import BettsHeatingComp, LoadFactorComp, PolynomialAeroComp, polynomial_aero
 from ..mission import REENTRY_PHASE, ReentryMission
+from ..trajectory.problem import new_problem
 
 TRAJ = "traj"
 PHASE = REENTRY_PHASE
@@ -71,7 +72,7 @@ def aero_bounds(mission, alpha_max_deg=AERO_ALPHA_MAX_DEG, mach_factor=AERO_MACH
     """The (Mach, alpha rad) sample box of the reentry's aero surfaces: ((0, mach_factor * M_entry),
     (max(0, alpha_min), min(alpha_max_deg, alpha_max))), M_entry from the entry speed and the speed of
     sound of the mission's atmosphere at the entry altitude."""
-    p = om.Problem(name=f"reentry_sos_{id(mission)}", reports=False)
+    p = new_problem(f"reentry_sos_{id(mission)}")
     p.model.add_subsystem("atm", _atmosphere_comp(mission, 1), promotes=["*"])
     p.setup(check=False)
     p.set_val("h", mission.entry.altitude, units="m")

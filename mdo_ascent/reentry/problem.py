@@ -9,7 +9,7 @@ import dymos as dm
 
 from ..drivers.ipopt import make_driver
 from ..drivers.linear import FeedForwardDirectSolver
-from ..trajectory import make_transcription
+from ..trajectory import make_transcription, new_problem
 from .eci import TIMESERIES_OUTPUTS, ReentryODE
 from .guess import set_initial_guess
 from .models import _W_PER_BTU_FT2_S, BTU_FT2_S, PHASE, TRAJ, has_heating, is_spherical
@@ -68,7 +68,7 @@ def build_problem(mission, *, num_segments=None, setup=True, name=None, driver=T
         raise ValueError("objective heat_load needs a heating model ([heating] coefficients)")
 
     pname = name or f"reentry_{mission.name}_{nseg}seg_{int(_time.time() * 1e3) % 100000}"
-    prob = om.Problem(name=pname, reports=False)
+    prob = new_problem(pname)
     traj = prob.model.add_subsystem(TRAJ, dm.Trajectory())
     spherical = is_spherical(mission)
     phase = dm.Phase(ode_class=ReentrySphericalODE if spherical else ReentryODE,

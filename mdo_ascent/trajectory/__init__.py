@@ -50,7 +50,7 @@ from .plan import (STABILITY_TIMESERIES_OUTPUTS, TIMESERIES_OUTPUTS, TRAJ, Phase
                    _phase_id, _pow10, final_mass_estimate, launch_state, ode_kwargs, plan_phases, scales,
                    stability_criteria, target_radius_speed, vertical_liftoff, wind_profile)
 from .problem import (_ISSUED_NAMES, _TRANSCRIPTIONS, TRAJECTORY_IPOPT, AscentProblem, _make_driver,  # noqa: F401
-                      _problem_name, build_problem, make_transcription, new_problem, openmdao_work_dir,
+                      _problem_name, build_problem, default_comm, make_transcription, new_problem, openmdao_work_dir,
                       unique_problem_name)
 from .simulate import (SIMULATION_REL_TOL, _ODEEval, _segment_polynomials, attach_simulation,  # noqa: F401
                        grid_verdict, simulate_solution)

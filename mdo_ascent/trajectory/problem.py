@@ -59,15 +59,31 @@ def openmdao_work_dir():
     return os.path.join(tempfile.gettempdir(), f"mdo_ascent-openmdao-{uid}")
 
 
+def default_comm():
+    """The communicator of a problem the package builds when the caller gives none: None (OpenMDAO's choice,
+    MPI.COMM_WORLD) when the process was started by an MPI launcher with several processes, else OpenMDAO's
+    ``FakeComm``.
+
+    An ``om.Problem`` without a communicator imports mpi4py whenever it is installed, and importing it starts
+    MPI: a single process (the ``[mpi]`` extra installed, no ``mpiexec``) was then an MPI process, and
+    `plots.render.fork_safe` rightly refused to fork in it, so the figures and the dropped stages ran one
+    after the other. OpenMDAO's ``under_mpi`` tells a launch from its environment without importing mpi4py."""
+    from openmdao.utils.mpi import FakeComm, under_mpi
+    return None if under_mpi() else FakeComm()
+
+
 def new_problem(name, cls=None, **kwargs):
     """An om.Problem (or `cls`) with a `unique_problem_name`, reports off and `openmdao_work_dir`. On rank 0 of
     a ``python -m mpi4py.futures`` launch (the other ranks evaluate aero samples, `user_sources.mpi_pool`)
-    the default communicator is MPI.COMM_SELF: the problem lives on that rank alone."""
+    the default communicator is MPI.COMM_SELF: the problem lives on that rank alone; outside an MPI launch it
+    is `default_comm`'s (MPI is not started)."""
     if kwargs.get("comm") is None:
         from ..surrogates.user_sources import mpi_launch
         if mpi_launch() == "futures":
             from mpi4py import MPI
             kwargs["comm"] = MPI.COMM_SELF
+        else:
+            kwargs["comm"] = default_comm()
     return (cls or om.Problem)(name=unique_problem_name(name), reports=False, work_dir=openmdao_work_dir(),
                                **kwargs)
 
