@@ -2,7 +2,7 @@
 
 Run from the repository root:
     python bench/ascent.py [delta3] [seed] [--grids 5,10] [--study 5,10,20] [--compare 5,10] [--no-cli]
-                           [--ensemble 8@5] [--pair checkout|mumps|history [--against DIR] [--pairs 3]]
+                           [--ensemble 8@5 [--ensemble-options default,qamd]] [--pair checkout|mumps|history [--against DIR] [--pairs 3]]
 
 For each case:
 0. the whole `mdo-ascent run` in a fresh process, as a user types it (wall and CPU seconds; target < 10 s);
@@ -247,24 +247,45 @@ def paired(case, variants, pairs=3):
     shutil.rmtree(folder, ignore_errors=True)
 
 
-def ensemble(case, nseg, runs, scale=1e-7):
+#: IPOPT option sets `--ensemble` compares with ``--ensemble-options NAME,NAME``: the MUMPS orderings (IPOPT's
+#: own choice, METIS here; AMD; QAMD) measured for issue #15's lever 1
+ENSEMBLE_OPTIONS = {
+    "default": {},
+    "amd": {"mumps_pivot_order": 0},
+    "qamd": {"mumps_pivot_order": 6},
+}
+
+
+def ensemble(case, nseg, runs, scale=1e-7, option_sets=("default",)):
     """The IPOPT iteration count is chaotic (a 1e-7 change of the guess moves it by +-30 %): compare settings
     on ensembles. `runs` solves with the automatic guess's r and v multiplied by (1 + scale N(0, 1)), seeds
-    1..runs: mean, min and max iterations, final-mass range, failures."""
+    1..runs, for each IPOPT option set of `ENSEMBLE_OPTIONS` named in ``option_sets`` (the sets alternate
+    seed by seed): mean, min and max iterations, CPU seconds of the solves, final-mass range, failures."""
     import numpy as np
 
     from mdo_ascent.guess import perturbed_automatic_guess
-    m = _mission(case)
-    rows = []
+    rows = {name: [] for name in option_sets}
     for seed in range(1, runs + 1):
-        with perturbed_automatic_guess(seed, scale):
-            sol = T.solve(m, grids=[nseg], simulate=False, name=f"bench_{case}_ens")
-        rows.append((sol.nlp_iterations, sol.final_mass, sol.converged))
-    it = np.array([r[0] for r in rows])
-    mass = np.array([r[1] for r in rows])
-    print(f"{case}, {nseg} segments, {runs} runs (guess x (1 + {scale:g} N(0,1))): iterations mean {it.mean():.0f} "
-          f"median {np.median(it):.0f} min {it.min()} max {it.max()}; final mass {mass.min():.4f}-{mass.max():.4f} kg; "
-          f"not converged {sum(not r[2] for r in rows)}")
+        for name in option_sets:
+            m = _mission(case)
+            m.optimizer.options.update(ENSEMBLE_OPTIONS[name])
+            c0 = time.process_time()
+            with perturbed_automatic_guess(seed, scale):
+                sol = T.solve(m, grids=[nseg], simulate=False, name=f"bench_{case}_ens")
+            rows[name].append((sol.nlp_iterations, sol.final_mass, sol.converged, time.process_time() - c0))
+            print(f"  seed {seed} {name:8s}: {sol.nlp_iterations:4d} iterations, {rows[name][-1][3]:6.2f} s CPU, "
+                  f"final mass {sol.final_mass:.4f} kg{'' if sol.converged else ', NOT converged'}", flush=True)
+    ref = rows[option_sets[0]]
+    for name, rs in rows.items():
+        it = np.array([r[0] for r in rs])
+        mass = np.array([r[1] for r in rs])
+        cpu = np.array([r[3] for r in rs])
+        ratio = np.median([r[3] / b[3] for r, b in zip(rs, ref)])
+        print(f"{case}, {nseg} segments, {runs} runs (guess x (1 + {scale:g} N(0,1))), {name} {ENSEMBLE_OPTIONS[name]}: "
+              f"iterations mean {it.mean():.0f} median {np.median(it):.0f} min {it.min()} max {it.max()}; CPU s "
+              f"total {cpu.sum():.1f}, per iteration {1e3 * cpu.sum() / it.sum():.1f} ms, median ratio to "
+              f"{option_sets[0]} {ratio:.2f}; final mass {mass.min():.4f}-{mass.max():.4f} kg; "
+              f"not converged {sum(not r[2] for r in rs)}")
 
 
 #: the levers `--pair` measures: (label, source tree on PYTHONPATH or None, IPOPT options or None), reference first
@@ -286,6 +307,9 @@ def main(argv=None):
     ap.add_argument("--no-cli", action="store_true", help="skip the timed `mdo-ascent run` subprocess")
     ap.add_argument("--ensemble", default=None, metavar="N@SEG",
                     help="N perturbed solves on SEG segments (iteration statistics), e.g. 8@5")
+    ap.add_argument("--ensemble-options", default="default", metavar="NAMES",
+                    help="with --ensemble: IPOPT option sets compared, alternating per seed (ENSEMBLE_OPTIONS: "
+                         "default, amd, qamd), e.g. default,qamd")
     ap.add_argument("--pair", default=None, metavar="LEVER",
                     help="interleaved whole-process runs, 3 pairs: 'mumps' (AMD ordering options vs IPOPT's own), "
                          "'history' (L-BFGS history 6 vs 20), 'checkout' (this tree vs the one in --against)")
@@ -307,7 +331,7 @@ def main(argv=None):
             study(case, [int(x) for x in args.study.split(",")])
         if args.ensemble:
             runs, seg = (int(x) for x in args.ensemble.split("@"))
-            ensemble(case, seg, runs)
+            ensemble(case, seg, runs, option_sets=tuple(args.ensemble_options.split(",")))
 
 
 if __name__ == "__main__":

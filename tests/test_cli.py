@@ -154,3 +154,43 @@ def test_python_dash_m():
     proc = subprocess.run([sys.executable, "-m", "mdo_ascent", "run", "--help"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and "MISSION.toml" in proc.stdout
+
+
+def test_figures_start_before_the_simulation_and_the_ground_track_waits_for_it(tmp_path, monkeypatch, fake):
+    """`mdo-ascent run` hands the solve a before_simulation hook that starts drawing the figures; the ground
+    track (impact points of the dropped stages) is drawn once the simulation's records are in; every figure is
+    written. A solve that raises after the hook leaves no figure worker running."""
+    started, seen = [], []
+    real_start, real_track = plots.start_figures, plots.plot_ground_track
+
+    def start_figures(solution, **kw):
+        job = real_start(solution, **kw)
+        started.append((job, kw.get("exclude"), [proc for proc, _ in job._children]))
+        return job
+
+    def ground_track(solution, path):
+        seen.append(solution.extra.get("dropped_stages"))
+        return real_track(solution, path)
+    monkeypatch.setattr(plots, "start_figures", start_figures)
+    monkeypatch.setattr(plots, "FIGURES", tuple((ground_track if f is real_track else f, n, k)
+                                                for f, n, k in plots.FIGURES))
+
+    def solve(mission, *, before_simulation=None, **_):
+        before_simulation(fake.solution)                         # as trajectory.solve does, then it simulates
+        fake.solution.extra["dropped_stages"] = [{"name": "stage1", "impact_lat_deg": 0.5, "impact_lon_deg": 3.0}]
+        return fake.solution
+    mdo_ascent.trajectory.solve = solve
+    out = tmp_path / "out"
+    assert cli.main(["run", "m.toml", "--out", str(out), "--no-n2", "-q"]) == 0
+    assert len(started) == 1 and started[0][1] == plots.AFTER_SIMULATION
+    assert seen == [[{"name": "stage1", "impact_lat_deg": 0.5, "impact_lon_deg": 3.0}]]
+    assert sorted(p.name for p in (out / "plots").glob("*.png")) == sorted(f for _, f, _ in plots.FIGURES)
+
+    def raises_after_the_hook(mission, *, before_simulation=None, **_):
+        before_simulation(fake.solution)
+        raise RuntimeError("simulation lost")
+    mdo_ascent.trajectory.solve = raises_after_the_hook
+    assert cli.main(["run", "m.toml", "--out", str(tmp_path / "out2"), "--no-n2", "-q"]) == 1
+    job, _, procs = started[-1]
+    assert len(started) == 2 and len(procs) == (2 if plots.render.fork_safe() else 0)
+    assert not any(proc.is_alive() for proc in procs) and not job.directory.exists()

@@ -96,7 +96,7 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, threads=1,
                reuse=True, intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=INTERMEDIATE_SEGMENTS,
                level_mu_init=LEVEL_MU_INIT, loop_segments=None, checkpoint=None, simulate=True,
-               drop_levels=False, probe_max_iter=PROBE_MAX_ITER, presample=PRESAMPLE):
+               drop_levels=False, probe_max_iter=PROBE_MAX_ITER, presample=PRESAMPLE, before_simulation=None):
     """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
     level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
 
@@ -143,6 +143,8 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
 
     simulate (default True): the final solution's controls are integrated explicitly with the last level's
     physics and final surfaces (``simulate_terminal_error``, as `trajectory.solve` does).
+    before_simulation: optional callable(Solution), called with the answer (its ``figure_data`` set) just
+    before that simulation, as in `trajectory.solve` (`mdo-ascent run` starts drawing the figures there).
 
     drop_levels (default False: every level runs, as the seed's ladder does; True: issue #18's automatic
     choice, docs/method.md): the automatic choice of the levels that pay. The levels below the top
@@ -172,7 +174,7 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                            intermediate_options=intermediate_options, intermediate_segments=intermediate_segments,
                            level_mu_init=level_mu_init, loop_segments=loop_segments, checkpoint=checkpoint,
                            simulate=simulate, drop_levels=drop_levels, probe_max_iter=probe_max_iter,
-                           presample=presample)
+                           presample=presample, before_simulation=before_simulation)
 
 
 def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, name, say, iteration):
@@ -231,7 +233,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, reuse=True,
                 intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=None, level_mu_init=None,
                 loop_segments=None, checkpoint=None, simulate=True, drop_levels=False, probe_max_iter=PROBE_MAX_ITER,
-                presample=PRESAMPLE):
+                presample=PRESAMPLE, before_simulation=None):
     """`run_ladder` without the BLAS thread limit."""
     say = progress or (lambda msg: None)
     t_start = _time.perf_counter()
@@ -461,11 +463,11 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     if hasattr(source, "n_cached"):             # a resumed run (aero_data.CachedAeroSource)
         final.extra["aero_samples_from_cache"] = int(source.n_cached)
     final.figure_data = out        # plots.py draws the ladder figures from it
-    _honest_summary(mission, out, wind, say, simulate)
+    _honest_summary(mission, out, wind, say, simulate, before_simulation)
     return out
 
 
-def _honest_summary(mission, out, wind, say, simulate):
+def _honest_summary(mission, out, wind, say, simulate, before_simulation=None):
     """The ladder's answer reported like a single solve's: simulated with the physics and surfaces of the
     level that produced it, that physics (``extra['solved_physics']``) and the ladder's NLP iterations
     (``extra['nlp_iterations_ladder']``; ``nlp_iterations`` stays the last level's)."""
@@ -475,6 +477,8 @@ def _honest_summary(mission, out, wind, say, simulate):
     final.extra["solved_level"] = last.level.name
     final.extra["nlp_iterations_ladder"] = int(sum(r.nlp_iterations_total for r in out.levels))
     if simulate and final.converged:
+        if before_simulation is not None:
+            before_simulation(final)
         factory = kriging_aero_factory(out.surrogate) if last.level.aero == "kriging" else None
         T.attach_simulation_and_dropped_stages(lm, final, aero_factory=factory, wind=wind if last.level.wind else None,
                                                say=say)

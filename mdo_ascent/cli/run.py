@@ -141,7 +141,25 @@ def _ladder_source(mission, args, progress_dir):
     return source
 
 
-def _solve_ladder(mission, args, levels, progress_dir):
+class _EarlyFigures:
+    """The `before_simulation` hook of the solve: start drawing the answer's figures in worker processes
+    (`plots.start_figures`) while this process simulates it and a child propagates the dropped stages; the
+    figures of the simulation's records (`plots.AFTER_SIMULATION`) are left for `write_results`. ``job`` is the
+    `FigureJob` (None until the hook ran); `close` stops it if it was never handed to `write_results`."""
+
+    def __init__(self):
+        self.job = None
+
+    def __call__(self, solution):
+        from ..plots import AFTER_SIMULATION, start_figures
+        self.job = start_figures(solution, exclude=AFTER_SIMULATION)
+
+    def close(self):
+        if self.job is not None:
+            self.job.close()
+
+
+def _solve_ladder(mission, args, levels, progress_dir, figures=None):
     from .. import adaptive, checkpoint
     try:
         adaptive.select_levels(mission, levels)
@@ -151,31 +169,34 @@ def _solve_ladder(mission, args, levels, progress_dir):
     try:
         return adaptive.run_ladder(mission, levels=levels, num_segments=args.segments, progress=_say(args.quiet),
                                    checkpoint=progress_dir, source=source,
-                                   drop_levels=bool(getattr(args, "drop_levels", False))).solution
+                                   drop_levels=bool(getattr(args, "drop_levels", False)),
+                                   before_simulation=figures).solution
     except Exception:
         _err(f"the ladder stopped: its levels, EIF history and aero samples so far are in "
              f"{progress_dir}/ ({checkpoint.PROGRESS}, {checkpoint.AERO_SAMPLES})")
         raise
 
 
-def _solve(mission, args, levels, progress_dir):
-    """The Solution of the ladder (progress_dir given), a reentry or an ascent."""
+def _solve(mission, args, levels, progress_dir, figures=None):
+    """The Solution of the ladder (progress_dir given), a reentry or an ascent. figures: the solve's
+    `before_simulation` hook (`_EarlyFigures`; not for a reentry)."""
     if progress_dir is not None:
-        return _solve_ladder(mission, args, levels, progress_dir)
+        return _solve_ladder(mission, args, levels, progress_dir, figures)
     if getattr(mission, "type", "ascent") == "reentry":
         from .. import reentry
         return reentry.solve(mission, progress=_say(args.quiet))
     from .. import trajectory             # after the mission check: a bad file fails fast
     return trajectory.solve(mission, progress=None if args.quiet else print_progress,
                             iteration_progress=None if args.quiet else print_progress,
-                            keep_problem=not args.no_n2)
+                            keep_problem=not args.no_n2, before_simulation=figures)
 
 
-def _write(solution, out_dir, mission, args):
+def _write(solution, out_dir, mission, args, figures=None):
     from ..outdir import OutDirError
     from ..results import write_results
     try:
-        return write_results(solution, out_dir, mission=mission, problem=_n2_problem(solution, mission, args))
+        return write_results(solution, out_dir, mission=mission, problem=_n2_problem(solution, mission, args),
+                             figures=figures)
     except OutDirError as err:              # the folder changed during the solve
         raise CommandError(f"error: {_one_line(err)}; the solution was not written", EXIT_FAILED) from None
     except Exception as err:  # noqa: BLE001
@@ -221,16 +242,21 @@ def cmd_run(args):
     # simulation's many small solves ran 7x slower per right-hand side with OpenBLAS's 2 threads (docs/drivers.md)
     # (blas.threads imports scipy.linalg first, so the limit reaches SciPy's own OpenBLAS too)
     from .. import blas
+    early = _EarlyFigures()         # the figures are drawn while the answer is simulated
     with blas.threads(1):
         try:
-            solution = _solve(mission, args, levels, progress_dir)
-        except CommandError:
-            raise
-        except Exception:  # noqa: BLE001 - report and exit 1, as a command should
-            traceback.print_exc()
-            _err("the optimisation raised an error; no results written")
-            return EXIT_FAILED
-        out = _write(solution, out_dir, mission, args)
+            try:
+                solution = _solve(mission, args, levels, progress_dir, early)
+            except CommandError:
+                raise
+            except Exception:  # noqa: BLE001 - report and exit 1, as a command should
+                traceback.print_exc()
+                _err("the optimisation raised an error; no results written")
+                return EXIT_FAILED
+            job, early.job = early.job, None        # write_results takes it over (and closes it)
+            out = _write(solution, out_dir, mission, args, job)
+        finally:
+            early.close()
     if progress_dir is not None:
         remove_progress_dir(progress_dir)     # all of it is in the results now (only its own files go)
     summary = read_summary(out)

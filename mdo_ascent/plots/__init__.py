@@ -53,6 +53,11 @@ FIGURES = (
     (plot_steering, "steering.png", ("thrust_pitch_deg", "thrust_yaw_deg")),
 )
 
+#: The figures that show what the explicit simulation or the dropped-stage propagation adds (the impact
+#: points): a job started before them (`start_figures(..., exclude=AFTER_SIMULATION)`) leaves these for
+#: `FigureJob.collect`, which draws them once the records are in.
+AFTER_SIMULATION = ("ground_track.png",)
+
 
 def _has(ts, need):
     if isinstance(need, tuple):

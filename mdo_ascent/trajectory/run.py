@@ -39,7 +39,7 @@ def objective_value(prob, scaled):
 
 
 def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=True, grids=None, name=None,
-          wind=None, keep_problem=False, iteration_progress=None):
+          wind=None, keep_problem=False, iteration_progress=None, before_simulation=None):
     """Solve `mission`: build, guess, optimise on each grid of the mesh sequence, simulate, extract.
 
     grids: list of segments per phase (default ``[mission.grid.num_segments] + mission.grid.refine``); each
@@ -48,7 +48,8 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
     `WindProfile` in place of the mission's table (physics.wind on). iteration_progress: optional
     callable(dict) the IPOPT driver calls every 10 iterations (keys iteration, objective, infeasibility,
     dual_infeasibility, mu, stage, and the objective in kg: objective_value, objective_units, objective_name,
-    `objective_value`). keep_problem: park the last grid's (cleaned-up) om.Problem in
+    `objective_value`). before_simulation: optional callable(Solution) called with the converged answer just
+    before its explicit simulation (`mdo-ascent run` starts drawing the figures there). keep_problem: park the last grid's (cleaned-up) om.Problem in
     ``solution.extra["problem"]`` (the CLI draws n2.html from it instead of building one more).
 
     ``simulate_terminal_error`` holds the explicit simulation's terminal errors and the plain verdict
@@ -110,6 +111,8 @@ def solve(mission, *, progress=None, guess=None, aero_factory=None, simulate=Tru
     sol.extra["grid_history"] = history
     sol.extra["problem_name"] = prob._name if hasattr(prob, "_name") else None
     if simulate and sol.converged:
+        if before_simulation is not None:
+            before_simulation(sol)
         attach_simulation_and_dropped_stages(mission, sol, aero_factory=aero_factory, wind=wind, say=say)
     sol.wall_time = _time.perf_counter() - t_start
     return sol
