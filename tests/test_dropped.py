@@ -88,14 +88,14 @@ def test_dropped_stage_records_and_events():
 def test_dropped_stages_beside_the_simulation_are_the_serial_records(monkeypatch, workers):
     """attach_simulation_and_dropped_stages (the dropped stages propagated in a forked child while the
     simulation runs, or in turn on one core) writes the records attach_dropped_stages writes."""
-    from mdo_ascent.plots import render
+    from mdo_ascent import forked
     m = _constant_drag_seed()
     sol = synthetic_solution()
     stage1, _, stage2 = m.phases
     m = dataclasses.replace(m, phases=[stage1, dataclasses.replace(stage2, drop=["stage1"])])
     ref = dropped.dropped_stages(m, sol)
     assert ref[0]["impact_lat_deg"] is not None             # the case has an impact to compare
-    monkeypatch.setattr(render, "default_workers", lambda: workers)
+    monkeypatch.setattr(forked, "default_workers", lambda: workers)
     from mdo_ascent.trajectory import dropped as TD
     real, started = TD._start_dropped_stages, []
 
@@ -106,7 +106,7 @@ def test_dropped_stages_beside_the_simulation_are_the_serial_records(monkeypatch
     monkeypatch.setattr(TD, "_start_dropped_stages", spy)
     said = []
     out = T.attach_simulation_and_dropped_stages(m, sol, say=said.append)
-    assert started == [workers > 1 and render.fork_safe()]
+    assert started == [workers > 1 and forked.fork_safe()]
     assert out.extra["dropped_stages"] == ref
     assert "simulation" in out.extra or "error" in out.simulate_terminal_error
     assert "propagating the dropped stages to the ground" in said

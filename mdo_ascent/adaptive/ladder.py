@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import trajectory as T
+from .. import forked, trajectory as T
 from ..checkpoint import LadderCheckpoint
 from ..surrogates.source_aero import source_aero_factory
 from .levels import (INTERMEDIATE_IPOPT, INTERMEDIATE_SEGMENTS, LEVEL_MU_INIT, PRESAMPLE, PROBE_MAX_ITER,
@@ -246,24 +246,32 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     if source is None:
         source = aero_source(mission, run_root=aero_runs_dir(checkpoint) if checkpoint is not None else None)
     ckpt = LadderCheckpoint(checkpoint) if checkpoint is not None else None
-    if surrogate is None and any(lv.aero == "kriging" for lv in chosen):
-        t0 = _time.perf_counter()
-        try:
-            surrogate = initial_surrogate(mission, source)
-        except BaseException as err:        # the initial design's completed (paid) samples are kept
-            if ckpt is not None:
-                with contextlib.suppress(Exception):
-                    ckpt.write([], [], status=f"failed: {type(err).__name__}: {err}",
-                               samples=_failed_samples(source, err, with_log=True))
-            raise
-        say(f"aero surfaces: {surrogate.n_samples} LHS samples, {surrogate.settings['CD']['poly']}/"
-            f"{surrogate.settings['CD']['corr']} (CD), {surrogate.settings['CL']['poly']}/"
-            f"{surrogate.settings['CL']['corr']} (CL), {_time.perf_counter() - t0:.1f} s")
+    # the wind surfaces are fitted in a forked child while this process samples and fits the aero surfaces
+    wind_job = forked.start(_timed, wind_model, mission) if wind is None and any(lv.wind for lv in chosen) \
+        else None
+    try:
+        if surrogate is None and any(lv.aero == "kriging" for lv in chosen):
+            t0 = _time.perf_counter()
+            try:
+                surrogate = initial_surrogate(mission, source)
+            except BaseException as err:        # the initial design's completed (paid) samples are kept
+                if ckpt is not None:
+                    with contextlib.suppress(Exception):
+                        ckpt.write([], [], status=f"failed: {type(err).__name__}: {err}",
+                                   samples=_failed_samples(source, err, with_log=True))
+                raise
+            say(f"aero surfaces: {surrogate.n_samples} LHS samples, {surrogate.settings['CD']['poly']}/"
+                f"{surrogate.settings['CD']['corr']} (CD), {surrogate.settings['CL']['poly']}/"
+                f"{surrogate.settings['CL']['corr']} (CL), {_time.perf_counter() - t0:.1f} s")
+        if wind_job is not None:
+            t0 = _time.perf_counter()
+            wind, secs = wind_job.result()
+            say(f"wind surfaces: {type(wind).__name__}, {secs:.1f} s"
+                + (f" (beside the aero surfaces; {_time.perf_counter() - t0:.1f} s more)" if wind_job.forked else ""))
+    finally:
+        if wind_job is not None:
+            wind_job.close()
     initial = copy.deepcopy(surrogate) if surrogate is not None else None
-    if wind is None and any(lv.wind for lv in chosen):
-        t0 = _time.perf_counter()
-        wind = wind_model(mission)
-        say(f"wind surfaces: {type(wind).__name__}, {_time.perf_counter() - t0:.1f} s")
     results = []
     prev, prev_name = guess, "given" if guess is not None else None
     base = name or f"ladder_{T._phase_id(mission.name).lower()}"      # build_problem makes repeats unique
@@ -465,6 +473,12 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     final.figure_data = out        # plots.py draws the ladder figures from it
     _honest_summary(mission, out, wind, say, simulate, before_simulation)
     return out
+
+
+def _timed(fn, *args):
+    """(fn(*args), seconds it took)."""
+    t0 = _time.perf_counter()
+    return fn(*args), _time.perf_counter() - t0
 
 
 def _honest_summary(mission, out, wind, say, simulate, before_simulation=None):

@@ -11,7 +11,6 @@ whichever process draws them. Elsewhere (one core, macOS, Windows, under MPI) th
 from __future__ import annotations
 
 import multiprocessing
-import os
 import shutil
 import signal
 import sys
@@ -19,24 +18,12 @@ import tempfile
 import warnings
 from pathlib import Path
 
+from ..forked import default_workers, fork_safe  # noqa: F401 - where a job may fork (forked.py)
+
 #: Figures drawn first by the workers (the slowest: contour grids and the multi-panel figures), so the last
 #: figure to finish is a small one.
 _FIRST = ("aero_CD.png", "aero_CD_initial.png", "eif_history.png", "eif_levels.png", "trajectory.png",
           "controls.png", "loads.png", "steering.png", "flight_angles.png")
-
-
-def fork_safe():
-    """Whether this process may fork figure workers: Linux (macOS' system libraries are not fork-safe), and
-    not an MPI rank (a forked rank is undefined behaviour)."""
-    if not sys.platform.startswith("linux") or "fork" not in multiprocessing.get_all_start_methods():
-        return False
-    mpi = sys.modules.get("mpi4py.MPI")
-    return not (mpi is not None and mpi.Is_initialized() and not mpi.Is_finalized())
-
-
-def default_workers():
-    """Worker processes a job uses: the cores this process may run on, 1 where it may not fork."""
-    return len(os.sched_getaffinity(0)) if fork_safe() else 1
 
 
 def start_tasks(tasks, *, directory=None, workers=None, exclude=()):

@@ -10,8 +10,8 @@ body has the vehicle's reference area and drag coefficient model (``vehicle.refe
 the aero model at alpha = 0); a tumbling stage's real ballistic coefficient differs.
 
 `attach_simulation_and_dropped_stages` (what `trajectory.solve` and the ladder run after the last iteration)
-propagates the dropped stages in a forked process while this one simulates the optimal controls (Linux,
-outside MPI, with two or more cores; serial elsewhere): the same functions, the same records.
+propagates the dropped stages in a forked process while this one simulates the optimal controls (`forked.start`:
+Linux, outside MPI, with two or more cores; serial elsewhere): the same functions, the same records.
 
 Impact: altitude 0 above the reference sphere. A body still above ground after `MAX_FLIGHT_S` (one that
 reached orbit) has no impact point (None) and a note.
@@ -123,35 +123,13 @@ def attach_dropped_stages(mission, sol, *, aero_factory=None, wind=None):
     return sol
 
 
-def _propagate_in_child(send, mission, sol, aero_factory, wind):
-    try:
-        send.send(dropped_stages(mission, sol, aero_factory=aero_factory, wind=wind))
-    except Exception as err:  # noqa: BLE001 - the records of attach_dropped_stages
-        send.send([{"error": f"{type(err).__name__}: {err}"}])
-    finally:
-        send.close()
-
-
 def _start_dropped_stages(mission, sol, aero_factory, wind):
-    """(process, pipe) propagating `sol`'s dropped stages in a forked child, or None (nothing to propagate,
-    one core, or a process that may not fork: `plots.render.fork_safe`)."""
-    import multiprocessing
-    import sys
-    import warnings
-
-    from ..plots import render
-    if render.default_workers() < 2 or not render.fork_safe() or not any(s[3] > 0.0 for s in separations(mission, sol)):
+    """The `forked.Forked` propagating `sol`'s dropped stages in a forked child (`dropped_stages`), or None
+    when there is nothing to propagate or no child can be forked (one core, an MPI rank: `forked.start`)."""
+    from .. import forked
+    if forked.default_workers() < 2 or not any(s[3] > 0.0 for s in separations(mission, sol)):
         return None
-    ctx = multiprocessing.get_context("fork")
-    for stream in (sys.stdout, sys.stderr):         # the child must not write the parent's buffered text again
-        stream.flush()
-    recv, send = ctx.Pipe(duplex=False)
-    with warnings.catch_warnings():                 # Python >= 3.12 warns on any fork of a process with threads
-        warnings.simplefilter("ignore", DeprecationWarning)
-        proc = ctx.Process(target=_propagate_in_child, args=(send, mission, sol, aero_factory, wind), daemon=True)
-        proc.start()
-    send.close()
-    return proc, recv
+    return forked.start(dropped_stages, mission, sol, aero_factory=aero_factory, wind=wind)
 
 
 def attach_simulation_and_dropped_stages(mission, sol, *, aero_factory=None, wind=None, say=None):
@@ -164,19 +142,12 @@ def attach_simulation_and_dropped_stages(mission, sol, *, aero_factory=None, win
         attach_simulation(mission, sol, aero_factory=aero_factory, wind=wind, say=say)
     except BaseException:
         if job is not None:
-            job[0].kill()
-            job[0].join()
+            job.close()
         raise
-    records = None
-    if job is not None:
-        proc, recv = job
-        try:
-            records = recv.recv()
-        except (EOFError, OSError):              # the child died: propagated here instead
-            records = None
-        recv.close()
-        proc.join()
-    if records is None:
+    if job is None:
         return attach_dropped_stages(mission, sol, aero_factory=aero_factory, wind=wind)
-    sol.extra["dropped_stages"] = records
+    try:            # the child's records; one that raised or died is propagated here (its error recorded)
+        sol.extra["dropped_stages"] = job.result()
+    except Exception as err:  # noqa: BLE001 - the records of attach_dropped_stages
+        sol.extra["dropped_stages"] = [{"error": f"{type(err).__name__}: {err}"}]
     return sol

@@ -1,0 +1,81 @@
+"""`mdo_ascent.forked`: a call in a forked child, with the serial call as the fallback."""
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from mdo_ascent import forked
+
+pytestmark = pytest.mark.skipif(not forked.fork_safe(), reason="forks only on Linux outside MPI")
+
+
+@pytest.fixture
+def two_cores(monkeypatch):
+    monkeypatch.setattr(forked, "default_workers", lambda: 2)
+
+
+def _pid_and(x):
+    return os.getpid(), x * 2
+
+
+def test_the_child_makes_the_call_and_returns_its_value(two_cores):
+    job = forked.start(_pid_and, 21)
+    assert job.forked
+    pid, value = job.result()
+    assert value == 42 and pid != os.getpid()
+
+
+def test_one_core_makes_the_call_here(monkeypatch):
+    monkeypatch.setattr(forked, "default_workers", lambda: 1)
+    job = forked.start(_pid_and, 1)
+    assert not job.forked and job.result() == (os.getpid(), 2)
+
+
+def test_a_child_that_raises_or_dies_is_replaced_by_the_call_here(two_cores):
+    parent = os.getpid()
+
+    def raises_in_the_child():
+        if os.getpid() != parent:
+            raise RuntimeError("child only")
+        return "parent"
+
+    def dies_in_the_child():
+        if os.getpid() != parent:
+            os._exit(3)
+        return "parent"
+
+    def raises_everywhere():
+        raise ValueError("bad wind file")
+    assert forked.start(raises_in_the_child).result() == "parent"
+    assert forked.start(dies_in_the_child).result() == "parent"
+    with pytest.raises(ValueError, match="bad wind file"):      # the serial call's error, raised here
+        forked.start(raises_everywhere).result()
+
+
+def test_close_stops_a_running_child(two_cores):
+    job = forked.start(time.sleep, 60)
+    proc = job._proc
+    t = time.perf_counter()
+    job.close()
+    assert not proc.is_alive() and time.perf_counter() - t < 10
+
+
+def test_the_wind_surfaces_fitted_in_a_child_are_the_serial_fit(two_cores):
+    """What the ladder forks (`adaptive.ladder._timed(wind_model, mission)`) comes back, pickled, as the same
+    surfaces: the same speed and direction (and derivatives) as the fit made here."""
+    import numpy as np
+
+    from mdo_ascent.adaptive.ladder import _timed
+    from mdo_ascent.adaptive.sources import wind_model
+    from mdo_ascent.mission import load_mission
+    m = load_mission(Path(__file__).resolve().parents[1] / "problems" / "seed_two_stage.toml")
+    job = forked.start(_timed, wind_model, m)
+    assert job.forked
+    child, secs = job.result()
+    here = wind_model(m)
+    h = np.linspace(0.0, 30e3, 41)
+    for name in ("speed", "dspeed_dh", "d2speed_dh2", "direction", "ddirection_dh", "d2direction_dh2",
+                 "speed_std", "direction_std"):
+        np.testing.assert_array_equal(getattr(child, name)(h), getattr(here, name)(h), err_msg=name)
+    assert secs > 0.0
