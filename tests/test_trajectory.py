@@ -478,6 +478,7 @@ def test_simulation_rhs_is_the_mission_model():
     plan = T.plan_phases(lm)[0]
     fast = T._ODEEval(lm, plan, kriging_aero_factory(sur), wind, name="t_sim_rhs_fast")
     assert fast._views is not None
+    assert fast._run != fast.p.model.run_solve_nonlinear          # the lean run (no OpenMDAO framework) in use
     assert fast.p.model.ode.aero.options["values_only"]
     full = T._ODEEval(lm, plan, kriging_aero_factory(sur), wind, name="t_sim_rhs_full")
     full.p.model.ode.aero.options["values_only"] = False
@@ -490,6 +491,8 @@ def test_simulation_rhs_is_the_mission_model():
                             [2.0e5], [0.8, 0.5, 0.33]])
         w = rng.normal(scale=1e-3, size=3)
         assert np.allclose(fast(y, w), full._call_set_get(y, w), rtol=1e-12, atol=1e-12)
+        lean = fast(y, w)
+        assert np.array_equal(lean, fast._call_set_get(y, w))       # the lean run is the framework's, bitwise
 
 
 def test_warm_start_from_another_payload_keeps_the_missions_fixed_masses():

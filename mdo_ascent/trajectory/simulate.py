@@ -5,6 +5,7 @@ from __future__ import annotations
 import time as _time
 
 import numpy as np
+import openmdao.api as om
 
 from ..flight import segment_bounds
 from ..odes import AscentODE
@@ -42,7 +43,57 @@ class _ODEEval:
             if "values_only" in comp.options:
                 comp.options["values_only"] = True
         self.p = p
+        self._run = p.model.run_solve_nonlinear
         self._views = self._vector_views()
+        if self._views is not None:
+            self._run = self._lean_run() or self._run
+
+    def _lean_run(self):
+        """The model's run as a flat list of its transfers and its components' ``compute`` calls, without
+        OpenMDAO's per-system framework (recording contexts, residual zeroing, scaling contexts): about a
+        third of a one-node right-hand side. Only for a model of explicit components under run-once solvers
+        without scaling or discrete variables, and only if two test states give the same rates as
+        ``run_solve_nonlinear`` to the bit; None otherwise (the framework's run is kept)."""
+        from openmdao.solvers.nonlinear.nonlinear_runonce import NonlinearRunOnce
+        steps = []
+
+        def add(group):
+            if not isinstance(group.nonlinear_solver, (NonlinearRunOnce, type(None))):
+                return False
+            for sub in group._subsystems_myproc:
+                steps.append((group._transfer, sub.name))
+                if isinstance(sub, om.Group):
+                    if not add(sub):
+                        return False
+                elif (not isinstance(sub, om.ExplicitComponent) or sub._discrete_inputs or sub._discrete_outputs
+                      or sub._has_output_scaling or sub._has_resid_scaling or sub._run_root_only()):
+                    return False
+                else:
+                    steps.append((sub.compute, sub._inputs, sub._outputs))
+            return True
+        try:
+            if not add(self.p.model) or self.p.model._has_input_scaling:
+                return None
+        except AttributeError:                  # another OpenMDAO's internals
+            return None
+
+        def run():
+            for step in steps:
+                if len(step) == 2:
+                    step[0]("nonlinear", "fwd", step[1])
+                else:
+                    step[0](step[1], step[2])
+        states = (np.array([6.4e6, 2.0e5, 1.0e5, 200.0, 400.0, 50.0, 2.0e4, 0.9, 0.3, 0.1]),
+                  np.array([6.5e6, -1.0e5, 3.0e5, 2.0e3, 1.5e3, -30.0, 1.2e4, 0.2, 0.9, -0.2]))
+        w = np.array([1e-3, -2e-3, 5e-4])
+        for y in states:
+            ref = self._call_views(y, w, self._views)
+            self._run, framework = run, self._run
+            lean = self._call_views(y, w, self._views)
+            self._run = framework
+            if not np.array_equal(ref, lean):
+                return None
+        return run
 
     _STATE = (("r", slice(0, 3), "m"), ("v", slice(3, 6), "m/s"), ("m", slice(6, 7), "kg"),
               ("u", slice(7, 10), None))
@@ -85,7 +136,7 @@ class _ODEEval:
         for (_, sl, _), view in zip(self._STATE, ins):
             view[:] = y[sl]
         ins[-1][:] = w
-        self.p.model.run_solve_nonlinear()
+        self._run()
         return np.concatenate(outs)
 
     def _call_set_get(self, y, w):
@@ -113,6 +164,10 @@ def _segment_polynomials(t, x):
             continue
         out.append((ts[0], ts[-1], BarycentricInterpolator(ts, xs, axis=0)))
     return out
+
+
+#: whether a segment's integration starts with the previous segment's step (`simulate_solution`)
+FIRST_STEP_FROM_PREVIOUS = True
 
 
 def simulate_solution(mission, sol, *, aero_factory=None, wind=None, rtol=1e-9, atol=None, comm=None):
@@ -145,11 +200,16 @@ def simulate_solution(mission, sol, *, aero_factory=None, wind=None, rtol=1e-9, 
             y = y.copy()
             y[6] -= sol.phases[k - 1].m_end - sol.phases[k].m_start   # the drop of the solution
         f = _ODEEval(mission, plan, aero_factory, wind, name=f"sim_{plan.pid}_{k}", comm=comm)
+        step = None         # each segment starts with the step the previous one ended with (no new step search)
         for t0, t1, w_of_t in _segment_polynomials(t_all, np.asarray(ts["w"])[sel]):
             res = solve_ivp(lambda tt, yy, f=f, w_of_t=w_of_t: f(yy, np.asarray(w_of_t(tt))), (t0, t1), y,
-                            method="DOP853", rtol=rtol, atol=atol)
+                            method="DOP853", rtol=rtol, atol=atol,
+                            **({} if step is None or not FIRST_STEP_FROM_PREVIOUS else
+                               {"first_step": min(step, t1 - t0)}))
             nfev += res.nfev
             y = res.y[:, -1]
+            if res.t.size > 2:          # the last step may be cut short by the segment's end: the one before
+                step = float(res.t[-2] - res.t[-3])
         ref = np.concatenate([np.asarray(ts[key])[sel][-1].ravel() for key in ("r", "v", "m", "u")])
         err = y - ref
         per_phase.append({"phase": plan.name, "position_m": float(np.sqrt(err[0:3] @ err[0:3])),
