@@ -40,9 +40,20 @@ if _ONE_BLAS_THREAD:
 _BLAS_LIMIT = []
 
 
+# OpenMDAO writes a ``<problem name>_out`` folder (reports, coloring files) into its work directory, the current
+# one by default: the problems the tests build themselves (``om.Problem()`` in a partials test) would leave
+# ``problemN_out`` folders in the checkout. The package's own problems never use the cwd
+# (`trajectory.openmdao_work_dir`, checked with this variable unset in tests/test_script_path.py).
+_WORKDIR = []
+
+
 def pytest_configure(config):
     if config.getoption("perturb") < 0:
         raise pytest.UsageError("--perturb N needs N >= 0")
+    if not os.environ.get("OPENMDAO_WORKDIR"):
+        import tempfile
+        _WORKDIR.append(tempfile.TemporaryDirectory(prefix="mdo-ascent-tests-openmdao-"))
+        os.environ["OPENMDAO_WORKDIR"] = _WORKDIR[0].name
     if _ONE_BLAS_THREAD:
         from threadpoolctl import threadpool_limits
         _BLAS_LIMIT.append(threadpool_limits(limits=1, user_api="blas"))

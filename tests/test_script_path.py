@@ -110,6 +110,7 @@ def test_max_payload_of_delta3():
 
 def test_write_results_from_a_run_problem_and_no_out_folder_in_the_cwd(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("OPENMDAO_WORKDIR", raising=False)      # the package's own default (conftest sets one)
     m = ma.load_mission(PROBLEMS / "seed_two_stage.toml")
     prob = ma.build_problem(m, num_segments=2)
     name = prob._name
