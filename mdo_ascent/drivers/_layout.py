@@ -104,10 +104,17 @@ class NLPLayout:
         n_rows = 1 + self._m_nl
 
         sparsity = None
-        if coloring is not None:
+        direct = self._structure_from_nonzeros(coloring) if coloring is not None else None
+        if coloring is not None and direct is None:
             sparsity = coloring.get_subjac_sparsity()
 
-        if sparsity is None:
+        if direct is not None:
+            rows, cols = direct
+            keep = rows != 0
+            self._obj_sparsity_cols = np.unique(cols[~keep])
+            rows = np.concatenate([np.zeros(n, dtype=int), rows[keep]])
+            cols = np.concatenate([np.arange(n), cols[keep]])
+        elif sparsity is None:
             # No coloring: dense structure (fine only for small problems).
             rows, cols = np.divmod(np.arange(n_rows * n), n)
             self._obj_sparsity_cols = np.arange(n)
@@ -148,6 +155,44 @@ class NLPLayout:
         self._jac_cols = cols[con]
         self._jac_flat = (self._jac_rows_dense * n + self._jac_cols)
         self._jac_nnz_nl = self._jac_cols.size
+
+    def _structure_from_nonzeros(self, coloring):
+        """(rows, cols) of the nonlinear responses' nonzeros in IPOPT's [grad f; dg_nl/dx] numbering, mapped
+        straight from the coloring's nonzero list by one gather per axis; what ``get_subjac_sparsity`` (a
+        small sparse matrix per sub-Jacobian, 0.25 s on the seed's 10 segments) gives, per
+        tests/drivers/test_ipopt.py. None when the coloring does not name its rows and columns."""
+        names = (coloring._row_vars, coloring._row_var_sizes, coloring._col_vars, coloring._col_var_sizes)
+        if not all(names) or getattr(coloring, '_nzrows', None) is None:
+            return None
+
+        def index_map(var_names, sizes, targets):
+            """Position of each coloring row (column) in IPOPT's numbering, -1 where it has none."""
+            start = dict(zip(var_names, np.cumsum([0] + list(sizes[:-1]))))
+            size = dict(zip(var_names, sizes))
+            out = np.full(int(sum(sizes)), -1, dtype=np.int64)
+            for keys, first, count in targets:
+                key = next((k for k in keys if k in start), None)
+                if key is None:
+                    continue
+                if size[key] != count:
+                    return None
+                out[start[key]:start[key] + count] = first + np.arange(count)
+            return out
+        row_targets = [((self._obj_name, self._responses.get(self._obj_name, {}).get('source')), 0, 1)]
+        for name in self._nl_cons:
+            sl = self._con_slices[name]
+            row_targets.append(((name, self._responses.get(name, {}).get('source')), 1 + sl.start,
+                                sl.stop - sl.start))
+        col_targets = [((name, self._designvars[name]['source']), sl.start, sl.stop - sl.start)
+                       for name, sl in self._dv_slices.items()]
+        row_map = index_map(coloring._row_vars, coloring._row_var_sizes, row_targets)
+        col_map = index_map(coloring._col_vars, coloring._col_var_sizes, col_targets)
+        if row_map is None or col_map is None:
+            return None
+        rows = row_map[np.asarray(coloring._nzrows)]
+        cols = col_map[np.asarray(coloring._nzcols)]
+        keep = (rows >= 0) & (cols >= 0)
+        return rows[keep], cols[keep]
 
     def _setup_sparse_totals(self, coloring):
         """Use `SparseTotals` (colored totals straight into the triplet values) where it applies."""

@@ -475,6 +475,44 @@ def test_rerun_reuses_the_coloring_and_structure_with_the_same_iterates():
         np.testing.assert_array_equal(a, b)
 
 
+def _structures_both_ways(drv, monkeypatch):
+    """The Jacobian structure built from the coloring's nonzero list and from OpenMDAO's per-sub-Jacobian
+    sparsity (the path before it), for the driver's installed coloring."""
+    coloring = drv._coloring_info.coloring
+    attrs = ('_jac_rows_dense', '_jac_cols', '_grad_idx', '_obj_sparsity_cols')
+    assert drv._structure_from_nonzeros(coloring) is not None       # the direct path applies
+    drv._build_jac_structure(coloring)
+    direct = [np.asarray(getattr(drv, a)).copy() for a in attrs]
+    with monkeypatch.context() as mp:
+        mp.setattr(type(drv), '_structure_from_nonzeros', lambda self, c: None)
+        drv._build_jac_structure(coloring)
+    legacy = [np.asarray(getattr(drv, a)).copy() for a in attrs]
+    return direct, legacy
+
+
+@pytest.mark.parametrize('case', ['brachistochrone', 'ssto', 'seed', 'openmdao-coloring'])
+def test_jacobian_structure_from_the_coloring_nonzeros_is_openmdaos(case, monkeypatch):
+    """The structure mapped straight from the coloring's nonzeros equals the one from OpenMDAO's
+    get_subjac_sparsity: forward coloring (brachistochrone), linear constraints beside the nonlinear ones
+    (SSTO), the seed ascent's bidirectional coloring with its dense stability rows, OpenMDAO's own coloring."""
+    from .problems import seed_at_start
+    if case == 'brachistochrone':
+        p = brachistochrone('brach_struct')
+    elif case == 'openmdao-coloring':
+        p = brachistochrone('brach_struct_om', coloring='openmdao')
+    elif case == 'ssto':
+        p = _bench().build_ssto(IpoptDriver(print_results=False), num_segments=4, name='ssto_struct')
+    else:
+        p = seed_at_start('seed_struct', num_segments=2)
+    if case != 'seed':
+        p.driver.opt_settings['max_iter'] = 0
+        p.run_driver()
+    direct, legacy = _structures_both_ways(p.driver, monkeypatch)
+    for a, b in zip(direct, legacy):
+        np.testing.assert_array_equal(a, b)
+    assert direct[0].size > 0
+
+
 def test_dymos_ssto():
     """Dymos SSTO example (has a linear boundary constraint), t_f about 143 s."""
     p = _bench().build_ssto(IpoptDriver(print_results=False), num_segments=8, name='ssto_ipopt')
