@@ -27,12 +27,13 @@ def plot_aero_surface(surrogate, coefficient, path, truth=None, initial=None, pr
     """Seed Figs. 1-2: the exact function (left, when ``truth(mach, alpha) -> (CD, CL)`` is given) and the
     Kriging response surface (right) of ``coefficient`` over the sample box, samples marked (initial
     design as dots, adaptive samples inside the box as crosses; those outside are listed in the title).
-    prediction: ``surrogate.predict`` on `surface_grid` if already evaluated (the CD and CL figures share it)."""
+    prediction: ``surrogate.predict_values`` on `surface_grid` if already evaluated (the CD and CL figures share
+    it; values only: the figure draws no derivative)."""
     (lo_m, hi_m), (lo_a, hi_a) = surrogate.bounds
     mg, ag = surface_grid(surrogate)
     if prediction is None:
-        prediction = surrogate.predict(mg.ravel(), ag.ravel())
-    pred = prediction[coefficient][0].reshape(mg.shape)
+        prediction = surrogate.predict_values(mg.ravel(), ag.ravel())
+    pred = prediction[coefficient].reshape(mg.shape)
     k = 0 if coefficient == "CD" else 1
     panels = ([("exact (seed eq. %d)" % (13 + k), truth(mg, ag)[k])] if truth is not None else []) + \
         [("response surface", pred)]
@@ -62,7 +63,7 @@ def plot_aero_surface(surrogate, coefficient, path, truth=None, initial=None, pr
 def plot_aero_surfaces(surrogate, paths, truth=None, initial=None):
     """`plot_aero_surface` of C_D and C_L (``paths``: {coefficient: path}) from one prediction on the grid."""
     mg, ag = surface_grid(surrogate)
-    prediction = surrogate.predict(mg.ravel(), ag.ravel())
+    prediction = surrogate.predict_values(mg.ravel(), ag.ravel())
     return [plot_aero_surface(surrogate, c, p, truth=truth, initial=initial, prediction=prediction)
             for c, p in paths.items()]
 
