@@ -82,7 +82,7 @@ def start(fn, *args, **kwargs):
     """Start ``fn(*args, **kwargs)`` in a forked child where that is possible (`fork_safe`, two or more cores:
     `default_workers`) and return the `Forked` whose `result` gives its value; elsewhere the call is made by
     `result` itself."""
-    if default_workers() < 2:
+    if not fork_safe() or default_workers() < 2:
         return Forked(fn, args, kwargs)
     ctx = multiprocessing.get_context("fork")
     for stream in (sys.stdout, sys.stderr):         # the child must not write the parent's buffered text again

@@ -127,7 +127,8 @@ def _start_dropped_stages(mission, sol, aero_factory, wind):
     """The `forked.Forked` propagating `sol`'s dropped stages in a forked child (`dropped_stages`), or None
     when there is nothing to propagate or no child can be forked (one core, an MPI rank: `forked.start`)."""
     from .. import forked
-    if forked.default_workers() < 2 or not any(s[3] > 0.0 for s in separations(mission, sol)):
+    if not forked.fork_safe() or forked.default_workers() < 2 \
+            or not any(s[3] > 0.0 for s in separations(mission, sol)):
         return None
     return forked.start(dropped_stages, mission, sol, aero_factory=aero_factory, wind=wind)
 
