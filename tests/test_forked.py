@@ -1,5 +1,6 @@
 """`mdo_ascent.forked`: a call in a forked child, with the serial call as the fallback."""
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -7,12 +8,16 @@ import pytest
 
 from mdo_ascent import forked
 
-pytestmark = pytest.mark.skipif(not forked.fork_safe(), reason="forks only on Linux outside MPI")
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forks only on Linux")
 
 
 @pytest.fixture
 def two_cores(monkeypatch):
+    """Two cores and a process that may fork, whatever an earlier test in this worker did: a test's own
+    ``om.Problem()`` imports mpi4py, which starts MPI, and `forked.fork_safe` then says no (rightly, for a real
+    MPI rank; a single process whose children never call MPI forks safely)."""
     monkeypatch.setattr(forked, "default_workers", lambda: 2)
+    monkeypatch.setattr(forked, "fork_safe", lambda: True)
 
 
 def _pid_and(x):
@@ -69,11 +74,13 @@ def test_the_wind_surfaces_fitted_in_a_child_are_the_serial_fit(two_cores):
     from mdo_ascent.adaptive.ladder import _timed
     from mdo_ascent.adaptive.sources import wind_model
     from mdo_ascent.mission import load_mission
+    from mdo_ascent import blas
     m = load_mission(Path(__file__).resolve().parents[1] / "problems" / "seed_two_stage.toml")
-    job = forked.start(_timed, wind_model, m)
-    assert job.forked
-    child, secs = job.result()
-    here = wind_model(m)
+    with blas.threads(1):               # as in the ladder (two OpenBLAS threads make the small solves crawl)
+        job = forked.start(_timed, wind_model, m)
+        assert job.forked
+        child, secs = job.result()
+        here = wind_model(m)
     h = np.linspace(0.0, 30e3, 41)
     for name in ("speed", "dspeed_dh", "d2speed_dh2", "direction", "ddirection_dh", "d2direction_dh2",
                  "speed_std", "direction_std"):
