@@ -50,8 +50,8 @@ class _ODEEval:
 
     def _lean_run(self):
         """The model's run as a flat list of its transfers and its components' ``compute`` calls, without
-        OpenMDAO's per-system framework (recording contexts, residual zeroing, scaling contexts): about a
-        third of a one-node right-hand side. Only for a model of explicit components under run-once solvers
+        OpenMDAO's per-system framework (recording contexts, residual zeroing, scaling contexts): a fifth to
+        a quarter of a one-node right-hand side on the seed's top level (docs/drivers.md). Only for a model of explicit components under run-once solvers
         without scaling or discrete variables, and only if two test states give the same rates as
         ``run_solve_nonlinear`` to the bit; None otherwise (the framework's run is kept)."""
         from openmdao.solvers.nonlinear.nonlinear_runonce import NonlinearRunOnce
