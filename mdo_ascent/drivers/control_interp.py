@@ -1,4 +1,4 @@
-"""Dymos' control interpolation partials without per-call sparse-matrix construction.
+"""Dymos' control and state interpolation partials without per-call sparse-matrix construction.
 
 Dymos 1.15 `ControlInterpComp.compute_partials` rebuilds, on every linearisation, ``kron(D, eye)`` and
 ``kron(D2, eye)`` for every control, scales their rows (``.multiply``), and for rate continuity multiplies
@@ -13,11 +13,18 @@ test_control_interp.py compares every sub-Jacobian with Dymos').
 `fast_control_transcription(transcription)` gives a Dymos pseudospectral transcription (Radau,
 Gauss-Lobatto, Birkhoff) whose phases use it; `mdo_ascent.trajectory.make_transcription` applies it.
 Polynomial controls (and anything else this does not recognise) keep Dymos' own code.
+
+`FastStateInterpComp` does the same for Dymos' `StateInterpComp` (Radau and Gauss-Lobatto): its partials
+``kron(Ad, eye).multiply(dstau_dt)`` (and ``kron(Bi, eye).multiply(dt_dstau)`` for Gauss-Lobatto) built a new
+sparse matrix per state and call (572 calls, 0.62 s of Delta III's 9.1 s solve under cProfile); here each is
+the fixed nonzeros times the scaling gathered at their rows. The first call checks the result against Dymos'
+own expression, bit for bit, and keeps Dymos' code for the component if they differ.
 """
 import numpy as np
 import scipy.sparse as sp
 import dymos as dm
 from dymos.transcriptions.common.control_comp import ControlInterpComp
+from dymos.transcriptions.pseudospectral.components.state_interp_comp import StateInterpComp
 
 
 def row_scaled_product_map(A, K):
@@ -112,8 +119,70 @@ class FastControlInterpComp(ControlInterpComp):
                 bnd[-half:] = full[-half:]
 
 
+class FastStateInterpComp(StateInterpComp):
+    """`StateInterpComp` whose row-scaled partials reuse each Kronecker product's nonzeros and rows."""
+
+    def _scaled_rows(self, key, name):
+        """(nonzeros, row of each nonzero) of ``self.jacs[key][name]`` in its stored (declared) order."""
+        cache = self.__dict__.setdefault('_fast_scaled_rows', {})
+        if (key, name) not in cache:
+            K = self.jacs[key][name]
+            cache[key, name] = (K.data.copy(), np.repeat(np.arange(K.shape[0]), np.diff(K.indptr)))
+        return cache[key, name]
+
+    def _scaled(self, key, name, scale):
+        """``self.jacs[key][name].multiply(scale[:, None]).data`` for a row scaling ``scale``."""
+        data, rows = self._scaled_rows(key, name)
+        return data * scale[rows]
+
+    def _fast_partials(self, inputs, partials):
+        ndn = self.options['grid_data'].subset_num_nodes['state_disc']
+        Ad = self.matrices['Ad']
+        gl = self.options['transcription'] == 'gauss-lobatto'
+        dt_dstau = inputs['dt_dstau']
+        dstau_dt = np.reciprocal(dt_dstau)
+        dstau_dt2 = dstau_dt ** 2
+        for name in self.options['state_options']:
+            size = self.sizes[name]
+            xdotc_name, xd_name = self.xdotc_str[name], self.xd_str[name]
+            xd = np.reshape(inputs[xd_name], (ndn, size))
+            partials[xdotc_name, 'dt_dstau'] = (-Ad.dot(xd) * dstau_dt2[:, np.newaxis]).ravel()
+            if gl:
+                xc_name, fd_name = self.xc_str[name], self.fd_str[name]
+                fd = np.reshape(inputs[fd_name], (ndn, size))
+                partials[xc_name, 'dt_dstau'] = self.matrices['Bi'].dot(fd).ravel()
+                partials[xc_name, fd_name] = self._scaled('Bi', name, np.repeat(dt_dstau, size))
+                # Dymos scales by the reciprocal of the repeated dt_dstau here (the same numbers)
+                partials[xdotc_name, xd_name] = self._scaled('Ad', name, np.reciprocal(np.repeat(dt_dstau, size)))
+            else:
+                partials[xdotc_name, xd_name] = self._scaled('Ad', name, np.repeat(dstau_dt, size))
+
+    def compute_partials(self, inputs, partials):
+        """Dymos' partials (the same values), from the structures of `_scaled_rows`."""
+        checked = self.__dict__.get('_fast_checked')
+        if checked is None:
+            self._fast_partials(inputs, partials)
+            fast = {k: np.array(partials[k], copy=True) for k in self._declared_keys()}
+            super().compute_partials(inputs, partials)
+            checked = self._fast_checked = all(np.array_equal(fast[k], partials[k]) for k in fast)
+            return
+        if checked:
+            self._fast_partials(inputs, partials)
+        else:
+            super().compute_partials(inputs, partials)
+
+    def _declared_keys(self):
+        keys = []
+        for name in self.options['state_options']:
+            keys += [(self.xdotc_str[name], 'dt_dstau'), (self.xdotc_str[name], self.xd_str[name])]
+            if self.options['transcription'] == 'gauss-lobatto':
+                keys += [(self.xc_str[name], 'dt_dstau'), (self.xc_str[name], self.fd_str[name])]
+        return keys
+
+
 class FastControlsMixin:
-    """Transcription mixin: the phase's ``control_comp`` is a `FastControlInterpComp`."""
+    """Transcription mixin: the phase's ``control_comp`` is a `FastControlInterpComp` and its
+    ``state_interp`` a `FastStateInterpComp`."""
 
     def setup_controls(self, phase):
         super().setup_controls(phase)
@@ -121,6 +190,13 @@ class FastControlsMixin:
         comp = getattr(info, 'system', None)
         if comp is not None and type(comp) is ControlInterpComp:
             comp.__class__ = FastControlInterpComp
+
+    def setup_ode(self, phase):
+        super().setup_ode(phase)
+        info = phase._subsystems_allprocs.get('state_interp')
+        comp = getattr(info, 'system', None)
+        if comp is not None and type(comp) is StateInterpComp:
+            comp.__class__ = FastStateInterpComp
 
 
 class Radau(FastControlsMixin, dm.Radau):

@@ -6,11 +6,12 @@ import pytest
 import scipy.sparse as sp
 from dymos.examples.brachistochrone.brachistochrone_ode import BrachistochroneODE
 from dymos.transcriptions.common.control_comp import ControlInterpComp
+from dymos.transcriptions.pseudospectral.components.state_interp_comp import StateInterpComp
 from numpy.testing import assert_allclose
 
 from mdo_ascent.drivers.control_interp import Radau as FastRadau
-from mdo_ascent.drivers.control_interp import (FastControlInterpComp, fast_control_transcription,
-                                               row_scaled_product_map)
+from mdo_ascent.drivers.control_interp import (FastControlInterpComp, FastStateInterpComp,
+                                               fast_control_transcription, row_scaled_product_map)
 from mdo_ascent.trajectory import make_transcription
 
 
@@ -86,3 +87,65 @@ def test_make_transcription_uses_it():
         transcription, order = 'radau', 3
     tx = make_transcription(Grid, 3)
     assert isinstance(tx, dm.Radau) and type(tx) is not dm.Radau
+
+
+def _brachistochrone(tx):
+    prob = om.Problem(reports=False)
+    phase = dm.Phase(ode_class=BrachistochroneODE, transcription=tx)
+    prob.model.add_subsystem('phase0', phase)
+    phase.set_time_options(fix_initial=True, duration_bounds=(0.5, 10))
+    for s in ('x', 'y', 'v'):
+        phase.add_state(s, fix_initial=True)
+    phase.add_control('theta', units='deg', lower=0.01, upper=179.9)
+    phase.add_objective('time', loc='final')
+    prob.setup()
+    rng = np.random.default_rng(1)
+    prob.set_val('phase0.t_duration', 1.7)
+    for s in ('x', 'y', 'v'):
+        prob.set_val(f'phase0.states:{s}', rng.uniform(0.5, 9.0, prob.get_val(f'phase0.states:{s}').shape))
+    prob.set_val('phase0.controls:theta', rng.uniform(5, 100, prob.get_val('phase0.controls:theta').shape))
+    prob.run_model()
+    return prob, prob.model.phase0.state_interp
+
+
+@pytest.mark.parametrize('kind', ['radau', 'gl'])
+def test_state_interp_same_partials_as_dymos(kind):
+    tx = fast_control_transcription(dm.Radau(num_segments=3, order=3, compressed=True) if kind == 'radau'
+                                    else dm.GaussLobatto(num_segments=3, order=3, compressed=True))
+    prob, comp = _brachistochrone(tx)
+    assert type(comp) is FastStateInterpComp
+
+    def partials():
+        comp.run_linearize()
+        return {k: np.array(m['val'], copy=True) for k, m in comp._subjacs_info.items()}
+
+    first = partials()                  # the checking call: Dymos' values are the ones written
+    assert comp._fast_checked is True   # the fast path matched Dymos' bit for bit and is used from now on
+    prob.set_val('phase0.t_duration', 2.9)      # another row scaling
+    prob.run_model()
+    fast = partials()
+    comp.__class__ = StateInterpComp
+    ref = partials()
+    comp.__class__ = FastStateInterpComp
+    assert fast.keys() == ref.keys() == first.keys()
+    for key in ref:
+        assert_allclose(fast[key], ref[key], rtol=1e-15, atol=0, err_msg=str(key))
+    scaled = [k for k in ref if 'state_disc' in k[1] and np.any(ref[k] != first[k])]
+    assert scaled, 'the duration must change the state-interpolation partials'
+
+
+def test_state_interp_keeps_dymos_code_when_the_check_fails(monkeypatch):
+    prob, comp = _brachistochrone(fast_control_transcription(dm.Radau(num_segments=3, order=3)))
+
+    def wrong(self, inputs, partials):
+        for name in self.options['state_options']:
+            partials[self.xdotc_str[name], self.xd_str[name]] = 0.0
+
+    monkeypatch.setattr(FastStateInterpComp, '_fast_partials', wrong)
+    comp.run_linearize()
+    assert comp._fast_checked is False
+    got = {k: np.array(m['val'], copy=True) for k, m in comp._subjacs_info.items()}
+    comp.__class__ = StateInterpComp
+    comp.run_linearize()
+    for key, m in comp._subjacs_info.items():
+        assert_allclose(got[key], m['val'], rtol=0, atol=0, err_msg=str(key))
