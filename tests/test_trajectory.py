@@ -480,6 +480,7 @@ def test_simulation_rhs_is_the_mission_model():
     assert fast._views is not None
     assert fast._run != fast.p.model.run_solve_nonlinear          # the lean run (no OpenMDAO framework) in use
     assert fast.p.model.ode.aero.options["values_only"]
+    assert not fast.p.model.ode.aero.options["std"]            # no input of the one-node model reads s'
     full = T._ODEEval(lm, plan, kriging_aero_factory(sur), wind, name="t_sim_rhs_full")
     full.p.model.ode.aero.options["values_only"] = False
     full.p.model.ode.wind.options["profile"] = wind

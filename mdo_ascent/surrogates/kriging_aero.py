@@ -200,11 +200,12 @@ class AeroSurrogate:
         hit = self._cache.get(key)
         return hit if hit is not None else self._cache.put(key, self._predict(mach, alpha))
 
-    def predict_values(self, mach, alpha):
+    def predict_values(self, mach, alpha, std=True):
         """The values of everything `KrigingAeroComp` outputs (a dict name -> (m,) array), without the
         derivatives `predict` adds (no Hessian of the mean, no gradient of the variance): for model runs
         that are never linearised (the explicit simulation, the dropped-stage propagation). Same values as
-        `predict` (tests/surrogates/test_kriging_aero.py)."""
+        `predict` (tests/surrogates/test_kriging_aero.py). ``std=False``: no variance either (CD_std and
+        CL_std are NaN), for a model in which nothing reads them."""
         mach = np.atleast_1d(np.asarray(mach, dtype=float)).ravel()
         alpha = np.atleast_1d(np.asarray(alpha, dtype=float)).ravel()
         xs, s1, _ = self._saturated(mach, alpha)
@@ -217,7 +218,8 @@ class AeroSurrogate:
                 out["CL_mach"], out["CL_alpha"] = g[:, 0] * s1[:, 0], g[:, 1] * s1[:, 1]
             else:
                 out[k] = p.mean(xs)
-            out[k + "_std"] = np.sqrt(np.maximum(p.variance(x_raw), 0.0) + self.std_floor**2)
+            out[k + "_std"] = (np.sqrt(np.maximum(p.variance(x_raw), 0.0) + self.std_floor**2) if std
+                               else np.full(mach.shape, np.nan))
         return out
 
     def _predict(self, mach, alpha):
@@ -268,6 +270,9 @@ class KrigingAeroComp(om.ExplicitComponent):
         self.options.declare("values_only", types=bool, default=False,
                              desc="compute the outputs by AeroSurrogate.predict_values (no derivatives): for "
                                   "models that are run but never linearised; the partials stay exact")
+        self.options.declare("std", types=bool, default=True,
+                             desc="with values_only: compute CD_std and CL_std (False: NaN, no Kriging variance; "
+                                  "for a model in which no input reads them)")
 
     def setup(self):
         nn = self.options["num_nodes"]
@@ -285,7 +290,7 @@ class KrigingAeroComp(om.ExplicitComponent):
         mach, alpha = inputs["mach"], inputs["alpha"]
         cplx = np.iscomplexobj(mach) or np.iscomplexobj(alpha)
         if self.options["values_only"] and not cplx:
-            for name, v in self.options["surrogate"].predict_values(mach, alpha).items():
+            for name, v in self.options["surrogate"].predict_values(mach, alpha, std=self.options["std"]).items():
                 outputs[name] = v
             return
         pred = self._predict(inputs)

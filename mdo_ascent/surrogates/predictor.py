@@ -213,6 +213,14 @@ class KrigingPredictor:
         ds2 = 2.0 * self.sigma2 * (np.einsum("pm,pmk->mk", u, du) - np.einsum("nm,nmk->mk", rt, drt))
         return s2, ds2 / self.x_scale
 
+    def _trend_coefs(self, k):
+        """The factors j (j - 1) ... (j - k + 1) of the k-th derivative of the trend's z^j terms (0 for j < k)."""
+        cache = self.__dict__.setdefault("_trend_coef_cache", {})
+        if k not in cache:
+            cache[k] = np.array([np.prod(np.arange(j - k + 1, j + 1)) if j >= k else 0.0
+                                 for j in range(self.beta.size)])
+        return cache[k]
+
     def mean_1d(self, x, order=3):
         """For a 1-D model: the mean at x (m,) and its first ``order`` (<= 3) derivatives, a list of (m,)
         arrays [value, d/dx, d2/dx2, d3/dx3][:order + 1] (physical units)."""
@@ -220,11 +228,10 @@ class KrigingPredictor:
             raise ValueError("mean_1d needs a model with one input")
         z = (np.asarray(x, dtype=float).ravel() - self.x_offset[0]) / self.x_scale[0]
         gs = kernel_1d(self.corr, self.theta[0], z[:, None] - self.Z[None, :, 0], order)
-        p = self.beta.size                                     # 1, 2 or 3 terms: 1, z, z^2
-        powers = np.arange(p)
+        powers = range(self.beta.size)                         # 1, 2 or 3 terms: 1, z, z^2
         out = []
         for k in range(order + 1):
-            coef = np.array([np.prod(np.arange(j - k + 1, j + 1)) if j >= k else 0.0 for j in powers])
+            coef = self._trend_coefs(k)
             trend = sum(coef[j] * self.beta[j] * z ** max(j - k, 0) for j in powers if j >= k)
             val = (trend if np.ndim(trend) else np.full(z.shape, float(trend))) + gs[k] @ self.gamma
             out.append(val * self.y_std / self.x_scale[0] ** k)

@@ -139,7 +139,9 @@ class KrigingWindProfile(WindProfile):
         lo, hi, b = self.h_bottom, self.h_top, self.blend_m
         hr = np.asarray(h, dtype=float).ravel()
         inside = p.mean_1d(np.clip(hr, lo, hi), order=order)
-        (v_lo, v_hi), (m_lo, m_hi) = p.mean_1d(np.array([lo, hi]), order=1)
+        if hr.size and lo <= hr.min() and hr.max() <= hi:          # no Hermite band: the Kriging mean itself
+            return [v.reshape(np.shape(h)) for v in inside]
+        (v_lo, v_hi), (m_lo, m_hi) = self._end_slopes(name)
         c_lo, c_hi = self._ends[name]
         above = _hermite_to_constant_derivs((hr - hi) / b, v_hi, m_hi * b, c_hi, order)
         below = _hermite_to_constant_derivs((lo - hr) / b, v_lo, -m_lo * b, c_lo, order)
@@ -148,6 +150,13 @@ class KrigingWindProfile(WindProfile):
             v = np.where(hr > hi, above[k] / b**k, inside[k])
             res.append(np.where(hr < lo, below[k] * (-1.0 / b) ** k, v).reshape(np.shape(h)))
         return res
+
+    def _end_slopes(self, name):
+        """The Kriging mean and its slope at the bottom and the top sample: ((v_lo, v_hi), (m_lo, m_hi))."""
+        cache = self.__dict__.setdefault("_end_slope_cache", {})
+        if name not in cache:
+            cache[name] = self.predictors[name].mean_1d(np.array([self.h_bottom, self.h_top]), order=1)
+        return cache[name]
 
     def _cs(self, name, h, k):
         """k-th derivative of ``name`` at h, complex-step safe."""

@@ -25,7 +25,8 @@ class _ODEEval:
     """The AscentODE of one phase at a single node, as a plain function rhs(t, y).
 
     The model is never linearised, so its surrogates compute values only: the aero component's
-    ``values_only`` option (`KrigingAeroComp`: no Hessian of the mean, no gradient of the variance) and the
+    ``values_only`` option (`KrigingAeroComp`: no Hessian of the mean, no gradient of the variance; and no
+    variance at all, option ``std``, when no input of the model reads CD_std or CL_std) and the
     wind profile's `values_only` view (`KrigingWindProfile`: no derivatives up to the third). The values are
     the optimisation's, to round-off (tests/test_trajectory.py); fewer CPU seconds per right-hand side on
     the seed's top level (measured in docs/drivers.md)."""
@@ -39,9 +40,12 @@ class _ODEEval:
         p.model.add_subsystem("ode", AscentODE(num_nodes=1, loads=False, **kw), promotes=["*"])
         p.setup(check=False)
         p.final_setup()
+        read = set(p.model._conn_global_abs_in2out.values())       # the outputs some input reads
         for comp in p.model.system_iter(recurse=True):
             if "values_only" in comp.options:
                 comp.options["values_only"] = True
+            if "std" in comp.options and not any(f"{comp.pathname}.{k}" in read for k in ("CD_std", "CL_std")):
+                comp.options["std"] = False     # the rates never read the Kriging s' (NaN here)
         self.p = p
         self._run = p.model.run_solve_nonlinear
         self._views = self._vector_views()

@@ -213,3 +213,12 @@ def test_values_only_path_gives_the_full_predictions_values(surrogate, pts):
     p.run_model()
     for name in OUTS:
         assert_allclose(p.get_val(name), full[name][0], rtol=1e-13, atol=1e-15)
+    no_std = surrogate.predict_values(*pts, std=False)        # nothing reads s': no variance computed
+    for name in OUTS:
+        if name.endswith("_std"):
+            assert np.all(np.isnan(no_std[name]))
+        else:
+            assert np.array_equal(no_std[name], vals[name])
+    comp.options["std"] = False
+    p.run_model()
+    assert np.all(np.isnan(p.get_val("CD_std"))) and np.array_equal(p.get_val("CD"), vals["CD"])

@@ -107,6 +107,18 @@ def test_repeated_queries_come_from_the_cache_and_stay_intact(prof):
     assert prof._derivs("speed", h) is prof._derivs("speed", h.copy())
 
 
+def test_inside_the_sounding_the_kriging_mean_alone(prof):
+    """Altitudes all inside the sounding skip the Hermite bands: the same numbers as the same altitudes
+    evaluated beside one outside it (the band's path; BLAS may round a longer batch differently)."""
+    h = np.linspace(prof.h_bottom, prof.h_top, 7)
+    for name in ("speed", "direction"):
+        alone = prof._derivs_uncached(name, h)
+        mixed = prof._derivs_uncached(name, np.r_[h, prof.h_top + 700.0])
+        for k in range(4):
+            assert_allclose(alone[k], mixed[k][:-1], rtol=1e-14, atol=1e-14 * np.max(np.abs(mixed[k])))
+        assert prof._derivs_uncached(name, h[:1].reshape(()))[0].shape == ()
+
+
 def test_values_only_view_gives_the_same_values(prof):
     """The simulation's values-only view computes no derivatives but the same speed and direction, inside
     the sounding, in the Hermite bands and beyond them; its derivative methods are the profile's."""
