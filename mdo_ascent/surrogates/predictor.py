@@ -27,31 +27,24 @@ def kernel_1d(corr, theta, d, order=2):
     a = theta
     if corr == "squar_exp":
         g = np.exp(-a * d * d)
-        if order == 0:                 # values only (simulation, propagation): no derivative terms computed
-            return [g]
-        out = [g, -2.0 * a * d * g, (4.0 * a * a * d * d - 2.0 * a) * g,
-               (12.0 * a * a * d - 8.0 * a**3 * d**3) * g]
+        terms = (lambda: -2.0 * a * d * g, lambda: (4.0 * a * a * d * d - 2.0 * a) * g,
+                 lambda: (12.0 * a * a * d - 8.0 * a**3 * d**3) * g)
     elif corr == "matern52":
         t = a * np.abs(d)
         e = np.exp(-_SQ5 * t)
         g = (1.0 + _SQ5 * t + 5.0 / 3.0 * t * t) * e
-        if order == 0:
-            return [g]
-        out = [g,
-               -5.0 / 3.0 * a * a * d * (1.0 + _SQ5 * t) * e,
-               -5.0 / 3.0 * a * a * (1.0 + _SQ5 * t - 5.0 * t * t) * e,
-               25.0 / 3.0 * a**4 * d * (3.0 - _SQ5 * t) * e]
+        terms = (lambda: -5.0 / 3.0 * a * a * d * (1.0 + _SQ5 * t) * e,
+                 lambda: -5.0 / 3.0 * a * a * (1.0 + _SQ5 * t - 5.0 * t * t) * e,
+                 lambda: 25.0 / 3.0 * a**4 * d * (3.0 - _SQ5 * t) * e)
     elif corr == "matern32":
         t = a * np.abs(d)
         e = np.exp(-_SQ3 * t)
         g = (1.0 + _SQ3 * t) * e
-        if order == 0:
-            return [g]
-        out = [g, -3.0 * a * a * d * e, -3.0 * a * a * (1.0 - _SQ3 * t) * e,
-               3.0 * _SQ3 * a**3 * np.sign(d) * (2.0 - _SQ3 * t) * e]
+        terms = (lambda: -3.0 * a * a * d * e, lambda: -3.0 * a * a * (1.0 - _SQ3 * t) * e,
+                 lambda: 3.0 * _SQ3 * a**3 * np.sign(d) * (2.0 - _SQ3 * t) * e)
     else:
         raise ValueError(f"kernel {corr!r} is not twice differentiable; use one of {SMOOTH_KERNELS}")
-    return out[:order + 1]
+    return [g] + [term() for term in terms[:order]]     # only the derivatives asked for are computed
 
 
 def _regression(poly, z, order):
@@ -148,11 +141,15 @@ class KrigingPredictor:
         """r (m, n), dr (m, n, nx), d2r (m, n, nx, nx) in standardised coordinates."""
         d = z[:, None, :] - self.Z[None, :, :]
         gs = [kernel_1d(self.corr, self.theta[k], d[..., k], order) for k in range(self.nx)]
-        r = np.prod(np.stack([g[0] for g in gs], axis=-1), axis=-1)
+
+        def prod_except(fac):           # the product of the nx factors, left to right (as np.prod would)
+            out = fac[0]
+            for f in fac[1:]:
+                out = out * f
+            return out
+        r = prod_except([g[0] for g in gs])
         out = [r]
         if order >= 1:
-            def prod_except(fac):
-                return np.prod(np.stack([fac[k] for k in range(self.nx)], axis=-1), axis=-1)
             dr = np.empty(d.shape)
             for k in range(self.nx):
                 dr[..., k] = prod_except([gs[j][1] if j == k else gs[j][0] for j in range(self.nx)])
