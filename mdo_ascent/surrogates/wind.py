@@ -143,12 +143,16 @@ class KrigingWindProfile(WindProfile):
             return [v.reshape(np.shape(h)) for v in inside]
         (v_lo, v_hi), (m_lo, m_hi) = self._end_slopes(name)
         c_lo, c_hi = self._ends[name]
-        above = _hermite_to_constant_derivs((hr - hi) / b, v_hi, m_hi * b, c_hi, order)
-        below = _hermite_to_constant_derivs((lo - hr) / b, v_lo, -m_lo * b, c_lo, order)
+        up, down = hr > hi, hr < lo
         res = []
+        if up.any():            # only the bands some altitude is in
+            above = _hermite_to_constant_derivs((hr - hi) / b, v_hi, m_hi * b, c_hi, order)
+        if down.any():
+            below = _hermite_to_constant_derivs((lo - hr) / b, v_lo, -m_lo * b, c_lo, order)
         for k in range(order + 1):
-            v = np.where(hr > hi, above[k] / b**k, inside[k])
-            res.append(np.where(hr < lo, below[k] * (-1.0 / b) ** k, v).reshape(np.shape(h)))
+            v = np.where(up, above[k] / b**k, inside[k]) if up.any() else inside[k]
+            v = np.where(down, below[k] * (-1.0 / b) ** k, v) if down.any() else v
+            res.append(v.reshape(np.shape(h)))
         return res
 
     def _end_slopes(self, name):
