@@ -8,6 +8,14 @@ which pivots away from that diagonal and fills the factors. Keeping the natural 
 the diagonal pivots is exact for such a matrix and much cheaper; measured on Delta III (5 segments, a
 9,926 x 9,926 system): factorisation 3.0 ms instead of 11.3 ms, one solve 0.18 ms instead of 0.42 ms.
 
+Better still, an acyclic graph has a topological order: the unknowns permuted into it make the matrix lower
+triangular, and a triangular matrix needs no factorisation at all. The solver finds that order once per matrix
+structure (`TriangularSolve.of`: Kahn's algorithm on the sparsity) and then, per linearisation, only gathers the
+matrix's values into the permuted lower-triangular order; each solve is one forward (or, transposed, backward)
+substitution by SuperLU's own triangular solve (SciPy's `spsolve_triangular` kernel, without its per-call copies).
+Seed physics, 10 segments (a 12,016-unknown system): 5.4 ms of natural-order LU per linearisation saved, the
+solutions equal to round-off (tests/drivers/test_linear.py). A structure with a cycle keeps the natural LU.
+
 Implicit components and solver loops break that structure. SuperLU still pivots off an exactly zero
 diagonal (tests/drivers/test_linear.py: a KKT-like component), but a tiny diagonal pivot can make the
 factors inaccurate: every factorisation is therefore checked (componentwise backward error of a random
@@ -28,6 +36,10 @@ import scipy.sparse.linalg
 from scipy.sparse import csc_matrix
 
 
+#: the default of FeedForwardDirectSolver's option ``triangular`` (a benchmark switches it off to compare)
+TRIANGULAR = True
+
+
 class FeedForwardDirectSolver(om.DirectSolver):
     """`om.DirectSolver` (assembled sparse Jacobian) with a natural-order, diagonal-pivot sparse LU."""
 
@@ -39,6 +51,9 @@ class FeedForwardDirectSolver(om.DirectSolver):
         self.options.declare('scatter_assembly', types=bool, default=True,
                              desc='assemble the CSC matrix by one precomputed scatter (ScatterAssembly) instead of '
                                   'one update per sub-Jacobian')
+        self.options.declare('triangular', types=bool, default=TRIANGULAR,
+                             desc='solve by substitution in a topological order of the unknowns when the matrix '
+                                  'is acyclic (TriangularSolve: no factorisation), else factor it')
         self.options['assemble_jac'] = True
 
     def __init__(self, **kwargs):
@@ -53,7 +68,13 @@ class FeedForwardDirectSolver(om.DirectSolver):
             ScatterAssembly.install(jac)
         matrix = system._assembled_jac.get_dr_do_matrix() if system._get_assembled_jac() is not None else None
         if isinstance(matrix, csc_matrix) and system.comm.size == 1:
-            lu = _natural_lu(matrix, self.options['residual_tol'])
+            lu = None
+            if self.options['triangular']:
+                lu = TriangularSolve.of(matrix, self.__dict__.setdefault('_triangular_plans', {}))
+                if lu is not None and not _backward_stable(matrix, lu, self.options['residual_tol']):
+                    lu = None
+            if lu is None:
+                lu = _natural_lu(matrix, self.options['residual_tol'])
             if lu is not None:
                 self._lu = lu
                 if self._lin_rhs_checker is not None:
@@ -69,14 +90,108 @@ def _natural_lu(matrix, residual_tol):
         lu = scipy.sparse.linalg.splu(matrix, permc_spec='NATURAL', diag_pivot_thresh=0.0)
     except RuntimeError:            # a zero pivot: not a feed-forward matrix
         return None
+    return lu if _backward_stable(matrix, lu, residual_tol) else None
+
+
+def _backward_stable(matrix, lu, residual_tol):
+    """Whether ``lu.solve`` of a random right-hand side has a componentwise backward error below residual_tol."""
     b = np.random.default_rng(0).uniform(1.0, 2.0, matrix.shape[0])
     x = lu.solve(b)
     if not np.all(np.isfinite(x)):
-        return None
-    # componentwise backward error of the solve
-    if np.max(np.abs(matrix @ x - b)) > residual_tol * np.max(abs(matrix) @ np.abs(x) + b):
-        return None
-    return lu
+        return False
+    return not np.max(np.abs(matrix @ x - b)) > residual_tol * np.max(abs(matrix) @ np.abs(x) + b)
+
+
+class TriangularSolve:
+    """Solves with a square CSC matrix whose graph is acyclic, by substitution in a topological order.
+
+    ``P A P^T`` (P: the order) is lower triangular; its columns scaled by the inverse diagonal make it unit
+    lower triangular, which SuperLU's triangular solve takes as the factor L with U = I (what SciPy's
+    `spsolve_triangular` passes it). ``solve(b, trans)`` has the interface of SciPy's `SuperLU.solve` ('N':
+    A x = b, 'T': A^T x = b), which OpenMDAO's DirectSolver calls.
+    """
+
+    def __init__(self, plan, data):
+        self._plan = plan
+        order, inv, gather, diag_pos, cols, indices, indptr = plan
+        diag = data[diag_pos]
+        self._invd = 1.0 / diag
+        self._data = data[gather] * self._invd[cols]
+        self._zero_ptr = np.zeros(indptr.size, dtype=np.intc)          # U = I: no stored entries
+
+    @staticmethod
+    def plan_of(matrix):
+        """(order, inverse order, gather of the permuted values, positions of the diagonal, column of each
+        permuted value, permuted indices, indptr) for `matrix`'s structure, or None if its graph has a cycle
+        or a structurally zero diagonal."""
+        n = matrix.shape[0]
+        coo = matrix.tocoo()
+        pos = np.arange(coo.nnz)
+        off = coo.row != coo.col
+        if np.count_nonzero(~off) != n or np.unique(coo.row[~off]).size != n:
+            return None
+        deps = csc_matrix((pos[off] + 1, (coo.col[off], coo.row[off])), shape=(n, n))    # column i: i's sources
+        dependents = deps.T.tocsc()                                                        # column j: j's sinks
+        count = np.diff(deps.indptr).copy()
+        order = np.empty(n, dtype=np.int64)
+        ready = list(np.flatnonzero(count == 0)[::-1])
+        k = 0
+        while ready:
+            j = ready.pop()
+            order[k] = j
+            k += 1
+            sinks = dependents.indices[dependents.indptr[j]:dependents.indptr[j + 1]]
+            count[sinks] -= 1
+            ready.extend(sinks[count[sinks] == 0][::-1])
+        if k != n:
+            return None                                   # a cycle: no topological order
+        inv = np.empty(n, dtype=np.int64)
+        inv[order] = np.arange(n)
+        perm = csc_matrix((pos + 1.0, (inv[coo.row], inv[coo.col])), shape=(n, n))
+        perm.sort_indices()
+        if perm.nnz != coo.nnz:
+            return None                                   # duplicate entries: not a canonical matrix
+        gather = perm.data.astype(np.int64) - 1
+        cols = np.repeat(np.arange(n), np.diff(perm.indptr))
+        if np.any(perm.indices < cols):
+            return None
+        diag_pos = np.empty(n, dtype=np.int64)
+        diag_pos[coo.row[~off]] = pos[~off]
+        return (order, inv, gather, diag_pos[order], cols, perm.indices.astype(np.intc), perm.indptr.astype(np.intc))
+
+    @classmethod
+    def of(cls, matrix, plans):
+        """A `TriangularSolve` of `matrix` (its plan cached in ``plans`` by structure), or None."""
+        if _gstrs is None:
+            return None
+        key = (id(matrix.indptr), id(matrix.indices), matrix.nnz)
+        entry = plans.get(key)
+        if entry is None or entry[0] is not matrix.indptr or entry[1] is not matrix.indices:
+            entry = plans[key] = (matrix.indptr, matrix.indices, cls.plan_of(matrix))
+        plan = entry[2]
+        if plan is None or np.any(matrix.data[plan[3]] == 0.0):
+            return None
+        return cls(plan, matrix.data)
+
+    def solve(self, b, trans='N'):
+        order, inv, _, _, _, indices, indptr = self._plan
+        n = order.size
+        b = np.asarray(b, dtype=float)
+        rhs = b[order] if trans == 'N' else b[order] * (self._invd if b.ndim == 1 else self._invd[:, None])
+        x, info = _gstrs(trans, n, self._data.size, self._data, indices, indptr, n, 0, _EMPTY_F, _EMPTY_I,
+                         self._zero_ptr, rhs)
+        if info:
+            raise RuntimeError('TriangularSolve: singular matrix')
+        if trans == 'N':
+            x = x * (self._invd if x.ndim == 1 else self._invd[:, None])
+        return x[inv]
+
+
+try:                                # SciPy's SuperLU triangular solve (behind spsolve_triangular)
+    from scipy.sparse.linalg._dsolve._superlu import gstrs as _gstrs
+except ImportError:  # pragma: no cover - another SciPy: the natural-order LU instead
+    _gstrs = None
+_EMPTY_F, _EMPTY_I = np.zeros(0), np.zeros(0, dtype=np.intc)
 
 
 class ScatterAssembly:

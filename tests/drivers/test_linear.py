@@ -126,3 +126,62 @@ def test_scatter_assembly_gives_openmdaos_matrix():
     assert fast.nnz > 1000
     assert np.array_equal(fast.indices, ref.indices) and np.array_equal(fast.indptr, ref.indptr)
     assert_allclose(fast.data, ref.data, rtol=1e-15, atol=0.0)
+
+
+def _random_acyclic(n, seed, density=0.05):
+    """A random matrix -I + N with N strictly lower triangular in a random order of the unknowns (a DAG)."""
+    import scipy.sparse as sp
+    rng = np.random.default_rng(seed)
+    N = sp.random(n, n, density=density, random_state=seed, format="coo")
+    keep = N.row > N.col
+    low = sp.coo_matrix((N.data[keep] * 4.0 - 2.0, (N.row[keep], N.col[keep])), shape=(n, n))
+    perm = rng.permutation(n)
+    P = sp.eye(n, format="csr")[perm]
+    return sp.csc_matrix(P @ (low - sp.eye(n)) @ P.T)
+
+
+@pytest.mark.parametrize("trans", ["N", "T"])
+def test_triangular_solve_of_an_acyclic_matrix(trans):
+    """A matrix whose graph is acyclic but not triangular in its own order: solved by substitution in a
+    topological order, the same solution as a partial-pivoting LU to round-off, forward and transposed."""
+    from scipy.sparse.linalg import splu
+    from mdo_ascent.drivers.linear import TriangularSolve
+    A = _random_acyclic(300, 1)
+    cols = np.repeat(np.arange(300), np.diff(A.indptr))
+    assert np.any(A.indices < cols)                      # not triangular as it stands
+    plans = {}
+    tri = TriangularSolve.of(A, plans)
+    assert tri is not None
+    b = np.random.default_rng(2).normal(size=300)
+    x = tri.solve(b, trans)
+    ref = splu(A).solve(b, trans)
+    assert_allclose(x, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
+    A.data *= 1.7                                        # new values, same structure: the plan is reused
+    tri2 = TriangularSolve.of(A, plans)
+    assert tri2._plan is tri._plan and len(plans) == 1
+    assert_allclose(tri2.solve(b, trans), splu(A).solve(b, trans), rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
+
+
+def test_triangular_solve_refuses_a_cycle_and_a_zero_diagonal():
+    from scipy.sparse import csc_matrix
+    from mdo_ascent.drivers.linear import TriangularSolve
+    cycle = csc_matrix(np.array([[-1.0, 2.0, 0.0], [0.0, -1.0, 3.0], [1.0, 0.0, -1.0]]))
+    assert TriangularSolve.of(cycle, {}) is None
+    zero = csc_matrix(np.array([[-1.0, 0.0], [2.0, 0.0]]))
+    zero.eliminate_zeros()
+    assert TriangularSolve.of(zero, {}) is None
+
+
+def test_the_ascent_model_is_solved_by_substitution():
+    """The trajectory model is acyclic: the solver factors nothing (a TriangularSolve), and its totals equal
+    those of the natural-order LU (option triangular=False) to round-off."""
+    from mdo_ascent.drivers.linear import TriangularSolve
+    m = load_mission(ROOT / "problems" / "seed_two_stage.toml")
+    out = []
+    for tri in (True, False):
+        solver = FeedForwardDirectSolver(triangular=tri)
+        prob, J = _totals(m, solver, f"t_ffds_tri_{tri}")
+        assert isinstance(solver._lu, TriangularSolve) == tri and solver.fallbacks == 0
+        out.append(J)
+    assert np.count_nonzero(out[0]) > 1000
+    assert_allclose(out[0], out[1], rtol=1e-10, atol=1e-13 * np.max(np.abs(out[1])))
