@@ -110,6 +110,9 @@ def main(argv=None):
                     help=f"iteration cap of the probe (run_ladder probe_max_iter, default {A.PROBE_MAX_ITER})")
     ap.add_argument("--presample", type=int, default=A.PRESAMPLE,
                     help=f"EIF samples per cheaper level, no re-solve (run_ladder presample, default {A.PRESAMPLE})")
+    ap.add_argument("--warm-multipliers", action="store_true",
+                    help="the EIF re-solves start IPOPT from the previous optimum's multipliers "
+                         "(adaptive.sampling.WARM_MULTIPLIERS; default off)")
     ap.add_argument("--ensemble", default=None, metavar="SEEDS",
                     help="instead of the tables: for each perturbation seed (comma-separated, 0: unperturbed; "
                          "guess.perturbed_automatic_guess), the runs of --configs interleaved, then medians")
@@ -121,6 +124,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     mission = load_mission(SEED)
+    if args.warm_multipliers:
+        from mdo_ascent.adaptive import sampling
+        sampling.WARM_MULTIPLIERS = True
     if args.quick:
         mission.surrogates.aero.tune = False
         mission.surrogates.wind.tune = False

@@ -620,3 +620,36 @@ def test_presampled_points_are_kept_and_counted_against_the_budget(mission):
         assert d.min() < 1e-9
     hist = res.solution.extra["eif_history"]
     assert sum(len(h["new_samples"]) for h in hist) == 3 and hist[0]["stop"].startswith("presample")
+
+
+def test_surface_figures_drawn_early_are_the_answers(mission, tmp_path):
+    """run_ladder's on_surfaces hook: 'fitted' once the surfaces are fitted, 'final' when the last level's
+    loop is done; the figures `plots.surface_tasks` draws at each call (what `mdo-ascent run` draws in the
+    background meanwhile) are byte for byte those of the answer's own `ladder_tasks`, drawn after the run."""
+    from mdo_ascent import plots
+    m = _two_level_mission(mission, max_iter=4, nseg=2)
+    a, b = m.ladder
+    c = dataclasses.replace(b, name="c", adaptive=True)
+    m = dataclasses.replace(m, ladder=[a, b, c], adaptive=dataclasses.replace(m.adaptive, budget=1, batch=1),
+                            optimizer=dataclasses.replace(m.optimizer, options=dict(
+                                m.optimizer.options, acceptable_iter=1, acceptable_constr_viol_tol=1e10,
+                                acceptable_obj_change_tol=1e10, acceptable_compl_inf_tol=1e10)))
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    early, calls = tmp_path / "early", []
+
+    def on_surfaces(stage, surrogate, initial, wind, truth):
+        calls.append((stage, surrogate.n_samples, initial.n_samples))
+        for names, draw in plots.surface_tasks(stage, surrogate, initial, wind, truth, mission=m):
+            draw(early)                                 # drawn now, from the objects as they are now
+    res = A.run_ladder(m, surrogate=s, name="ladder_early_figures", drop_levels=False, on_surfaces=on_surfaces)
+    assert calls == [("fitted", 20, 20), ("final", 21, 20)]
+    answer = {n: draw for names, draw in plots.ladder_tasks(res) for n in names}
+    drawn = sorted(p.name for p in early.iterdir())
+    assert drawn == sorted(["aero_CD.png", "aero_CL.png", "aero_CD_initial.png", "aero_CL_initial.png",
+                            "atmosphere.png"])
+    late = tmp_path / "late"
+    for names, draw in plots.ladder_tasks(res):
+        if set(names) & set(drawn):
+            draw(late)
+    for name in drawn:
+        assert name in answer and (early / name).read_bytes() == (late / name).read_bytes(), name

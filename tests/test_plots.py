@@ -189,3 +189,32 @@ def test_burnout_alpha_and_minimum_altitude_limits_are_drawn(monkeypatch, tmp_pa
     sol.extra["constraints"] = []
     ax = _drawn_figure(monkeypatch, plots.plot_altitude, sol, tmp_path).axes[0]
     assert not [ln for ln in ax.get_lines() if _red(ln)]
+
+
+def test_a_later_job_adopts_a_background_jobs_figures(tmp_path, monkeypatch):
+    """`start_background` draws tasks in one forked worker while this process works; the answer's job adopts
+    them (leaves them out of its own tasks, moves their files in), draws here a figure the worker failed on,
+    and closes the background job."""
+    import os
+    parent = os.getpid()
+    sol = synthetic_solution()
+    tasks = plots.figure_tasks(sol)
+    early_names = {("mass.png",), ("velocity.png",)}
+
+    def fails_in_workers(d):
+        if os.getpid() != parent:
+            raise RuntimeError("worker lost its font")
+        return [plots.plot_velocity(sol, d / "velocity.png")]
+    early = [t for t in tasks if t[0] == ("mass.png",)] + [(("velocity.png",), fails_in_workers)]
+    monkeypatch.setattr(plots.render, "default_workers", lambda: 2)
+    bg = plots.start_background(early)
+    assert bg is not None and len(bg._children) == (1 if plots.render.fork_safe() else 0)
+    job = plots.start_figures(sol, workers=2, adopt=[bg])
+    assert not {names for names, _ in job.tasks} & early_names          # not drawn twice
+    with job:
+        paths = job.collect(tmp_path / "plots", tasks)
+    assert _names(paths) == [f for _, f, _ in plots.FIGURES]
+    _nonblank(paths)
+    assert not bg.directory.exists() and not job.directory.exists()     # both closed with the job
+    monkeypatch.setattr(plots.render, "default_workers", lambda: 1)
+    assert plots.start_background(early) is None                        # one core: nothing to overlap

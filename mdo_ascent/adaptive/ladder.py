@@ -96,7 +96,8 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, threads=1,
                reuse=True, intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=INTERMEDIATE_SEGMENTS,
                level_mu_init=LEVEL_MU_INIT, loop_segments=None, checkpoint=None, simulate=True,
-               drop_levels=False, probe_max_iter=PROBE_MAX_ITER, presample=PRESAMPLE, before_simulation=None):
+               drop_levels=False, probe_max_iter=PROBE_MAX_ITER, presample=PRESAMPLE, before_simulation=None,
+               on_surfaces=None):
     """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
     level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
 
@@ -145,6 +146,12 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     physics and final surfaces (``simulate_terminal_error``, as `trajectory.solve` does).
     before_simulation: optional callable(Solution), called with the answer (its ``figure_data`` set) just
     before that simulation, as in `trajectory.solve` (`mdo-ascent run` starts drawing the figures there).
+    on_surfaces: optional callable(stage, surrogate, initial, wind, truth), called when the data of the
+    surface figures are final: ``"fitted"`` once the surfaces are fitted (``initial``: the copy of the initial
+    aero surfaces the answer's figures show, ``wind``, ``truth``: the exact aero functions or None; the
+    ``surrogate`` itself is refitted later) and ``"final"`` when the last level's adaptive loop is done
+    (``surrogate``: its final surfaces, before the last solve). `mdo-ascent run` draws those figures there,
+    on the core the ladder leaves idle.
 
     drop_levels (default False: every level runs, as the seed's ladder does; True: issue #18's automatic
     choice, docs/method.md): the automatic choice of the levels that pay. The levels below the top
@@ -174,7 +181,7 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                            intermediate_options=intermediate_options, intermediate_segments=intermediate_segments,
                            level_mu_init=level_mu_init, loop_segments=loop_segments, checkpoint=checkpoint,
                            simulate=simulate, drop_levels=drop_levels, probe_max_iter=probe_max_iter,
-                           presample=presample, before_simulation=before_simulation)
+                           presample=presample, before_simulation=before_simulation, on_surfaces=on_surfaces)
 
 
 def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, name, say, iteration):
@@ -233,7 +240,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, reuse=True,
                 intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=None, level_mu_init=None,
                 loop_segments=None, checkpoint=None, simulate=True, drop_levels=False, probe_max_iter=PROBE_MAX_ITER,
-                presample=PRESAMPLE, before_simulation=None):
+                presample=PRESAMPLE, before_simulation=None, on_surfaces=None):
     """`run_ladder` without the BLAS thread limit."""
     say = progress or (lambda msg: None)
     t_start = _time.perf_counter()
@@ -272,6 +279,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         if wind_job is not None:
             wind_job.close()
     initial = copy.deepcopy(surrogate) if surrogate is not None else None
+    if on_surfaces is not None:
+        on_surfaces("fitted", surrogate, initial, wind, _truth_of(source))
     results = []
     prev, prev_name = guess, "given" if guess is not None else None
     base = name or f"ladder_{T._phase_id(mission.name).lower()}"      # build_problem makes repeats unique
@@ -423,6 +432,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 for h in hist:
                     h.num_segments = nseg
                 total_it += sum(h.nlp_iterations for h in hist[1:])
+                if on_surfaces is not None and k == len(chosen) - 1:      # no later level refits them
+                    on_surfaces("final", surrogate, initial, wind, _truth_of(source))
                 if plan[k].coarse_loop:
                     res.loop_segments = nseg
                     sol, last = _final_solve(lm, lv, surrogate, source, wind, sol, plan[k],

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import sys
 import traceback
 from pathlib import Path
@@ -145,18 +146,33 @@ class _EarlyFigures:
     """The `before_simulation` hook of the solve: start drawing the answer's figures in worker processes
     (`plots.start_figures`) while this process simulates it and a child propagates the dropped stages; the
     figures of the simulation's records (`plots.AFTER_SIMULATION`) are left for `write_results`. ``job`` is the
-    `FigureJob` (None until the hook ran); `close` stops it if it was never handed to `write_results`."""
+    `FigureJob` (None until the hook ran); `close` stops it if it was never handed to `write_results`.
+
+    In a ladder run it is also the ladder's ``on_surfaces`` hook (`surfaces`): the surface, wind and
+    atmosphere figures are drawn by a background worker (`plots.start_background`) as soon as their data are
+    final, on the core the ladder leaves idle, and the answer's job adopts them."""
 
     def __init__(self):
         self.job = None
+        self.background = []
 
     def __call__(self, solution):
         from ..plots import AFTER_SIMULATION, start_figures
-        self.job = start_figures(solution, exclude=AFTER_SIMULATION)
+        self.job = start_figures(solution, exclude=AFTER_SIMULATION, adopt=self.background)
+        self.background = []                # the job closes them now
+
+    def surfaces(self, stage, surrogate, initial, wind, truth, mission=None):
+        from ..plots import start_background, surface_tasks
+        job = start_background(surface_tasks(stage, surrogate, initial, wind, truth, mission))
+        if job is not None:
+            self.background.append(job)
 
     def close(self):
         if self.job is not None:
             self.job.close()
+        for job in self.background:
+            job.close()
+        self.background = []
 
 
 def _solve_ladder(mission, args, levels, progress_dir, figures=None):
@@ -170,7 +186,9 @@ def _solve_ladder(mission, args, levels, progress_dir, figures=None):
         return adaptive.run_ladder(mission, levels=levels, num_segments=args.segments, progress=_say(args.quiet),
                                    checkpoint=progress_dir, source=source,
                                    drop_levels=bool(getattr(args, "drop_levels", False)),
-                                   before_simulation=figures).solution
+                                   before_simulation=figures,
+                                   on_surfaces=None if figures is None else functools.partial(
+                                       figures.surfaces, mission=mission)).solution
     except Exception:
         _err(f"the ladder stopped: its levels, EIF history and aero samples so far are in "
              f"{progress_dir}/ ({checkpoint.PROGRESS}, {checkpoint.AERO_SAMPLES})")

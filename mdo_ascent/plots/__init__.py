@@ -26,8 +26,8 @@ from .base import (_by_phase, _colour, _constraint, _figure, _grid_figure, _lege
                    _mark_boundaries, _phase_xy_figure, _save, _series, _time_figure, airspeed, phase_runs)
 from .ladder import (ladder_tasks, plot_aero_surface, plot_aero_surfaces, plot_atmosphere_profiles,  # noqa: F401
                      plot_eif_history, plot_eif_levels, plot_ladder, plot_mach_alpha_levels,
-                     plot_trajectory_summary, plot_wind_surfaces)
-from .render import FigureJob, start_tasks
+                     plot_trajectory_summary, plot_wind_surfaces, surface_tasks)
+from .render import FigureJob, start_background, start_tasks  # noqa: F401
 
 # figure function -> (file name, timeseries keys it needs; a tuple inside means "any of")
 ENTRY_FIGURES = (
@@ -87,11 +87,12 @@ def figure_tasks(solution):
     return out
 
 
-def start_figures(solution, *, directory=None, workers=None, tasks=None, exclude=()):
+def start_figures(solution, *, directory=None, workers=None, tasks=None, exclude=(), adopt=()):
     """Start drawing the figures of `solution` (`figure_tasks`, or the given ``tasks``) in worker processes and
-    return the `FigureJob` (`render.start_tasks`: ``exclude``, ``directory`` and ``workers`` are its)."""
+    return the `FigureJob` (`render.start_tasks`: ``exclude``, ``directory``, ``workers`` and ``adopt``, the jobs
+    of `start_background` whose figures it collects, are its)."""
     return start_tasks(figure_tasks(solution) if tasks is None else tasks, directory=directory, workers=workers,
-                       exclude=exclude)
+                       exclude=exclude, adopt=adopt)
 
 
 def plot_all(solution, plots_dir, *, job=None, workers=None):

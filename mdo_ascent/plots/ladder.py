@@ -28,11 +28,11 @@ def plot_aero_surface(surrogate, coefficient, path, truth=None, initial=None, pr
     Kriging response surface (right) of ``coefficient`` over the sample box, samples marked (initial
     design as dots, adaptive samples inside the box as crosses; those outside are listed in the title).
     prediction: ``surrogate.predict_values`` on `surface_grid` if already evaluated (the CD and CL figures share
-    it; values only: the figure draws no derivative)."""
+    it; values only, no s': the figure draws neither derivatives nor the standard error)."""
     (lo_m, hi_m), (lo_a, hi_a) = surrogate.bounds
     mg, ag = surface_grid(surrogate)
     if prediction is None:
-        prediction = surrogate.predict_values(mg.ravel(), ag.ravel())
+        prediction = surrogate.predict_values(mg.ravel(), ag.ravel(), std=False)
     pred = prediction[coefficient].reshape(mg.shape)
     k = 0 if coefficient == "CD" else 1
     panels = ([("exact (seed eq. %d)" % (13 + k), truth(mg, ag)[k])] if truth is not None else []) + \
@@ -63,7 +63,7 @@ def plot_aero_surface(surrogate, coefficient, path, truth=None, initial=None, pr
 def plot_aero_surfaces(surrogate, paths, truth=None, initial=None):
     """`plot_aero_surface` of C_D and C_L (``paths``: {coefficient: path}) from one prediction on the grid."""
     mg, ag = surface_grid(surrogate)
-    prediction = surrogate.predict_values(mg.ravel(), ag.ravel())
+    prediction = surrogate.predict_values(mg.ravel(), ag.ravel(), std=False)
     return [plot_aero_surface(surrogate, c, p, truth=truth, initial=initial, prediction=prediction)
             for c, p in paths.items()]
 
@@ -239,6 +239,39 @@ def plot_trajectory_summary(solution, path):
     return _save(fig, path)
 
 
+def _surface_task(surrogate, suffix, truth=None, initial=None):
+    """The task drawing C_D and C_L of `surrogate` into aero_CD{suffix}.png and aero_CL{suffix}.png."""
+    names = {c: f"aero_{c}{suffix}.png" for c in ("CD", "CL")}
+    return (tuple(names.values()), lambda d: plot_aero_surfaces(
+        surrogate, {c: d / n for c, n in names.items()}, truth=truth, initial=initial))
+
+
+def _wind_task(wind):
+    return (("wind.png",), lambda d: [plot_wind_surfaces(wind, d / "wind.png")])
+
+
+def _atmosphere_task(mission):
+    return (("atmosphere.png",), lambda d: _atmosphere(mission, d / "atmosphere.png"))
+
+
+def surface_tasks(stage, surrogate, initial, wind, truth, mission=None):
+    """The ladder figures whose data are final at ``stage`` of `adaptive.run_ladder` (its ``on_surfaces``
+    hook): ``"fitted"``: the initial aero surfaces, the wind surfaces and the atmosphere (``mission``);
+    ``"final"``: the final aero surfaces. The same tasks, by name and drawing, as `ladder_tasks` makes of the
+    answer (a figure the answer does not show, such as the initial surfaces of a run that added no sample,
+    is simply not collected)."""
+    if stage == "fitted":
+        out = [_surface_task(initial, "_initial", truth)] if initial is not None else []
+        if wind is not None:
+            out.append(_wind_task(wind))
+        if mission is not None:
+            out.append(_atmosphere_task(mission))
+        return out
+    if stage == "final":
+        return [_surface_task(surrogate, "", truth, initial)] if surrogate is not None else []
+    raise ValueError(f"surface_tasks: unknown stage {stage!r}")
+
+
 def ladder_tasks(ladder):
     """The ladder's figures as drawing tasks ``[(file names, draw(plots_dir) -> [paths])]``, in `plot_ladder`'s
     order; a task may write several files (C_D and C_L from one prediction, a figure and its zoom)."""
@@ -246,18 +279,14 @@ def ladder_tasks(ladder):
     s = ladder.surrogate
     if s is not None:
         truth, initial = getattr(ladder, "truth", None), ladder.initial_surrogate
-        names = {c: f"aero_{c}.png" for c in ("CD", "CL")}
-        out.append((tuple(names.values()), lambda d: plot_aero_surfaces(
-            s, {c: d / n for c, n in names.items()}, truth=truth, initial=initial)))
+        out.append(_surface_task(s, "", truth, initial))
         if initial is not None and initial.n_samples != s.n_samples:
-            first = {c: f"aero_{c}_initial.png" for c in ("CD", "CL")}
-            out.append((tuple(first.values()), lambda d: plot_aero_surfaces(
-                initial, {c: d / n for c, n in first.items()}, truth=truth)))
+            out.append(_surface_task(initial, "_initial", truth))
     if ladder.wind is not None:
-        out.append((("wind.png",), lambda d: [plot_wind_surfaces(ladder.wind, d / "wind.png")]))
+        out.append(_wind_task(ladder.wind))
     mission = getattr(ladder, "mission", None)
     if mission is not None:
-        out.append((("atmosphere.png",), lambda d: _atmosphere(mission, d / "atmosphere.png")))
+        out.append(_atmosphere_task(mission))
     out.append((("mach_alpha_levels.png", "mach_alpha_levels_zoom.png"), lambda d: plot_mach_alpha_levels(
         ladder, d / "mach_alpha_levels.png", zoom=(d / "mach_alpha_levels_zoom.png", 4.0))))
     if any(lv.initial_eif is not None for lv in ladder.levels):

@@ -26,25 +26,39 @@ _FIRST = ("aero_CD.png", "aero_CD_initial.png", "eif_history.png", "eif_levels.p
           "controls.png", "loads.png", "steering.png", "flight_angles.png")
 
 
-def start_tasks(tasks, *, directory=None, workers=None, exclude=()):
+def start_tasks(tasks, *, directory=None, workers=None, exclude=(), adopt=()):
     """Start drawing `tasks` (``[(file names, draw(plots_dir) -> [paths])]``, `plots.figure_tasks`;
     ``exclude``: file names left for `FigureJob.collect` to draw, e.g. a figure whose data are still being
     computed) and return the `FigureJob`. directory: where the workers write (default: a temporary folder the
-    job removes). workers: processes (default `default_workers`; 1 or 0: drawn in `collect`)."""
-    tasks = [t for t in tasks if not set(t[0]) & set(exclude)]
-    return FigureJob(tasks, directory, default_workers() if workers is None else workers)
+    job removes). workers: processes (default `default_workers`; 1 or 0: drawn in `collect`). adopt: jobs
+    started earlier (`start_background`) whose figures this job's `collect` takes instead of drawing them;
+    their names are left out of this job's own tasks, and this job closes them."""
+    adopted = {names for job in adopt for names, _ in job.tasks}
+    tasks = [t for t in tasks if not set(t[0]) & set(exclude) and t[0] not in adopted]
+    return FigureJob(tasks, directory, default_workers() if workers is None else workers, adopt=adopt)
+
+
+def start_background(tasks):
+    """Start drawing `tasks` in one forked worker while this process goes on with other work (e.g. the ladder's
+    figures whose data are final while the ladder still runs: `plots.surface_tasks`), for a later job to
+    `adopt`; None where that would not overlap anything (one core, or no fork: see `FigureJob`)."""
+    if not tasks or default_workers() < 2 or not fork_safe():
+        return None
+    return FigureJob(tasks, None, 1, background=True)
 
 
 class FigureJob:
     """Figures being drawn by worker processes (`start_figures`); a context manager (`close` at exit)."""
 
-    def __init__(self, tasks, directory=None, workers=1):
+    def __init__(self, tasks, directory=None, workers=1, background=False, adopt=()):
         self.tasks = list(tasks)
         self._tmp = None if directory is not None else Path(tempfile.mkdtemp(prefix="mdo-ascent-figures-"))
         self.directory = Path(directory) if directory is not None else self._tmp
         self._children = []
+        self._adopted = [job for job in adopt if job is not None]
+        self.background = bool(background)      # its worker draws every figure (this process is busy)
         n = min(int(workers or 1), len(self.tasks))
-        if n > 1 and fork_safe():
+        if (n > 1 or (self.background and n == 1)) and fork_safe():
             self._start(n)
 
     def _start(self, n):
@@ -85,15 +99,23 @@ class FigureJob:
         plots_dir = Path(plots_dir)
         tasks = self.tasks if tasks is None else tasks
         index = {t[0]: i for i, t in enumerate(self.tasks)}
+        adopted = {t[0]: (job, i) for job in self._adopted for i, t in enumerate(job.tasks)}
         out = {}
         for names, draw in tasks:               # drawn here while the workers draw theirs
-            if names not in index or not self._children:
+            if names not in adopted and (names not in index or not self._children):
                 out[names] = draw(plots_dir)
         done = {}
         if self._children:                      # then this process takes figures of the job too
             for i in iter(lambda: _claim(self._counter, self._order), None):
                 done[i] = [Path(p).name for p in self.tasks[i][1](self.directory)]
         done.update(self._reports())
+        drawn = {id(job): job._reports() for job in self._adopted}     # done long ago, as a rule
+        for names, draw in tasks:
+            if names in adopted and names not in out:
+                job, i = adopted[names]
+                files = drawn[id(job)].get(i)
+                # not drawn there (no worker, or it failed): drawn here, so an error is raised here
+                out[names] = draw(plots_dir) if files is None else [job._move(n, plots_dir) for n in files]
         for names, draw in tasks:
             if names in out:
                 continue
@@ -112,7 +134,11 @@ class FigureJob:
         return dst
 
     def close(self):
-        """Stop any worker still drawing and remove the job's temporary folder."""
+        """Stop any worker still drawing and remove the job's temporary folder (and those of the jobs it
+        adopted)."""
+        for job in self._adopted:
+            job.close()
+        self._adopted = []
         for proc, recv in self._children:
             if proc.is_alive():
                 proc.kill()
