@@ -207,8 +207,9 @@ def test_a_later_job_adopts_a_background_jobs_figures(tmp_path, monkeypatch):
         return [plots.plot_velocity(sol, d / "velocity.png")]
     early = [t for t in tasks if t[0] == ("mass.png",)] + [(("velocity.png",), fails_in_workers)]
     monkeypatch.setattr(plots.render, "default_workers", lambda: 2)
+    monkeypatch.setattr(plots.render, "fork_safe", lambda: True)     # whatever an earlier test's om.Problem did
     bg = plots.start_background(early)
-    assert bg is not None and len(bg._children) == (1 if plots.render.fork_safe() else 0)
+    assert bg is not None and len(bg._children) == 1
     job = plots.start_figures(sol, workers=2, adopt=[bg])
     assert not {names for names, _ in job.tasks} & early_names          # not drawn twice
     with job:

@@ -110,11 +110,9 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     max_cycles: cap on the adaptive iterations.
 
     reuse (default True): an adaptive level whose NLP is that of the level before it (`same_nlp`, same
-    grid) does not re-solve it: its EIF loop starts on that level's problem and optimum (the first EIF
-    is evaluated there; the optimizer runs only after each batch of samples). If that level did not
-    converge, the adaptive level first re-runs the optimizer from its last iterate (a new solve from the
-    same guess would repeat the same iterations).
-    With reuse=False every level builds and solves its own problem (the previous behaviour).
+    grid) does not re-solve it: its EIF loop starts on that level's problem and optimum (the first EIF is
+    evaluated there; the optimizer runs only after each batch). If that level did not converge, the adaptive
+    level first re-runs the optimizer from its last iterate. reuse=False: every level solves its own problem.
 
     intermediate_options: IPOPT options (added to the mission's) for the levels whose optimum only serves
     as the next, different NLP's starting point (every level followed by one that is not `same_nlp`
@@ -139,19 +137,15 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
 
     checkpoint: a directory (created if needed) where `checkpoint.LadderCheckpoint` keeps
     ``ladder_progress.json`` (status, the finished levels' records, the EIF history so far) and
-    ``aero_samples.csv`` (every aero sample, written as soon as it is taken) up to date; on an exception
-    the status says "failed: ..." before the exception propagates. None: nothing written.
+    ``aero_samples.csv`` (every aero sample as soon as it is taken) up to date; on an exception the status
+    says "failed: ..." before it propagates. None: nothing written.
 
     simulate (default True): the final solution's controls are integrated explicitly with the last level's
     physics and final surfaces (``simulate_terminal_error``, as `trajectory.solve` does).
     before_simulation: optional callable(Solution), called with the answer (its ``figure_data`` set) just
     before that simulation, as in `trajectory.solve` (`mdo-ascent run` starts drawing the figures there).
-    on_surfaces: optional callable(stage, surrogate, initial, wind, truth), called when the data of the
-    surface figures are final: ``"fitted"`` once the surfaces are fitted (``initial``: the copy of the initial
-    aero surfaces the answer's figures show, ``wind``, ``truth``: the exact aero functions or None; the
-    ``surrogate`` itself is refitted later) and ``"final"`` when the last level's adaptive loop is done
-    (``surrogate``: its final surfaces, before the last solve). `mdo-ascent run` draws those figures there,
-    on the core the ladder leaves idle.
+    on_surfaces: optional callable(stage, surrogate, initial, wind, truth) when the surface figures' data are
+    final (`plots.surface_tasks`): "fitted" (the initial surfaces, wind) and "final" (the last level's loop done).
 
     drop_levels (default False: every level runs, as the seed's ladder does; True: issue #18's automatic
     choice, docs/method.md): the automatic choice of the levels that pay. The levels below the top
@@ -164,11 +158,10 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     iterations and time are counted in the top level's record (its ``probe`` entry says how much). No probe
     when a level below the top is adaptive, with a driver without IPOPT options, or for one level.
 
-    presample (default `PRESAMPLE`): EIF samples taken on the optimum of each non-adaptive level that runs
-    before an adaptive one and is not continued by it (levels 1-3 of the seed ladder, when they run), at
-    most that many per level, with no re-solve (`sampling.presample`: the next level's solve sees them).
-    They count against the adaptive level's ``budget`` (its loop adds the rest) and are recorded in that
-    level's ``eif_history``. 0: none.
+    presample (default `PRESAMPLE`, 0: none): at most that many EIF samples on the optimum of each
+    non-adaptive level that runs before an adaptive one and is not continued by it (levels 1-3 of the seed
+    ladder), no re-solve (`sampling.presample`), counted against the adaptive level's ``budget`` and recorded
+    in its ``eif_history``.
 
     Returns a `LadderResult`; its ``solution.extra`` holds ``levels`` and ``eif_history`` (JSON-ready
     records), ``solved_physics`` / ``solved_level`` (what produced the answer) and ``nlp_iterations_ladder``,
@@ -176,18 +169,17 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     """
     with contextlib.nullcontext() if threads is None else blas_threads(threads):
         return _run_ladder(mission, levels=levels, num_segments=num_segments, surrogate=surrogate, source=source,
-                           wind=wind, guess=guess, progress=progress, name=name,
-                           adaptive_options=adaptive_options, max_cycles=max_cycles, reuse=reuse,
-                           intermediate_options=intermediate_options, intermediate_segments=intermediate_segments,
-                           level_mu_init=level_mu_init, loop_segments=loop_segments, checkpoint=checkpoint,
-                           simulate=simulate, drop_levels=drop_levels, probe_max_iter=probe_max_iter,
-                           presample=presample, before_simulation=before_simulation, on_surfaces=on_surfaces)
+                           wind=wind, guess=guess, progress=progress, name=name, adaptive_options=adaptive_options,
+                           max_cycles=max_cycles, reuse=reuse, intermediate_options=intermediate_options,
+                           intermediate_segments=intermediate_segments, level_mu_init=level_mu_init,
+                           loop_segments=loop_segments, checkpoint=checkpoint, simulate=simulate,
+                           drop_levels=drop_levels, probe_max_iter=probe_max_iter, presample=presample,
+                           before_simulation=before_simulation, on_surfaces=on_surfaces)
 
 
 def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, name, say, iteration):
-    """The solve after a coarse EIF loop (`LevelPlan.coarse_loop`): the level's physics and final surfaces
-    on its own grid (``plan.final_grid``), warm started from the loop's last optimum ``guess``.
-    Returns (Solution, EIFIteration of that optimum: no sample added, ``stop`` says what it was)."""
+    """The solve after a coarse EIF loop (`LevelPlan.coarse_loop`) on the level's own grid, warm from the loop's
+    last optimum ``guess``: (Solution, EIFIteration of that optimum: no sample added, ``stop`` says what)."""
     t0 = _time.perf_counter()
     prob = build_level_problem(mission, num_segments=plan.final_grid, aero_factory=kriging_aero_factory(surrogate),
                                wind=wind if level.wind else None, guess=guess, name=name)
@@ -279,8 +271,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         if wind_job is not None:
             wind_job.close()
     initial = copy.deepcopy(surrogate) if surrogate is not None else None
-    if on_surfaces is not None:
-        on_surfaces("fitted", surrogate, initial, wind, _truth_of(source))
+    (on_surfaces or (lambda *a: None))("fitted", surrogate, initial, wind, _truth_of(source))
     results = []
     prev, prev_name = guess, "given" if guess is not None else None
     base = name or f"ladder_{T._phase_id(mission.name).lower()}"      # build_problem makes repeats unique

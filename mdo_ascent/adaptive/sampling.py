@@ -79,11 +79,13 @@ def path_reynolds(solution, path, idx):
 
 
 #: Whether EIF re-solves start IPOPT from the previous optimum's multipliers (IpoptDriver
-#: warm_start_multipliers). Off: measured on the seed ladder (10 segments, batch 5, 3 perturbed runs each,
-#: ladder / cold wall seconds): with multipliers 31.9/33.0, 32.8/30.3, 40.1/27.1 (the first re-solve after
-#: level 4 took up to 174 iterations); without 24.5/36.0, 26.6/25.4, 52.9/35.3. Both are dominated by
-#: single re-solves that wander for hundreds of iterations (docs/method.md); the option stays available.
-WARM_MULTIPLIERS = False
+#: warm_start_multipliers). On since 23 Dec 2026: with the coarse loop (batch 1, 6 segments, the loose exit) a
+#: re-solve after one new sample took 3-10 iterations instead of 6-15; `bench/adaptive.py --ensemble 0,1,2,3
+#: --configs full,cold-loop` with and without `--warm-multipliers`: NLP iterations (median) 278 against 370 for
+#: the full ladder, 234 against 334 for the cold run with the same loop, CPU 0.92x and 0.85x, the same final-mass
+#: errors to 0.1 kg (docs/method.md). Off before (an older loop: 10 segments, batch 5, where the first re-solve
+#: after level 4 took up to 174 iterations with them).
+WARM_MULTIPLIERS = True
 
 
 def adaptive_sampling(prob, mission, surrogate, source, *, solution=None, options=None, progress=None,
