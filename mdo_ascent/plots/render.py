@@ -33,6 +33,7 @@ def start_tasks(tasks, *, directory=None, workers=None, exclude=(), adopt=()):
     job removes). workers: processes (default `default_workers`; 1 or 0: drawn in `collect`). adopt: jobs
     started earlier (`start_background`) whose figures this job's `collect` takes instead of drawing them;
     their names are left out of this job's own tasks, and this job closes them."""
+    adopt = [job for job in adopt if job is not None]          # (start_background's None: nothing to adopt)
     adopted = {names for job in adopt for names, _ in job.tasks}
     tasks = [t for t in tasks if not set(t[0]) & set(exclude) and t[0] not in adopted]
     return FigureJob(tasks, directory, default_workers() if workers is None else workers, adopt=adopt)
