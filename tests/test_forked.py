@@ -86,30 +86,3 @@ def test_the_wind_surfaces_fitted_in_a_child_are_the_serial_fit(two_cores):
                  "speed_std", "direction_std"):
         np.testing.assert_array_equal(getattr(child, name)(h), getattr(here, name)(h), err_msg=name)
     assert secs > 0.0
-
-
-def test_the_aero_tuning_of_cl_beside_cds_gives_the_serial_surfaces(two_cores, monkeypatch):
-    """AeroSurrogate's retune runs C_L's SCVR tuning in a forked child beside C_D's: the same kernels, theta and
-    weights as the tuning made in this process."""
-    import numpy as np
-    from mdo_ascent.surrogates import AeroSurrogate, AnalyticAeroSource
-    starts = []
-    real = forked.start
-
-    def spy(fn, *args, **kw):
-        job = real(fn, *args, **kw)
-        starts.append(job.forked)
-        return job
-    monkeypatch.setattr(forked, "start", spy)
-    kw = dict(n=16, polys=("constant",), corrs=("matern52", "matern32"), n_start=1)
-    par = AeroSurrogate.from_source(AnalyticAeroSource(), **kw)
-    assert starts == [True]
-    monkeypatch.setattr(forked, "default_workers", lambda: 1)
-    ser = AeroSurrogate.from_source(AnalyticAeroSource(), **kw)
-    assert starts == [True, False]
-    assert par.settings == ser.settings
-    a, b = par.tuning["CL"].chosen, ser.tuning["CL"].chosen       # the same choice (only its timings differ)
-    assert (a.poly, a.corr, a.theta_bounds, a.max_abs_scvr) == (b.poly, b.corr, b.theta_bounds, b.max_abs_scvr)
-    for k in ("CD", "CL"):
-        assert np.array_equal(par.models[k].optimal_theta, ser.models[k].optimal_theta)
-        assert np.array_equal(par.predictors[k].gamma, ser.predictors[k].gamma)

@@ -34,7 +34,6 @@ from __future__ import annotations
 import numpy as np
 import openmdao.api as om
 
-from mdo_ascent import forked
 from mdo_ascent.surrogates.kriging import (DEFAULT_HYPER_OPT, DEFAULT_THETA_BOUNDS_CANDIDATES, POLYS,
                                            SMOOTH_KERNELS, SMT_DEFAULT_NUGGET, SMT_DEFAULT_THETA_BOUNDS,
                                            KrigingPredictor, PointCache, fit_kriging, scaled_theta,
@@ -156,37 +155,29 @@ class AeroSurrogate:
         157.28) in 0.18 s instead of 0.46 s for both coefficients (measured with COBYLA; the L-BFGS-B
         search adds its screening starts, `kriging.LikelihoodLBFGS`). warm=False: a fit from scratch."""
         prev = getattr(self, "models", {}) if warm and not retune else {}
-        # a retune of C_L (seconds: every candidate kernel) runs in a forked child beside C_D's (forked.start;
-        # here where no fork is possible); the same computation, so the same surfaces
-        beside = {k: forked.start(self._fit_one, k, None, True) for k in COEFFICIENTS[1:] if retune}
         self.models, self.predictors = {}, {}
         for k in COEFFICIENTS:
-            model, tuning = beside[k].result() if k in beside else self._fit_one(k, prev.get(k), retune)
-            if tuning is not None:
-                self.tuning[k] = tuning
-                c = tuning.chosen
+            old = prev.get(k)
+            st = self.settings[k]
+            if old is not None and old.options["poly"] == st["poly"] and old.options["corr"] == st["corr"]:
+                lo, hi = st["theta_bounds"]
+                theta0 = np.clip(scaled_theta(old, self.x), lo, hi)
+                kw = dict(self._fit_kw, n_start=WARM_REFIT_STARTS)
+                self.models[k] = fit_kriging(self.x, self.y[k], **st, theta0=theta0, **kw)
+            elif retune:
+                res = tune_kriging(self.x, self.y[k], require_c2=True, **self._tune_kw, **self._fit_kw)
+                self.tuning[k] = res
+                c = res.chosen
                 self.settings[k] = dict(poly=c.poly, corr=c.corr, theta_bounds=c.theta_bounds)
-            self.models[k] = model
-            self.predictors[k] = KrigingPredictor(model)
+                self.models[k] = res.model
+            else:
+                self.models[k] = fit_kriging(self.x, self.y[k], **self.settings[k], **self._fit_kw)
+            self.predictors[k] = KrigingPredictor(self.models[k])
         lo = np.minimum(self.bounds[:, 0], self.x.min(axis=0))
         hi = np.maximum(self.bounds[:, 1], self.x.max(axis=0))
         self.box = np.column_stack([lo, hi])
         self.version += 1
         self._cache = PointCache(PREDICT_CACHE_SIZE)
-
-    def _fit_one(self, k, old, retune):
-        """(model, tuning result or None) of coefficient k: a warm refit from ``old`` (same settings), the SCVR
-        tuning (``retune``) or a fit with the current settings."""
-        st = self.settings[k]
-        if old is not None and old.options["poly"] == st["poly"] and old.options["corr"] == st["corr"]:
-            lo, hi = st["theta_bounds"]
-            theta0 = np.clip(scaled_theta(old, self.x), lo, hi)
-            kw = dict(self._fit_kw, n_start=WARM_REFIT_STARTS)
-            return fit_kriging(self.x, self.y[k], **st, theta0=theta0, **kw), None
-        if retune:
-            res = tune_kriging(self.x, self.y[k], require_c2=True, **self._tune_kw, **self._fit_kw)
-            return res.model, res
-        return fit_kriging(self.x, self.y[k], **st, **self._fit_kw), None
 
     @property
     def n_samples(self):
