@@ -233,10 +233,11 @@ class LikelihoodLBFGS(HyperparamOptimizer):
     likelihood (rlf 31.5) where COBYLA's 0.5-decade first steps had found the interior optimum (59.5).
     ``limit`` (SMT's per-start budget) caps the L-BFGS-B iterations of each start."""
 
-    def __init__(self, likelihood, gtol=1e-7, ftol=1e-12, screen_per_dim=12, n_best=2):
+    def __init__(self, likelihood, gtol=1e-7, ftol=1e-12, screen_per_dim=12, n_best=2, local=False):
         self.likelihood = likelihood
         self.gtol, self.ftol = float(gtol), float(ftol)
         self.screen_per_dim, self.n_best = int(screen_per_dim), int(n_best)
+        self.local = bool(local)        # only the first of SMT's starts (theta0), no screening: a local search
 
     def _objective(self, log10_theta):
         lik = self.likelihood
@@ -267,7 +268,8 @@ class LikelihoodLBFGS(HyperparamOptimizer):
         likelihood among all the searches evaluated where R is well conditioned
         (`ReducedLikelihood.well_conditioned`), else among all of them; None if no evaluation was finite.
         So the result is at least as likely as every well-conditioned start."""
-        starts = np.vstack([np.atleast_2d(theta_starts), self._screened_starts(bounds)])
+        starts = np.atleast_2d(theta_starts)[:1] if self.local else \
+            np.vstack([np.atleast_2d(theta_starts), self._screened_starts(bounds)])
         self._best = {True: None, False: None}
         for x0 in starts:
             self._minimize(objective, x0, gradient, hessian, constraints, bounds, limit)
@@ -293,12 +295,13 @@ class _KRG(KRG):
 
     def _create_optimizer(self):
         if self._hyper_opt == "L-BFGS-B" and isinstance(self.options["corr"], str):
-            return LikelihoodLBFGS(ReducedLikelihood.of(self))
+            return LikelihoodLBFGS(ReducedLikelihood.of(self), local=getattr(self, "_local_search", False))
         return super()._create_optimizer()
 
 
 def fit_kriging(x, y, poly="constant", corr="squar_exp", theta_bounds=SMT_DEFAULT_THETA_BOUNDS,
-                theta0=None, nugget=SMT_DEFAULT_NUGGET, n_start=3, seed=0, hyper_opt=DEFAULT_HYPER_OPT):
+                theta0=None, nugget=SMT_DEFAULT_NUGGET, n_start=3, seed=0, hyper_opt=DEFAULT_HYPER_OPT,
+                local=False):
     """Fit one SMT ``KRG`` model of y (n,) at x (n, nx) by maximum likelihood.
 
     ``n_start`` is SMT's multistart count (starts: theta0, one random point, plus n_start LHS points when
@@ -313,7 +316,9 @@ def fit_kriging(x, y, poly="constant", corr="squar_exp", theta_bounds=SMT_DEFAUL
     start at 0.1-0.3 ms each and reaches the likelihood COBYLA reached or a higher one (docs/method.md,
     "Kriging fit cost"). SMT's TNC spends its time in SMT's likelihood gradient.
     ``theta0`` defaults to SMT's 1e-2 per input, clipped into ``theta_bounds``. ``seed`` (SMT's random and LHS
-    starts) is shifted by `seeds.OFFSET` (0 unless the test suite perturbs it).
+    starts) is shifted by `seeds.OFFSET` (0 unless the test suite perturbs it). ``local=True`` (L-BFGS-B only):
+    one search from ``theta0`` alone (no random, LHS or screening start), for a refit whose ``theta0`` is the
+    previous optimum (`AeroSurrogate.refit`'s warm refit).
     """
     _check_choice("poly", poly, POLYS)
     _check_choice("corr", corr, ALL_KERNELS + ("pow_exp",))
@@ -333,6 +338,7 @@ def fit_kriging(x, y, poly="constant", corr="squar_exp", theta_bounds=SMT_DEFAUL
     theta0 = np.broadcast_to(np.asarray(theta0, dtype=float), (nx,)).copy()
     model = _KRG(poly=poly, corr=corr, theta0=theta0, theta_bounds=[lo, hi], nugget=float(nugget),
                 n_start=int(n_start), seed=seeds.shifted(seed), hyper_opt=hyper_opt, print_global=False)
+    model._local_search = bool(local)
     model.set_training_values(x, y)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

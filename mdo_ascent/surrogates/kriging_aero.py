@@ -48,6 +48,10 @@ PREDICT_CACHE_SIZE = 8
 #: SMT multistart count of a warm refit (`AeroSurrogate.refit` ``warm``): the previous theta plus SMT's
 #: one random start.
 WARM_REFIT_STARTS = 1
+#: whether a warm refit searches from the previous theta alone (`kriging.fit_kriging` ``local``: no random
+#: and no screening start): the seed's 20 EIF refits 2.6 -> 0.7 s CPU, the same final likelihoods
+#: (docs/method.md, "Kriging fit cost")
+WARM_REFIT_LOCAL = True
 
 
 def saturate(x, lo, hi, width):
@@ -148,12 +152,12 @@ class AeroSurrogate:
         regression, correlation and theta bounds by the SCVR.
 
         warm (default True): when a model with the same settings exists, its optimum theta (re-expressed for
-        the new input standardisation, `kriging.scaled_theta`) starts SMT's search, with one extra random
-        start instead of ``n_start`` LHS ones (`WARM_REFIT_STARTS`). After one more sample that optimum is
-        next to the new one: adding the seed's EIF samples one by one (50 -> 60), the warm refit reached
-        the full refit's reduced likelihood to 1e-5 relative or a higher one (n = 52, C_D: 157.75 against
-        157.28) in 0.18 s instead of 0.46 s for both coefficients (measured with COBYLA; the L-BFGS-B
-        search adds its screening starts, `kriging.LikelihoodLBFGS`). warm=False: a fit from scratch."""
+        the new input standardisation, `kriging.scaled_theta`) starts the search, alone (`WARM_REFIT_LOCAL`:
+        one L-BFGS-B search from it, `kriging.fit_kriging` ``local``; False: with SMT's extra random start,
+        `WARM_REFIT_STARTS`, and the screening starts of `kriging.LikelihoodLBFGS`). After one more sample
+        that optimum is next to the new one: adding the seed's 20 EIF samples one by one, the local search
+        reached the full search's reduced likelihood at every refit (to 1e-4) in 0.38 s CPU instead of 2.5 s
+        for all 20 (docs/method.md, "Kriging fit cost"). warm=False: a fit from scratch."""
         prev = getattr(self, "models", {}) if warm and not retune else {}
         self.models, self.predictors = {}, {}
         for k in COEFFICIENTS:
@@ -163,7 +167,7 @@ class AeroSurrogate:
                 lo, hi = st["theta_bounds"]
                 theta0 = np.clip(scaled_theta(old, self.x), lo, hi)
                 kw = dict(self._fit_kw, n_start=WARM_REFIT_STARTS)
-                self.models[k] = fit_kriging(self.x, self.y[k], **st, theta0=theta0, **kw)
+                self.models[k] = fit_kriging(self.x, self.y[k], **st, theta0=theta0, local=WARM_REFIT_LOCAL, **kw)
             elif retune:
                 res = tune_kriging(self.x, self.y[k], require_c2=True, **self._tune_kw, **self._fit_kw)
                 self.tuning[k] = res

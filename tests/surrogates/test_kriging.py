@@ -198,3 +198,24 @@ def test_lbfgs_search_prefers_a_well_conditioned_optimum():
     opt.likelihood.max_cond = np.inf
     res = opt.optimize(None, np.log10([[1e-2]]), bounds=[np.log10(m.options["theta_bounds"])])
     assert res is not None and -res["fun"] > float(m.optimal_rlf_value) and res["x"][0] < -3.0
+
+
+def test_local_search_from_the_optimum_keeps_it(data, monkeypatch):
+    """fit_kriging(local=True): one L-BFGS-B search from theta0 alone (no random, LHS or screening start).
+    From the full search's optimum of the 50 C_D samples plus one more sample, it reaches the full search's
+    likelihood for those 51 samples (the warm refit of the EIF loop), with one search instead of several."""
+    x, y = data[0], data[1]["CD"]
+    x1 = np.vstack([x, [[2.2, 0.11]]])
+    y1 = np.r_[y, seed_cd(np.array([2.2]), np.array([0.11]))]
+    first = fit_kriging(x, y, poly="constant", corr="matern52")
+    searches = []
+    real = LikelihoodLBFGS._minimize
+    monkeypatch.setattr(LikelihoodLBFGS, "_minimize", lambda self, *a: searches.append(1) or real(self, *a))
+    full = fit_kriging(x1, y1, poly="constant", corr="matern52", theta0=first.optimal_theta, n_start=1)
+    n_full = len(searches)
+    local = fit_kriging(x1, y1, poly="constant", corr="matern52", theta0=first.optimal_theta, n_start=1,
+                        local=True)
+    assert n_full >= 3 and len(searches) - n_full == 1
+    assert float(local.optimal_rlf_value) == pytest.approx(float(full.optimal_rlf_value), rel=1e-6)
+    assert float(local.optimal_rlf_value) >= ReducedLikelihood.of(local).value_and_gradient(
+        np.log10(first.optimal_theta))[0] - 1e-9
