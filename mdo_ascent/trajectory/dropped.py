@@ -29,8 +29,10 @@ from .simulate import _ODEEval, attach_simulation
 
 #: Longest ballistic flight integrated, s (a body still up then is in orbit or on a long arc).
 MAX_FLIGHT_S = 3.0 * 3600.0
-#: Integration tolerances of the ballistic flight (relative; absolute in m and m/s).
-RTOL, ATOL_R, ATOL_V = 1e-9, 1e-3, 1e-6
+#: Integration tolerances of the ballistic flight (relative; absolute in m and m/s). rtol 1e-8 moves the seed's
+#: stage-1 impact point by 0.03 m from rtol 1e-11 (Delta III's three bodies: < 0.01 m) with a third fewer
+#: right-hand sides than 1e-9; 1e-7 would move it 1.1 m (docs/drivers.md).
+RTOL, ATOL_R, ATOL_V = 1e-8, 1e-3, 1e-6
 
 
 def separations(mission, sol):
