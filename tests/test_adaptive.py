@@ -366,17 +366,22 @@ def test_coarse_eif_loop_plan(mission):
         A.ladder_plan(mission, ch, 10, loop_segments=-2)
 
 
-def test_adaptive_level_continues_on_the_previous_problem(mission):
-    """An adaptive level with the previous level's NLP does not re-solve it: its first EIF is evaluated
-    on that optimum, and the optimizer runs only after the batch (2 segments, a few iterations)."""
+def _adaptive_third_level(mission):
+    """The two-level mission (2 segments) with a third, adaptive level on b's NLP (one sample), every solve
+    "converged" after a few iterations."""
     m = _two_level_mission(mission, max_iter=4, nseg=2)
     a, b = m.ladder
     c = dataclasses.replace(b, name="c", adaptive=True)
-    m = dataclasses.replace(m, ladder=[a, b, c], adaptive=dataclasses.replace(m.adaptive, budget=1, batch=1),
-                            optimizer=dataclasses.replace(m.optimizer, options=dict(
-                                m.optimizer.options, acceptable_iter=1, acceptable_constr_viol_tol=1e10,
-                                acceptable_obj_change_tol=1e10,
-                                acceptable_compl_inf_tol=1e10)))     # "converged" after a few iterations
+    return dataclasses.replace(m, ladder=[a, b, c], adaptive=dataclasses.replace(m.adaptive, budget=1, batch=1),
+                               optimizer=dataclasses.replace(m.optimizer, options=dict(
+                                   m.optimizer.options, acceptable_iter=1, acceptable_constr_viol_tol=1e10,
+                                   acceptable_obj_change_tol=1e10, acceptable_compl_inf_tol=1e10)))
+
+
+def test_adaptive_level_continues_on_the_previous_problem(mission):
+    """An adaptive level with the previous level's NLP does not re-solve it: its first EIF is evaluated
+    on that optimum, and the optimizer runs only after the batch (2 segments, a few iterations)."""
+    m = _adaptive_third_level(mission)
     s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
     res = A.run_ladder(m, surrogate=s, name="ladder_reuse", drop_levels=False)
     rb, rc = res.levels[1], res.levels[2]
@@ -627,13 +632,7 @@ def test_surface_figures_drawn_early_are_the_answers(mission, tmp_path):
     loop is done; the figures `plots.surface_tasks` draws at each call (what `mdo-ascent run` draws in the
     background meanwhile) are byte for byte those of the answer's own `ladder_tasks`, drawn after the run."""
     from mdo_ascent import plots
-    m = _two_level_mission(mission, max_iter=4, nseg=2)
-    a, b = m.ladder
-    c = dataclasses.replace(b, name="c", adaptive=True)
-    m = dataclasses.replace(m, ladder=[a, b, c], adaptive=dataclasses.replace(m.adaptive, budget=1, batch=1),
-                            optimizer=dataclasses.replace(m.optimizer, options=dict(
-                                m.optimizer.options, acceptable_iter=1, acceptable_constr_viol_tol=1e10,
-                                acceptable_obj_change_tol=1e10, acceptable_compl_inf_tol=1e10)))
+    m = _adaptive_third_level(mission)
     s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
     early, calls = tmp_path / "early", []
 

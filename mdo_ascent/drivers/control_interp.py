@@ -186,17 +186,18 @@ class FastControlsMixin:
 
     def setup_controls(self, phase):
         super().setup_controls(phase)
-        info = phase._subsystems_allprocs.get('control_comp')
-        comp = getattr(info, 'system', None)
-        if comp is not None and type(comp) is ControlInterpComp:
-            comp.__class__ = FastControlInterpComp
+        _swap(phase, 'control_comp', ControlInterpComp, FastControlInterpComp)
 
     def setup_ode(self, phase):
         super().setup_ode(phase)
-        info = phase._subsystems_allprocs.get('state_interp')
-        comp = getattr(info, 'system', None)
-        if comp is not None and type(comp) is StateInterpComp:
-            comp.__class__ = FastStateInterpComp
+        _swap(phase, 'state_interp', StateInterpComp, FastStateInterpComp)
+
+
+def _swap(phase, name, dymos_class, fast_class):
+    """The phase's subsystem ``name``, if it is exactly Dymos' ``dymos_class``, becomes a ``fast_class``."""
+    comp = getattr(phase._subsystems_allprocs.get(name), 'system', None)
+    if comp is not None and type(comp) is dymos_class:
+        comp.__class__ = fast_class
 
 
 class Radau(FastControlsMixin, dm.Radau):

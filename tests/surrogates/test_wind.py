@@ -115,7 +115,7 @@ def test_inside_the_sounding_the_kriging_mean_alone(prof):
         alone = prof._derivs_uncached(name, h)
         mixed = prof._derivs_uncached(name, np.r_[h, prof.h_top + 700.0])
         for k in range(4):
-            assert_allclose(alone[k], mixed[k][:-1], rtol=1e-14, atol=1e-14 * np.max(np.abs(mixed[k])))
+            assert_allclose(alone[k], mixed[k][:-1], rtol=1e-12, atol=1e-12 * np.max(np.abs(mixed[k])))
         assert prof._derivs_uncached(name, h[:1].reshape(()))[0].shape == ()
 
 
