@@ -652,3 +652,28 @@ def test_surface_figures_drawn_early_are_the_answers(mission, tmp_path):
             draw(late)
     for name in drawn:
         assert name in answer and (early / name).read_bytes() == (late / name).read_bytes(), name
+
+
+def test_a_level_that_only_starts_the_next_nlp_is_capped(mission):
+    """INTERMEDIATE_MAX_ITER caps the levels whose answer only starts a different NLP (levels 1-3 of the
+    seed ladder), never the level the EIF loop continues (level 4) or the adaptive level itself (its first
+    solve, from the automatic guess in a cold run, and its loop), and never raises a mission's lower cap."""
+    ch = list(mission.ladder)
+    plans = A.ladder_plan(mission, ch, None, loop_segments=mission.adaptive.loop_segments)
+    got = []
+    for plan in plans:
+        settings = {"max_iter": 500}
+        A.intermediate_settings(settings, A.INTERMEDIATE_IPOPT, plan)
+        got.append(settings["max_iter"])
+        assert settings["acceptable_iter"] == A.INTERMEDIATE_IPOPT["acceptable_iter"]
+    assert got == [A.INTERMEDIATE_MAX_ITER] * 3 + [500, 500]
+    cold = A.ladder_plan(mission, ch[-1:], None, loop_segments=mission.adaptive.loop_segments)[0]
+    settings = {"max_iter": 500}
+    A.intermediate_settings(settings, A.INTERMEDIATE_IPOPT, cold)
+    assert settings["max_iter"] == 500
+    low = {"max_iter": 4}
+    A.intermediate_settings(low, A.INTERMEDIATE_IPOPT, plans[0])
+    assert low["max_iter"] == 4
+    untouched = {"max_iter": 500}
+    A.intermediate_settings(untouched, {}, plans[0])
+    assert untouched == {"max_iter": 500}

@@ -66,9 +66,10 @@ it where it is looked up, e.g. ``mdo_ascent.adaptive.ladder.initial_surrogate`` 
 from ..surrogates import KrigingAeroComp  # noqa: F401 - importable from here as before
 from .ladder import (LadderResult, LevelResult, SkippedLevel, _failed_samples, _final_solve, _honest_summary,  # noqa: F401
                      _hopeless, _run_ladder, run_ladder)
-from .levels import (INTERMEDIATE_IPOPT, INTERMEDIATE_SEGMENTS, LEVEL_MU_INIT, PRESAMPLE, PROBE_MAX_ITER, LevelPlan,  # noqa: F401
-                     _check_segments, _level_segments, _phases_before_setup, blas_threads, build_level_problem,
-                     ladder_plan, level_grids, level_mission, probe_level, same_nlp, select_levels, stability_applied)
+from .levels import (INTERMEDIATE_IPOPT, INTERMEDIATE_MAX_ITER, INTERMEDIATE_SEGMENTS, LEVEL_MU_INIT,  # noqa: F401
+                     PRESAMPLE, PROBE_MAX_ITER, LevelPlan, _check_segments, _level_segments, _phases_before_setup,
+                     blas_threads, build_level_problem, intermediate_settings, ladder_plan, level_grids,
+                     level_mission, probe_level, same_nlp, select_levels, stability_applied)
 from .eif_path import (EIFPath, _box_scale, _densify, _distances, _eif, _truth_of, _unique_time,  # noqa: F401
                    admissible, analytic_truth, coefficient_scales, path_eif_along, select_samples,
                    surrogate_quality)

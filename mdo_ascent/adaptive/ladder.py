@@ -15,8 +15,8 @@ from .. import forked, trajectory as T
 from ..checkpoint import LadderCheckpoint
 from ..surrogates.source_aero import source_aero_factory
 from .levels import (INTERMEDIATE_IPOPT, INTERMEDIATE_SEGMENTS, LEVEL_MU_INIT, PRESAMPLE, PROBE_MAX_ITER,
-                     blas_threads, build_level_problem, ladder_plan, level_mission, probe_level, select_levels,
-                     stability_applied)
+                     blas_threads, build_level_problem, intermediate_settings, ladder_plan, level_mission,
+                     probe_level, select_levels, stability_applied)
 from .eif_path import EIFPath, _truth_of, path_eif_along, surrogate_quality
 from .sampling import EIFIteration, _optimum_text, adaptive_sampling, presample as presample_on
 from .sources import aero_runs_dir, aero_source, initial_surrogate, kriging_aero_factory, wind_model
@@ -306,8 +306,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         if level_mu_init is not None and k > 0 and start is not None and settings is not None \
                 and "mu_init" not in mission.optimizer.options:
             settings["mu_init"] = float(level_mu_init)
-        if intermediate_options and plan[k].intermediate and settings is not None:
-            settings.update(intermediate_options)
+        intermediate_settings(settings, intermediate_options, plan[k])
         full_iter = settings.get("max_iter") if settings is not None else None
         cap = cap if settings is not None else None      # another driver: no cap (the probe is the solve)
         if cap is not None:

@@ -100,6 +100,24 @@ def _level_segments(num_segments, k, level, mission):
 #: against 106 from the tight one.
 INTERMEDIATE_IPOPT = {"acceptable_obj_change_tol": 1e-4, "acceptable_iter": 3, "acceptable_constr_viol_tol": 1e-3}
 
+#: At most this many IPOPT iterations for a level whose optimum only starts a different NLP (an intermediate
+#: level the next one does not continue: levels 1-3 of the seed ladder; `intermediate_settings`). On the seed
+#: case they take 10-56 iterations each; one perturbed start's level 2 wandered for 197 (docs/method.md). A
+#: level stopped by the cap is not converged, and the next level starts from the last converged optimum.
+INTERMEDIATE_MAX_ITER = 80
+
+
+def intermediate_settings(settings, options, plan):
+    """Add ``options`` (`run_ladder`'s ``intermediate_options``) to a level's IPOPT ``settings`` when its plan is
+    intermediate; a level whose answer only starts the next, different NLP (not continued by it, no EIF loop
+    of its own) also stops after `INTERMEDIATE_MAX_ITER` iterations (or the mission's own ``max_iter`` if
+    lower). No options (None, {}): the settings are left as they are."""
+    if not options or not plan.intermediate or settings is None:
+        return
+    settings.update(options)
+    if plan.final_intermediate and not plan.continued and not plan.coarse_loop and INTERMEDIATE_MAX_ITER:
+        settings["max_iter"] = int(min(INTERMEDIATE_MAX_ITER, settings.get("max_iter") or INTERMEDIATE_MAX_ITER))
+
 
 #: Segments per phase of the intermediate ladder levels (`run_ladder` ``intermediate_segments``): a coarse
 #: grid for the levels whose optimum only starts the next, different NLP (mesh sequencing: the next level
