@@ -57,9 +57,9 @@ class FigureJob:
         self.directory = Path(directory) if directory is not None else self._tmp
         self._children = []
         self._adopted = [job for job in adopt if job is not None]
-        self.background = bool(background)      # its worker draws every figure (this process is busy)
         n = min(int(workers or 1), len(self.tasks))
-        if (n > 1 or (self.background and n == 1)) and fork_safe():
+        # a background job forks its one worker too: this process is busy with other work meanwhile
+        if (n > 1 or (background and n == 1)) and fork_safe():
             self._start(n)
 
     def _start(self, n):

@@ -144,14 +144,13 @@ class KrigingWindProfile(WindProfile):
         (v_lo, v_hi), (m_lo, m_hi) = self._end_slopes(name)
         c_lo, c_hi = self._ends[name]
         up, down = hr > hi, hr < lo
+        # only the bands some altitude is in
+        above = _hermite_to_constant_derivs((hr - hi) / b, v_hi, m_hi * b, c_hi, order) if up.any() else None
+        below = _hermite_to_constant_derivs((lo - hr) / b, v_lo, -m_lo * b, c_lo, order) if down.any() else None
         res = []
-        if up.any():            # only the bands some altitude is in
-            above = _hermite_to_constant_derivs((hr - hi) / b, v_hi, m_hi * b, c_hi, order)
-        if down.any():
-            below = _hermite_to_constant_derivs((lo - hr) / b, v_lo, -m_lo * b, c_lo, order)
         for k in range(order + 1):
-            v = np.where(up, above[k] / b**k, inside[k]) if up.any() else inside[k]
-            v = np.where(down, below[k] * (-1.0 / b) ** k, v) if down.any() else v
+            v = inside[k] if above is None else np.where(up, above[k] / b**k, inside[k])
+            v = v if below is None else np.where(down, below[k] * (-1.0 / b) ** k, v)
             res.append(v.reshape(np.shape(h)))
         return res
 
