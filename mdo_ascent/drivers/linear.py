@@ -41,7 +41,8 @@ TRIANGULAR = True
 
 
 class FeedForwardDirectSolver(om.DirectSolver):
-    """`om.DirectSolver` (assembled sparse Jacobian) with a natural-order, diagonal-pivot sparse LU."""
+    """`om.DirectSolver` (assembled sparse Jacobian) solving an acyclic matrix by substitution in a topological
+    order (`TriangularSolve`), else by a natural-order, diagonal-pivot sparse LU."""
 
     def _declare_options(self):
         super()._declare_options()
@@ -59,6 +60,7 @@ class FeedForwardDirectSolver(om.DirectSolver):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.fallbacks = 0          # how many factorisations fell back to OpenMDAO's LU
+        self._triangular_plans = {}  # TriangularSolve plans by matrix structure
 
     def _linearize(self):
         system = self._system()
@@ -70,7 +72,7 @@ class FeedForwardDirectSolver(om.DirectSolver):
         if isinstance(matrix, csc_matrix) and system.comm.size == 1:
             lu = None
             if self.options['triangular']:
-                lu = TriangularSolve.of(matrix, self.__dict__.setdefault('_triangular_plans', {}))
+                lu = TriangularSolve.of(matrix, self._triangular_plans)
                 if lu is not None and not _backward_stable(matrix, lu, self.options['residual_tol']):
                     lu = None
             if lu is None:
