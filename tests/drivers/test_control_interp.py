@@ -32,6 +32,19 @@ def test_row_scaled_product_map_refuses_a_cancelling_product():
     assert row_scaled_product_map(A, K) is None
 
 
+def _brachistochrone_phase(tx, **theta_options):
+    """A problem (not set up) with Dymos' brachistochrone phase on ``tx``: states x, y, v, control theta."""
+    prob = om.Problem(reports=False)
+    phase = dm.Phase(ode_class=BrachistochroneODE, transcription=tx)
+    prob.model.add_subsystem('phase0', phase)
+    phase.set_time_options(fix_initial=True, duration_bounds=(0.5, 10))
+    for s in ('x', 'y', 'v'):
+        phase.add_state(s, fix_initial=True)
+    phase.add_control('theta', units='deg', lower=0.01, upper=179.9, **theta_options)
+    phase.add_objective('time', loc='final')
+    return prob, phase
+
+
 class _ContinuityRadau(FastRadau):
     """Radau whose control comp also computes the continuity defects (Dymos' radau_new does; dm.Radau not)."""
 
@@ -47,16 +60,8 @@ def test_same_partials_as_dymos(kind):
     else:
         tx = fast_control_transcription(dm.Radau(num_segments=4, order=3, compressed=True) if kind == 'radau'
                                         else dm.GaussLobatto(num_segments=4, order=3, compressed=True))
-    prob = om.Problem(reports=False)
-    phase = dm.Phase(ode_class=BrachistochroneODE, transcription=tx)
-    prob.model.add_subsystem('phase0', phase)
-    phase.set_time_options(fix_initial=True, duration_bounds=(0.5, 10))
-    for s in ('x', 'y', 'v'):
-        phase.add_state(s, fix_initial=True)
-    phase.add_control('theta', units='deg', lower=0.01, upper=179.9, rate_continuity=True,
-                      rate2_continuity=True)
+    prob, phase = _brachistochrone_phase(tx, rate_continuity=True, rate2_continuity=True)
     phase.add_control('extra', shape=(2,), units='m', opt=True, continuity=True)     # a vector control
-    phase.add_objective('time', loc='final')
     prob.setup(force_alloc_complex=True)
     rng = np.random.default_rng(0)
     prob.set_val('phase0.t_duration', 1.7)
@@ -90,14 +95,7 @@ def test_make_transcription_uses_it():
 
 
 def _brachistochrone(tx):
-    prob = om.Problem(reports=False)
-    phase = dm.Phase(ode_class=BrachistochroneODE, transcription=tx)
-    prob.model.add_subsystem('phase0', phase)
-    phase.set_time_options(fix_initial=True, duration_bounds=(0.5, 10))
-    for s in ('x', 'y', 'v'):
-        phase.add_state(s, fix_initial=True)
-    phase.add_control('theta', units='deg', lower=0.01, upper=179.9)
-    phase.add_objective('time', loc='final')
+    prob, _ = _brachistochrone_phase(tx)
     prob.setup()
     rng = np.random.default_rng(1)
     prob.set_val('phase0.t_duration', 1.7)
