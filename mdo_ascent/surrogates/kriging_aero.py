@@ -49,7 +49,7 @@ PREDICT_CACHE_SIZE = 8
 #: one random start.
 WARM_REFIT_STARTS = 1
 #: whether a warm refit searches from the previous theta alone (`kriging.fit_kriging` ``local``: no random
-#: and no screening start): the seed's 20 EIF refits 2.6 -> 0.7 s CPU, the same final likelihoods
+#: and no screening start): the seed's 20 EIF refits 2.52 -> 0.38 s CPU, the same likelihood after each
 #: (docs/method.md, "Kriging fit cost")
 WARM_REFIT_LOCAL = True
 
