@@ -464,6 +464,30 @@ def test_seed_constraints_table(seed_coarse):
     assert by["q*alpha"]["active"]              # the seed optimum rides its q*alpha limit (issue #13)
 
 
+def test_trajectory_problem_computes_no_unread_kriging_std():
+    """Nothing in the trajectory model reads the Kriging s' (the EIF takes it from the surrogate): every
+    `KrigingAeroComp` of `build_problem` has option std off (`unread_std_off`, no variance computed); a
+    problem built with setup=False whose outer model reads CL_std keeps it on that phase."""
+    from mdo_ascent.adaptive import initial_surrogate, kriging_aero_factory, level_mission
+    from mdo_ascent.surrogates import KrigingAeroComp
+    m = load_mission(PROBLEMS / "seed_two_stage.toml")
+    lm = level_mission(m, m.ladder[0])
+    sur = initial_surrogate(lm, n=20, tune=False, poly="constant", corr="matern52", n_start=1)
+    prob = T.build_problem(lm, num_segments=2, aero_factory=kriging_aero_factory(sur), name="t_std_off")
+    comps = list(prob.model.system_iter(recurse=True, typ=KrigingAeroComp))
+    assert comps and not any(c.options["std"] for c in comps)
+    prob = T.build_problem(lm, num_segments=2, aero_factory=kriging_aero_factory(sur), setup=False,
+                           name="t_std_read")
+    nn = 2 * 4                              # Radau order 3: 4 nodes per segment
+    prob.model.add_subsystem("user", om.ExecComp("y = 2 * x", x=np.ones(nn), y=np.ones(nn)))
+    prob.model.connect("traj.stage1.rhs_all.aero.CL_std", "user.x")
+    prob.setup()
+    on = {c.pathname: c.options["std"] for c in prob.model.system_iter(recurse=True, typ=KrigingAeroComp)}
+    assert on.pop("traj.phases.stage1.rhs_all.aero") and on and not any(on.values())
+    prob.run_model()
+    assert np.all(np.isfinite(prob.get_val("user.y"))) and np.all(prob.get_val("user.y") > 0.0)
+
+
 def test_simulation_rhs_is_the_mission_model():
     """The explicit simulation's right-hand side (values-only surrogates, values written straight into the
     model's vectors) equals the AscentODE the optimisation runs, with the full Kriging aero and wind, read

@@ -192,17 +192,18 @@ class AeroSurrogate:
         xs = np.column_stack([out[0][0], out[1][0]])
         return xs, np.column_stack([out[0][1], out[1][1]]), np.column_stack([out[0][2], out[1][2]])
 
-    def predict(self, mach, alpha):
+    def predict(self, mach, alpha, std=True):
         """Everything `KrigingAeroComp` outputs, with derivatives, at real points (1-D arrays).
 
         Returns a dict: for each name in CD, CL, CD_std, CL_std, CL_mach, CL_alpha a tuple
         (value, d/dmach, d/dalpha). The last few results are kept (`kriging.PointCache`, cleared by a
-        refit): do not modify them."""
+        refit): do not modify them. ``std=False``: no Kriging variance (CD_std and CL_std NaN, their
+        derivatives zero), for a model in which nothing reads them; the other entries are the same."""
         mach = np.atleast_1d(np.asarray(mach, dtype=float)).ravel()
         alpha = np.atleast_1d(np.asarray(alpha, dtype=float)).ravel()
-        key = PointCache.key(mach, alpha)           # refit() starts a new cache
+        key = PointCache.key(mach, alpha, bool(std))           # refit() starts a new cache
         hit = self._cache.get(key)
-        return hit if hit is not None else self._cache.put(key, self._predict(mach, alpha))
+        return hit if hit is not None else self._cache.put(key, self._predict(mach, alpha, bool(std)))
 
     def predict_values(self, mach, alpha, std=True):
         """The values of everything `KrigingAeroComp` outputs (a dict name -> (m,) array), without the
@@ -226,7 +227,7 @@ class AeroSurrogate:
                                else np.full(mach.shape, np.nan))
         return out
 
-    def _predict(self, mach, alpha):
+    def _predict(self, mach, alpha, std=True):
         xs, s1, s2 = self._saturated(mach, alpha)
         x_raw = np.column_stack([mach, alpha])
         out = {}
@@ -238,9 +239,13 @@ class AeroSurrogate:
                 cross = h[:, 0, 1] * s1[:, 0] * s1[:, 1]
                 out["CL_mach"] = (out[k][1], h[:, 0, 0] * s1[:, 0] ** 2 + g[:, 0] * s2[:, 0], cross)
                 out["CL_alpha"] = (out[k][2], cross, h[:, 1, 1] * s1[:, 1] ** 2 + g[:, 1] * s2[:, 1])
+            if not std:
+                zero = np.zeros(mach.shape)
+                out[k + "_std"] = (np.full(mach.shape, np.nan), zero, zero)
+                continue
             var, dvar = p.variance(x_raw, order=1)
-            std = np.sqrt(np.maximum(var, 0.0) + self.std_floor**2)
-            out[k + "_std"] = (std, dvar[:, 0] / (2.0 * std), dvar[:, 1] / (2.0 * std))
+            s = np.sqrt(np.maximum(var, 0.0) + self.std_floor**2)
+            out[k + "_std"] = (s, dvar[:, 0] / (2.0 * s), dvar[:, 1] / (2.0 * s))
         return out
 
 
@@ -275,8 +280,8 @@ class KrigingAeroComp(om.ExplicitComponent):
                              desc="compute the outputs by AeroSurrogate.predict_values (no derivatives): for "
                                   "models that are run but never linearised; the partials stay exact")
         self.options.declare("std", types=bool, default=True,
-                             desc="with values_only: compute CD_std and CL_std (False: NaN, no Kriging variance; "
-                                  "for a model in which no input reads them)")
+                             desc="compute CD_std and CL_std (False: NaN with zero partials, no Kriging variance; "
+                                  "for a model in which no input reads them, see unread_std_off)")
 
     def setup(self):
         nn = self.options["num_nodes"]
@@ -288,7 +293,8 @@ class KrigingAeroComp(om.ExplicitComponent):
         self.declare_partials(list(_OUTPUTS), ["mach", "alpha"], rows=ar, cols=ar)
 
     def _predict(self, inputs):
-        return self.options["surrogate"].predict(np.real(inputs["mach"]), np.real(inputs["alpha"]))
+        return self.options["surrogate"].predict(np.real(inputs["mach"]), np.real(inputs["alpha"]),
+                                                 std=self.options["std"])
 
     def compute(self, inputs, outputs):
         mach, alpha = inputs["mach"], inputs["alpha"]
@@ -308,3 +314,20 @@ class KrigingAeroComp(om.ExplicitComponent):
             _, dm, da = pred[name]
             partials[name, "mach"] = dm
             partials[name, "alpha"] = da
+
+
+def unread_std_off(problem):
+    """Switch option ``std`` off on every `KrigingAeroComp` of the set-up `problem` whose CD_std and CL_std
+    no input reads (the trajectory's ODEs: the EIF reads s' from the `AeroSurrogate`, not from the model).
+    Their Kriging variance and its gradient, about half of the component's cost, are then never computed;
+    CD_std and CL_std are NaN there and their partials zero. Returns the components' pathnames. A model that
+    connects CD_std or CL_std to an input keeps them; so does a component switched on again with
+    ``comp.options["std"] = True``."""
+    model = problem.model
+    read = set(model._conn_global_abs_in2out.values())          # the outputs some input reads
+    off = []
+    for comp in model.system_iter(recurse=True, typ=KrigingAeroComp):
+        if comp.options["std"] and not any(f"{comp.pathname}.{k}" in read for k in ("CD_std", "CL_std")):
+            comp.options["std"] = False
+            off.append(comp.pathname)
+    return off

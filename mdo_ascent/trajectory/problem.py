@@ -11,6 +11,7 @@ from ..drivers.control_interp import fast_control_transcription
 from ..drivers.ipopt import make_driver
 from ..drivers.linear import FeedForwardDirectSolver
 from ..odes import AscentODE
+from ..surrogates.kriging_aero import unread_std_off
 from .constraints import (_add_sized_drop, _add_stability, _add_terminal_constraints, _drops_mass,
                           _promote_sizing_inputs, _sized_duration, _sized_time, final_index)
 from .guess import set_initial_guess
@@ -95,6 +96,7 @@ class AscentProblem(om.Problem):
 
     def setup(self, *args, **kwargs):
         out = super().setup(*args, **kwargs)
+        unread_std_off(self)        # nothing reads the Kriging s' in the trajectory: not computed (NaN)
         meta = getattr(self, "_mdo_ascent", None)
         if meta is not None and meta.get("guess") is None:
             set_initial_guess(self, meta["mission"])

@@ -9,6 +9,7 @@ import openmdao.api as om
 
 from ..flight import segment_bounds
 from ..odes import AscentODE
+from ..surrogates.kriging_aero import unread_std_off
 from .extract import terminal_summary
 from .plan import launch_state, ode_kwargs, plan_phases, target_radius_speed, wind_profile
 from .problem import new_problem
@@ -40,12 +41,10 @@ class _ODEEval:
         p.model.add_subsystem("ode", AscentODE(num_nodes=1, loads=False, **kw), promotes=["*"])
         p.setup(check=False)
         p.final_setup()
-        read = set(p.model._conn_global_abs_in2out.values())       # the outputs some input reads
         for comp in p.model.system_iter(recurse=True):
             if "values_only" in comp.options:
                 comp.options["values_only"] = True
-            if "std" in comp.options and not any(f"{comp.pathname}.{k}" in read for k in ("CD_std", "CL_std")):
-                comp.options["std"] = False     # the rates never read the Kriging s' (NaN here)
+        unread_std_off(p)                   # the rates never read the Kriging s' (NaN here)
         self.p = p
         self._run = p.model.run_solve_nonlinear
         self._views = self._vector_views()

@@ -222,3 +222,48 @@ def test_values_only_path_gives_the_full_predictions_values(surrogate, pts):
     comp.options["std"] = False
     p.run_model()
     assert np.all(np.isnan(p.get_val("CD_std"))) and np.array_equal(p.get_val("CD"), vals["CD"])
+
+
+@pytest.mark.parametrize("pts", [INSIDE, OUTSIDE], ids=["inside", "outside"])
+def test_without_std_the_other_outputs_and_partials_are_the_same(surrogate, pts):
+    """Option std off (what `unread_std_off` sets where nothing reads s'): CD, CL, CL_mach, CL_alpha and their
+    partials are those with std on, to the bit; CD_std and CL_std are NaN with zero partials."""
+    with_std = surrogate.predict(*pts)
+    without = surrogate.predict(*pts, std=False)
+    for name in OUTS:
+        if name.endswith("_std"):
+            assert np.all(np.isnan(without[name][0]))
+            assert not np.any(without[name][1]) and not np.any(without[name][2])
+        else:
+            for a, b in zip(without[name], with_std[name]):
+                assert np.array_equal(a, b), name
+    p = _problem(f"kaero_no_std_{len(pts[0])}", surrogate, *pts)
+    full = {n: p.get_val(n).copy() for n in OUTS}
+    p.model.c.options["std"] = False
+    p.run_model()
+    d = p.check_partials(method="cs", out_stream=None)["c"]
+    for (of, wrt), jac in d.items():
+        if of.endswith("_std"):
+            assert not np.any(jac["J_fwd"])
+        else:
+            assert_allclose(jac["J_fwd"], jac["J_fd"], rtol=1e-10, atol=1e-14, err_msg=str((of, wrt)))
+            assert np.array_equal(p.get_val(of), full[of])
+    assert np.all(np.isnan(p.get_val("CD_std"))) and np.all(np.isnan(p.get_val("CL_std")))
+
+
+def test_unread_std_off_keeps_std_that_an_input_reads(surrogate):
+    """`unread_std_off` switches std off only where no input reads CD_std or CL_std."""
+    from mdo_ascent.surrogates.kriging_aero import unread_std_off
+    mach, alpha = INSIDE
+    p = om.Problem(name="kaero_unread_std", reports=False)
+    p.model.add_subsystem("a", KrigingAeroComp(num_nodes=len(mach), surrogate=surrogate))
+    p.model.add_subsystem("b", KrigingAeroComp(num_nodes=len(mach), surrogate=surrogate))
+    p.model.add_subsystem("user", om.ExecComp("y = 2 * x", x=np.ones(len(mach)), y=np.ones(len(mach))))
+    p.model.connect("b.CL_std", "user.x")
+    p.setup()
+    assert unread_std_off(p) == ["a"]
+    assert not p.model.a.options["std"] and p.model.b.options["std"]
+    p.set_val("b.mach", mach)
+    p.set_val("b.alpha", alpha)
+    p.run_model()
+    assert_allclose(p.get_val("user.y"), 2.0 * surrogate.predict(mach, alpha)["CL_std"][0], rtol=1e-14)
