@@ -27,6 +27,7 @@ For each case:
 Not part of the default test run. The machine is shared: timings vary by up to 2x between runs.
 """
 import argparse
+import importlib
 import sys
 import time
 from pathlib import Path
@@ -254,9 +255,12 @@ ENSEMBLE_OPTIONS = {
     "amd": {"mumps_pivot_order": 0},
     "qamd": {"mumps_pivot_order": 6},
     "natural-lu": {},           # the model's linear systems by the natural-order LU instead of substitution
+    "per-color": {},            # one linear solve per color of the total coloring instead of solve_many
 }
-#: option sets that change the model's linear solver, not IPOPT: FeedForwardDirectSolver's ``triangular``
-ENSEMBLE_TRIANGULAR = {"natural-lu": False}
+#: option sets that change a module default, not IPOPT: (module, name, value) (FeedForwardDirectSolver's
+#: ``triangular``, the driver's ``batched_totals``)
+ENSEMBLE_SWITCHES = {"natural-lu": ("mdo_ascent.drivers.linear", "TRIANGULAR", False),
+                     "per-color": ("mdo_ascent.drivers._options", "BATCHED_TOTALS", False)}
 
 
 def ensemble(case, nseg, runs, scale=1e-7, option_sets=("default",)):
@@ -272,12 +276,18 @@ def ensemble(case, nseg, runs, scale=1e-7, option_sets=("default",)):
         for name in option_sets:
             m = _mission(case)
             m.optimizer.options.update(ENSEMBLE_OPTIONS[name])
-            from mdo_ascent.drivers import linear
-            linear.TRIANGULAR = ENSEMBLE_TRIANGULAR.get(name, True)
+            switch = ENSEMBLE_SWITCHES.get(name)
+            if switch is not None:
+                module = importlib.import_module(switch[0])
+                before = getattr(module, switch[1])
+                setattr(module, switch[1], switch[2])
             c0 = time.process_time()
-            with perturbed_automatic_guess(seed, scale):
-                sol = T.solve(m, grids=[nseg], simulate=False, name=f"bench_{case}_ens")
-            linear.TRIANGULAR = True
+            try:
+                with perturbed_automatic_guess(seed, scale):
+                    sol = T.solve(m, grids=[nseg], simulate=False, name=f"bench_{case}_ens")
+            finally:
+                if switch is not None:
+                    setattr(module, switch[1], before)
             rows[name].append((sol.nlp_iterations, sol.final_mass, sol.converged, time.process_time() - c0))
             print(f"  seed {seed} {name:8s}: {sol.nlp_iterations:4d} iterations, {rows[name][-1][3]:6.2f} s CPU, "
                   f"final mass {sol.final_mass:.4f} kg{'' if sol.converged else ', NOT converged'}", flush=True)
@@ -315,7 +325,7 @@ def main(argv=None):
                     help="N perturbed solves on SEG segments (iteration statistics), e.g. 8@5")
     ap.add_argument("--ensemble-options", default="default", metavar="NAMES",
                     help="with --ensemble: IPOPT option sets compared, alternating per seed (ENSEMBLE_OPTIONS: "
-                         "default, amd, qamd, natural-lu), e.g. default,qamd")
+                         "default, amd, qamd, natural-lu, per-color), e.g. default,qamd")
     ap.add_argument("--pair", default=None, metavar="LEVER",
                     help="interleaved whole-process runs, 3 pairs: 'mumps' (AMD ordering options vs IPOPT's own), "
                          "'history' (L-BFGS history 6 vs 20), 'checkout' (this tree vs the one in --against)")

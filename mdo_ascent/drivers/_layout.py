@@ -203,6 +203,8 @@ class NLPLayout:
             st = SparseTotals(self, self._nl_responses, self._dv_names)
         except NotApplicable:
             return
+        if not self.options['batched_totals']:
+            st.batched = False
         if st.flat.size == 0:
             return
         pos = np.minimum(np.searchsorted(st.flat, self._jac_flat), st.flat.size - 1)

@@ -62,6 +62,9 @@ STATUS_NAMES = {
     -199: 'Internal_Error',
 }
 
+#: the default of the driver option ``batched_totals`` (a benchmark switches it off to compare)
+BATCHED_TOTALS = True
+
 #: values of the driver option ``hessian``
 HESSIAN_CHOICES = ('limited-memory', 'fd-colored')
 
@@ -90,6 +93,10 @@ def declare_driver_options(options):
                     desc="Compute a colored total Jacobian (forward, reverse or bidirectional) "
                          "straight into IPOPT's sparse values (SparseTotals) instead of "
                          "OpenMDAO's dense array (same numbers; False for the dense path).")
+    options.declare('batched_totals', types=bool, default=BATCHED_TOTALS,
+                    desc="With sparse_totals: solve all colors of a mode in one level-by-level "
+                         "substitution (TriangularSolve.solve_many) instead of one linear solve per "
+                         "color, once the first Jacobian showed the same numbers (to 1e-12).")
     options.declare('progress', default=None, allow_none=True,
                     desc="Callable(dict) called every progress_every IPOPT iterations with "
                          "keys iteration, objective (scaled), infeasibility (primal), "

@@ -81,6 +81,8 @@ class SparseTotals:
             driver._autoscaler.apply_jac_scaling(tj.J_dict)
         self._factor = tj.J.reshape(-1)[self.flat].copy()
         self.values = np.zeros(self.flat.size)
+        self.batched = None         # undecided: the first compute checks the batched solves (`_decide_batching`)
+        self._batch = None
 
     @staticmethod
     def applicable(driver):
@@ -113,16 +115,66 @@ class SparseTotals:
                         ln_solver._linearize()
                     finally:
                         model._tot_jac = None
-                for mode, inds, setter, meta, src, dst in self._solves:
-                    model._problem_meta['seed_vars'] = meta['seed_vars']
-                    setter(inds, meta, mode)
-                    fwd = mode == 'fwd'
-                    with relevance.seeds_active(fwd_seeds=meta['seed_vars'] if fwd else None,
-                                                rev_seeds=None if fwd else meta['seed_vars']):
-                        with model._scaled_context_all():
-                            model._solve_linear(mode)
-                    vals[dst] = tj.output_vec[mode].asarray()[src]
-                    tj.nsolves += 1
+                lu = getattr(ln_solver, '_lu', None)
+                if self.batched and hasattr(lu, 'solve_many'):
+                    self._solve_batched(lu, vals)
+                else:
+                    seeds = self._solve_colors(vals, capture=self.batched is None)
+                    if self.batched is None:
+                        self._decide_batching(ln_solver, lu, seeds, vals)
                 model._problem_meta['seed_vars'] = None
         vals *= self._factor
         return vals
+
+    def _solve_colors(self, vals, capture=False):
+        """OpenMDAO's way: one seed and one linear solve per color; with ``capture``, the seeds (per mode, the
+        right-hand sides as columns)."""
+        tj, model = self._tj, self._model
+        relevance = tj.relevance
+        seeds = {mode: [] for mode in tj.modes}
+        for mode, inds, setter, meta, src, dst in self._solves:
+            model._problem_meta['seed_vars'] = meta['seed_vars']
+            setter(inds, meta, mode)
+            if capture:
+                seeds[mode].append(tj.input_vec[mode].asarray().copy())
+            fwd = mode == 'fwd'
+            with relevance.seeds_active(fwd_seeds=meta['seed_vars'] if fwd else None,
+                                        rev_seeds=None if fwd else meta['seed_vars']):
+                with model._scaled_context_all():
+                    model._solve_linear(mode)
+            vals[dst] = tj.output_vec[mode].asarray()[src]
+            tj.nsolves += 1
+        return seeds
+
+    def _decide_batching(self, ln_solver, lu, seeds, vals):
+        """After the first per-color compute: use `_solve_batched` from now on if the model's linear solver
+        solves its assembled matrix directly with a `solve_many` (`linear.TriangularSolve`), without scaling
+        or cached right-hand sides in the way, and the batched solves give these very values (to 1e-12 of
+        the largest)."""
+        model = self._model
+        self.batched = False
+        if not (hasattr(lu, 'solve_many') and getattr(ln_solver, '_lin_rhs_checker', None) is None
+                and not model._has_output_scaling and not model._has_resid_scaling
+                and model._get_assembled_jac() is not None):
+            return
+        batch = {}
+        for mode in seeds:
+            mine = [(sv[4], sv[5]) for sv in self._solves if sv[0] == mode]        # (src, dst) per color
+            if not mine:
+                continue
+            batch[mode] = (np.column_stack(seeds[mode]), np.concatenate([src for src, _ in mine]),
+                           np.concatenate([np.full(src.size, j) for j, (src, _) in enumerate(mine)]),
+                           np.concatenate([dst for _, dst in mine]))
+        self._batch = batch
+        check = np.zeros_like(vals)
+        self._solve_batched(lu, check)
+        self.batched = bool(np.max(np.abs(check - vals), initial=0.0) <= 1e-12 * np.max(np.abs(vals), initial=0.0))
+
+    def _solve_batched(self, lu, vals):
+        """Every color of a mode in one `solve_many` of the seeds captured by the first compute (the seeds of
+        a coloring do not change): the same linear solves as `_solve_colors`, without a Python pass through
+        OpenMDAO's vectors per color (docs/drivers.md, "Batched total derivatives")."""
+        for mode, (rhs, src, col, dst) in self._batch.items():
+            x = lu.solve_many(rhs, 'N' if mode == 'fwd' else 'T')
+            vals[dst] = x[src, col]
+            self._tj.nsolves += rhs.shape[1]

@@ -33,7 +33,7 @@ complex step and for the random sub-Jacobians of a sparsity computation.
 import numpy as np
 import openmdao.api as om
 import scipy.sparse.linalg
-from scipy.sparse import csc_matrix
+from scipy.sparse import csc_matrix, csr_matrix
 
 
 #: the default of FeedForwardDirectSolver's option ``triangular`` (a benchmark switches it off to compare)
@@ -115,11 +115,13 @@ class TriangularSolve:
 
     def __init__(self, plan, data):
         self._plan = plan
-        order, inv, gather, diag_pos, cols, indices, indptr = plan
+        order, inv, gather, diag_pos, cols, indices, indptr, self._level_cache = plan
         diag = data[diag_pos]
         self._invd = 1.0 / diag
         self._data = data[gather] * self._invd[cols]
         self._zero_ptr = np.zeros(indptr.size, dtype=np.intc)          # U = I: no stored entries
+        self._values = data.copy()          # for the level blocks of `solve_many`, made when first asked for
+        self._blocks = None
 
     @staticmethod
     def plan_of(matrix):
@@ -159,7 +161,8 @@ class TriangularSolve:
             return None
         diag_pos = np.empty(n, dtype=np.int64)
         diag_pos[coo.row[~off]] = pos[~off]
-        return (order, inv, gather, diag_pos[order], cols, perm.indices.astype(np.intc), perm.indptr.astype(np.intc))
+        return (order, inv, gather, diag_pos[order], cols, perm.indices.astype(np.intc), perm.indptr.astype(np.intc),
+                {"coo": (coo.row[off], coo.col[off], pos[off], diag_pos)})
 
     @classmethod
     def of(cls, matrix, plans):
@@ -176,7 +179,7 @@ class TriangularSolve:
         return cls(plan, matrix.data)
 
     def solve(self, b, trans='N'):
-        order, inv, _, _, _, indices, indptr = self._plan
+        order, inv, _, _, _, indices, indptr, _ = self._plan
         n = order.size
         b = np.asarray(b, dtype=float)
         rhs = b[order] if trans == 'N' else b[order] * (self._invd if b.ndim == 1 else self._invd[:, None])
@@ -187,6 +190,82 @@ class TriangularSolve:
         if trans == 'N':
             x = x * (self._invd if x.ndim == 1 else self._invd[:, None])
         return x[inv]
+
+
+    def solve_many(self, b, trans='N'):
+        """``solve`` of the columns of ``b`` (n x k) at once, level by level (`level_plan`): each level's
+        unknowns depend only on earlier levels' (on later ones, transposed), so a level is one sparse
+        matrix times the k solved columns. The same solutions as ``solve`` to round-off, in a fraction of k
+        single solves (docs/drivers.md, "Batched total derivatives")."""
+        lorder, linv, invd, fwd, rev = self._level_blocks()
+        x = np.asarray(b, dtype=float)[lorder] * invd[:, None]
+        if trans == 'N':
+            for s, e, block in fwd:
+                x[s:e] -= block @ x[:s]
+        else:
+            for s, e, block in reversed(rev):
+                x[s:e] -= block @ x[e:]
+        return x[linv]
+
+    def _level_blocks(self):
+        """(level order, its inverse, the inverse diagonal in level order, forward blocks, transposed blocks)
+        with this matrix's values: per level
+        ``(start, stop, rows of the off-diagonal part scaled by the inverse diagonal)`` over the earlier
+        (forward) or later (transposed) levels' unknowns."""
+        if self._blocks is None:
+            plan = level_plan(self._level_cache)
+            invd = 1.0 / self._values[plan["dpos"]]
+            blocks = []
+            for part in ("fwd", "rev"):
+                blocks.append([(s, e, csr_matrix((self._values[gather] * invd[rows], indices, indptr), shape=shape))
+                               for s, e, gather, rows, indices, indptr, shape in plan[part]])
+            self._blocks = (plan["lorder"], plan["linv"], invd, *blocks)
+        return self._blocks
+
+
+def level_plan(cache):
+    """The level schedule of an acyclic structure (made once per structure, kept in `cache`, the plan's
+    dict holding its off-diagonal entries): an unknown's level is one more than the highest level among the
+    unknowns it depends on, so the unknowns of one level are independent of each other. Returns the cache
+    with ``lorder`` (the unknowns by level), ``linv``, ``dpos`` (the diagonal's value positions in level
+    order) and per level, forward (``fwd``: dependencies on earlier levels) and transposed (``rev``: on later ones),
+    ``(start, stop, value positions, row of each value, indices, indptr, shape)`` of its CSR block."""
+    if "lorder" in cache:
+        return cache
+    row, col, pos, diag_pos = cache["coo"]
+    n = diag_pos.size
+    deps = csc_matrix((np.ones(row.size), (row, col)), shape=(n, n))       # column j: the unknowns j feeds
+    count = np.bincount(row, minlength=n)
+    level = np.full(n, -1, dtype=np.int64)
+    ready, k = np.flatnonzero(count == 0), 0
+    while ready.size:
+        level[ready] = k
+        sinks = deps[:, ready].indices
+        count -= np.bincount(sinks, minlength=n)
+        cand = np.unique(sinks)
+        ready, k = cand[count[cand] == 0], k + 1
+    lorder = np.argsort(level, kind="stable")
+    linv = np.empty(n, dtype=np.int64)
+    linv[lorder] = np.arange(n)
+    bounds = np.searchsorted(level[lorder], np.arange(k + 1))
+    cache.update(lorder=lorder, linv=linv, dpos=diag_pos[lorder])
+    lower = csc_matrix((pos + 1.0, (linv[row], linv[col])), shape=(n, n)).tocsr()
+    lower.sort_indices()
+    for part, mat in (("fwd", lower), ("rev", lower.T.tocsr())):
+        mat.sort_indices()
+        blocks = []
+        for s, e in zip(bounds[:-1], bounds[1:]):
+            lo, hi = mat.indptr[s], mat.indptr[e]
+            if hi == lo:
+                continue
+            indptr = (mat.indptr[s:e + 1] - lo).astype(np.intc)
+            first = 0 if part == "fwd" else e
+            shape = (e - s, s if part == "fwd" else n - e)
+            rows = np.repeat(np.arange(s, e), np.diff(indptr))
+            blocks.append((s, e, mat.data[lo:hi].astype(np.int64) - 1, rows,
+                           (mat.indices[lo:hi] - first).astype(np.intc), indptr, shape))
+        cache[part] = blocks
+    return cache
 
 
 try:                                # SciPy's SuperLU triangular solve (behind spsolve_triangular)

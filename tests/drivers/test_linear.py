@@ -162,6 +162,27 @@ def test_triangular_solve_of_an_acyclic_matrix(trans):
     assert_allclose(tri2.solve(b, trans), splu(A).solve(b, trans), rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
 
 
+@pytest.mark.parametrize("trans", ["N", "T"])
+def test_solve_many_is_solve_column_by_column(trans):
+    """`TriangularSolve.solve_many` (level by level, all columns at once) gives ``solve``'s solutions to
+    round-off, forward and transposed, and its level blocks follow new values of the same structure."""
+    from mdo_ascent.drivers.linear import TriangularSolve, level_plan
+    A = _random_acyclic(400, 3)
+    plans = {}
+    tri = TriangularSolve.of(A, plans)
+    b = np.random.default_rng(4).normal(size=(400, 7))
+    ref = np.column_stack([tri.solve(b[:, j], trans) for j in range(7)])
+    x = tri.solve_many(b, trans)
+    assert_allclose(x, ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref)))
+    plan = level_plan(tri._level_cache)
+    assert len(plan["fwd"]) >= 3                       # several levels, each block over the earlier ones only
+    A.data *= -0.6
+    tri2 = TriangularSolve.of(A, plans)
+    assert tri2._level_cache is tri._level_cache
+    ref2 = np.column_stack([tri2.solve(b[:, j], trans) for j in range(7)])
+    assert_allclose(tri2.solve_many(b, trans), ref2, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref2)))
+
+
 def test_triangular_solve_refuses_a_cycle_and_a_zero_diagonal():
     from scipy.sparse import csc_matrix
     from mdo_ascent.drivers.linear import TriangularSolve

@@ -28,6 +28,20 @@ def test_sparse_totals_bidirectional_coloring_of_the_seed_ascent():
     drv = prob.driver
     coloring = drv._coloring_info.coloring
     assert coloring._fwd is not None and coloring._rev is not None
+    assert drv._sparse_totals[0].batched            # the solves of each mode in one solve_many (checked once)
     sparse, dense = sparse_and_dense_totals(drv)
     assert np.count_nonzero(sparse[1]) > 500
+    assert_same_totals(sparse, dense)
+
+
+def test_batched_solves_that_disagree_are_not_used(monkeypatch):
+    """The first compute checks the batched solves against the per-color ones: a `solve_many` that gives other
+    numbers is never used, and the totals stay OpenMDAO's."""
+    from mdo_ascent.drivers.linear import TriangularSolve
+    good = TriangularSolve.solve_many
+    monkeypatch.setattr(TriangularSolve, 'solve_many', lambda self, b, trans='N': 1.001 * good(self, b, trans))
+    prob = seed_at_start('seed_sparse_totals_bad_batch')
+    drv = prob.driver
+    assert drv._sparse_totals[0].batched is False
+    sparse, dense = sparse_and_dense_totals(drv)
     assert_same_totals(sparse, dense)
