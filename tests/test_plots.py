@@ -153,6 +153,31 @@ def test_closing_a_job_stops_its_workers(tmp_path):
     assert not any(p.is_alive() for p in procs)
 
 
+def test_workers_yield_the_cores_to_the_critical_path(tmp_path, monkeypatch):
+    """A figure worker runs WORKER_NICE below this process's priority (the simulation, the dropped stages and the
+    ladder go first; the figures take what they leave), and draws the same figures."""
+    import os
+    if not plots.render.fork_safe():
+        pytest.skip("no forked workers on this platform: every figure is drawn in this process")
+    real = plots.plot_mass
+
+    def reports_niceness(solution, path):
+        (tmp_path / f"nice_{os.getpid()}").write_text(str(os.getpriority(os.PRIO_PROCESS, 0)))
+        return real(solution, path)
+    monkeypatch.setattr(plots, "FIGURES", tuple((reports_niceness if f is real else f, n, k)
+                                                for f, n, k in plots.FIGURES))
+    sol = synthetic_solution()
+    job = plots.start_figures(sol, workers=2)
+    with job:
+        for proc, _ in job._children:           # the workers draw every figure before this process takes any
+            proc.join()
+        paths = job.collect(tmp_path / "plots", plots.figure_tasks(sol))
+    assert "mass.png" in _names(paths)
+    (report,) = tmp_path.glob("nice_*")
+    assert int(report.name[5:]) != os.getpid()
+    assert int(report.read_text()) == min(os.getpriority(os.PRIO_PROCESS, 0) + plots.render.WORKER_NICE, 19)
+
+
 def _drawn_figure(monkeypatch, func, sol, tmp_path):
     """The matplotlib Figure `func` draws (its _save intercepted)."""
     from mdo_ascent.plots import ascent, base
