@@ -153,29 +153,37 @@ def test_closing_a_job_stops_its_workers(tmp_path):
     assert not any(p.is_alive() for p in procs)
 
 
-def test_workers_yield_the_cores_to_the_critical_path(tmp_path, monkeypatch):
-    """A figure worker runs WORKER_NICE below this process's priority (the simulation, the dropped stages and the
-    ladder go first; the figures take what they leave), and draws the same figures."""
-    import os
-    if not plots.render.fork_safe():
-        pytest.skip("no forked workers on this platform: every figure is drawn in this process")
-    real = plots.plot_mass
+_NICENESS_SCRIPT = """
+import os, sys
+from pathlib import Path
+from mdo_ascent.plots import render
+out = Path(sys.argv[1])
+def task(d):
+    p = d / f"nice_{os.getpid()}"
+    p.write_text(str(os.getpriority(os.PRIO_PROCESS, 0)))
+    return [p]
+job = render.FigureJob([((f"f{i}.png",), task) for i in range(6)], out, workers=2)
+for proc, _ in job._children:            # the workers draw every task; this process draws none
+    proc.join()
+print(os.getpid(), os.getpriority(os.PRIO_PROCESS, 0), len(job._children))
+"""
 
-    def reports_niceness(solution, path):
-        (tmp_path / f"nice_{os.getpid()}").write_text(str(os.getpriority(os.PRIO_PROCESS, 0)))
-        return real(solution, path)
-    monkeypatch.setattr(plots, "FIGURES", tuple((reports_niceness if f is real else f, n, k)
-                                                for f, n, k in plots.FIGURES))
-    sol = synthetic_solution()
-    job = plots.start_figures(sol, workers=2)
-    with job:
-        for proc, _ in job._children:           # the workers draw every figure before this process takes any
-            proc.join()
-        paths = job.collect(tmp_path / "plots", plots.figure_tasks(sol))
-    assert "mass.png" in _names(paths)
-    (report,) = tmp_path.glob("nice_*")
-    assert int(report.name[5:]) != os.getpid()
-    assert int(report.read_text()) == min(os.getpriority(os.PRIO_PROCESS, 0) + plots.render.WORKER_NICE, 19)
+
+def test_workers_yield_the_cores_to_the_critical_path(tmp_path):
+    """A figure worker runs WORKER_NICE below its parent's priority (the simulation, the dropped stages and the
+    ladder go first; the figures take what they leave). In a fresh interpreter: pytest-xdist's workers have
+    threads, where no job forks."""
+    import subprocess
+    import sys
+    res = subprocess.run([sys.executable, "-c", _NICENESS_SCRIPT, str(tmp_path)], capture_output=True, text=True,
+                         check=True)
+    parent, prio, workers = (int(v) for v in res.stdout.split())
+    if workers == 0 and not sys.platform.startswith("linux"):
+        pytest.skip("no forked figure workers on this platform (render.fork_safe)")
+    assert workers == 2
+    reports = list(tmp_path.glob("nice_*"))
+    assert reports and all(int(p.name[5:]) != parent for p in reports)
+    assert {int(p.read_text()) for p in reports} == {min(prio + plots.render.WORKER_NICE, 19)}
 
 
 def _drawn_figure(monkeypatch, func, sol, tmp_path):

@@ -108,13 +108,7 @@ class SparseTotals:
             relevance = tj.relevance
             ln_solver = model._linear_solver
             with relevance.active(ln_solver.use_relevance()):
-                with relevance.all_seeds_active():
-                    try:
-                        with model._scaled_context_all():
-                            model._linearize(sub_do_ln=ln_solver._linearize_children())
-                        ln_solver._linearize()
-                    finally:
-                        model._tot_jac = None
+                _linearize(tj, model)
                 lu = getattr(ln_solver, '_lu', None)
                 if self.batched and hasattr(lu, 'solve_many'):
                     self._solve_batched(lu, vals)
@@ -168,7 +162,9 @@ class SparseTotals:
         self._batch = batch
         check = np.zeros_like(vals)
         self._solve_batched(lu, check)
-        self.batched = bool(np.max(np.abs(check - vals), initial=0.0) <= 1e-12 * np.max(np.abs(vals), initial=0.0))
+        self.batched = _same(check, vals)
+        if self.batched:
+            vals[:] = check             # the batched numbers from the first Jacobian on: one arithmetic per run
 
     def _solve_batched(self, lu, vals):
         """Every color of a mode in one `solve_many` of the seeds captured by the first compute (the seeds of
@@ -178,3 +174,21 @@ class SparseTotals:
             x = lu.solve_many(rhs, 'N' if mode == 'fwd' else 'T')
             vals[dst] = x[src, col]
             self._tj.nsolves += rhs.shape[1]
+
+
+def _linearize(tj, model):
+    """Linearise `model` for the total Jacobian `tj` as `_TotalJacInfo.compute_totals` does (under its
+    context and relevance), its linear solver too."""
+    ln_solver = model._linear_solver
+    with tj.relevance.all_seeds_active():
+        try:
+            with model._scaled_context_all():
+                model._linearize(sub_do_ln=ln_solver._linearize_children())
+            ln_solver._linearize()
+        finally:
+            model._tot_jac = None
+
+
+def _same(a, b, rtol=1e-12):
+    """Whether a equals b to rtol of b's largest entry."""
+    return bool(np.max(np.abs(a - b), initial=0.0) <= rtol * np.max(np.abs(b), initial=0.0))

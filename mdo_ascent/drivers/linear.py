@@ -134,21 +134,10 @@ class TriangularSolve:
         off = coo.row != coo.col
         if np.count_nonzero(~off) != n or np.unique(coo.row[~off]).size != n:
             return None
-        deps = csc_matrix((pos[off] + 1, (coo.col[off], coo.row[off])), shape=(n, n))    # column i: i's sources
-        dependents = deps.T.tocsc()                                                        # column j: j's sinks
-        count = np.diff(deps.indptr).copy()
-        order = np.empty(n, dtype=np.int64)
-        ready = list(np.flatnonzero(count == 0)[::-1])
-        k = 0
-        while ready:
-            j = ready.pop()
-            order[k] = j
-            k += 1
-            sinks = dependents.indices[dependents.indptr[j]:dependents.indptr[j + 1]]
-            count[sinks] -= 1
-            ready.extend(sinks[count[sinks] == 0][::-1])
-        if k != n:
+        level = _levels(coo.row[off], coo.col[off], n)
+        if level is None:
             return None                                   # a cycle: no topological order
+        order = np.argsort(level, kind="stable")          # by level: a topological order
         inv = np.empty(n, dtype=np.int64)
         inv[order] = np.arange(n)
         perm = csc_matrix((pos + 1.0, (inv[coo.row], inv[coo.col])), shape=(n, n))
@@ -162,7 +151,8 @@ class TriangularSolve:
         diag_pos = np.empty(n, dtype=np.int64)
         diag_pos[coo.row[~off]] = pos[~off]
         return (order, inv, gather, diag_pos[order], cols, perm.indices.astype(np.intc), perm.indptr.astype(np.intc),
-                {"coo": (coo.row[off], coo.col[off], pos[off], diag_pos)})
+                {"coo": (coo.row[off], coo.col[off], pos[off], diag_pos), "level": level, "lorder": order,
+                 "linv": inv})
 
     @classmethod
     def of(cls, matrix, plans):
@@ -223,6 +213,24 @@ class TriangularSolve:
         return self._blocks
 
 
+def _levels(row, col, n):
+    """The level of each of n unknowns of an acyclic structure whose unknown row[k] depends on col[k]: 0 for
+    one that depends on none, else one more than the highest level it depends on (Kahn's algorithm, a whole
+    level at a time); None if the structure has a cycle."""
+    deps = csc_matrix((np.ones(row.size), (row, col)), shape=(n, n))       # column j: the unknowns j feeds
+    count = np.bincount(row, minlength=n)
+    level = np.full(n, -1, dtype=np.int64)
+    ready, k, placed = np.flatnonzero(count == 0), 0, 0
+    while ready.size:
+        level[ready] = k
+        placed += ready.size
+        sinks = deps[:, ready].indices
+        count -= np.bincount(sinks, minlength=n)
+        cand = np.unique(sinks)
+        ready, k = cand[count[cand] == 0], k + 1
+    return level if placed == n else None
+
+
 def level_plan(cache):
     """The level schedule of an acyclic structure (made once per structure, kept in `cache`, the plan's
     dict holding its off-diagonal entries): an unknown's level is one more than the highest level among the
@@ -230,25 +238,12 @@ def level_plan(cache):
     with ``lorder`` (the unknowns by level), ``linv``, ``dpos`` (the diagonal's value positions in level
     order) and per level, forward (``fwd``: dependencies on earlier levels) and transposed (``rev``: on later ones),
     ``(start, stop, value positions, row of each value, indices, indptr, shape)`` of its CSR block."""
-    if "lorder" in cache:
+    if "fwd" in cache:
         return cache
     row, col, pos, diag_pos = cache["coo"]
-    n = diag_pos.size
-    deps = csc_matrix((np.ones(row.size), (row, col)), shape=(n, n))       # column j: the unknowns j feeds
-    count = np.bincount(row, minlength=n)
-    level = np.full(n, -1, dtype=np.int64)
-    ready, k = np.flatnonzero(count == 0), 0
-    while ready.size:
-        level[ready] = k
-        sinks = deps[:, ready].indices
-        count -= np.bincount(sinks, minlength=n)
-        cand = np.unique(sinks)
-        ready, k = cand[count[cand] == 0], k + 1
-    lorder = np.argsort(level, kind="stable")
-    linv = np.empty(n, dtype=np.int64)
-    linv[lorder] = np.arange(n)
-    bounds = np.searchsorted(level[lorder], np.arange(k + 1))
-    cache.update(lorder=lorder, linv=linv, dpos=diag_pos[lorder])
+    n, level, lorder, linv = diag_pos.size, cache["level"], cache["lorder"], cache["linv"]
+    bounds = np.searchsorted(level[lorder], np.arange(level.max(initial=-1) + 2))
+    cache["dpos"] = diag_pos[lorder]
     lower = csc_matrix((pos + 1.0, (linv[row], linv[col])), shape=(n, n)).tocsr()
     lower.sort_indices()
     for part, mat in (("fwd", lower), ("rev", lower.T.tocsr())):
