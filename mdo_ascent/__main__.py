@@ -1,7 +1,5 @@
 """``python -m mdo_ascent``: the mdo-ascent command."""
-import sys
-
-from .cli import main
+from .cli import console_main
 
 if __name__ == "__main__":      # not when mpi4py.futures' worker ranks import it (docs/method.md, "Under MPI")
-    sys.exit(main())
+    console_main()

@@ -194,3 +194,23 @@ def test_figures_start_before_the_simulation_and_the_ground_track_waits_for_it(t
     job, _, procs = started[-1]
     assert len(started) == 2 and len(procs) == (2 if plots.render.fork_safe() else 0)
     assert not any(proc.is_alive() for proc in procs) and not job.directory.exists()
+
+
+def test_the_console_script_ends_the_process_after_the_exit_handlers(tmp_path):
+    """`cli.console_main` (the mdo-ascent script, python -m mdo_ascent) skips the interpreter's teardown but not
+    what must happen at exit: the atexit handlers run, the output is flushed, the exit code is main's."""
+    import subprocess
+    import sys
+    marker = tmp_path / "atexit_ran"
+    script = ("import atexit, pathlib, sys\n"
+              f"atexit.register(lambda: pathlib.Path({str(marker)!r}).write_text('yes'))\n"
+              "sys.stdout.write('buffered, not flushed')\n"
+              "from mdo_ascent.cli import console_main\n"
+              "sys.argv = ['mdo-ascent', 'run', 'no_such_mission.toml']\n"
+              "console_main()\n")
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path)
+    assert res.returncode == 2                          # a missing mission file: bad input
+    assert "buffered, not flushed" in res.stdout and "no_such_mission.toml" in res.stderr
+    assert marker.read_text() == "yes"
+    res = subprocess.run([sys.executable, "-m", "mdo_ascent", "--version"], capture_output=True, text=True)
+    assert res.returncode == 0 and "mdo-ascent" in res.stdout

@@ -22,7 +22,7 @@ COMMANDS = {run.NAME: run, launch_window.NAME: launch_window, schema.NAME: schem
 
 __all__ = ["COMMANDS", "CommandError", "EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_OK", "ExitCode", "INSUFFICIENT",
            "OPTIMIZERS", "build_parser", "cmd_run", "default_out_dir", "format_infeasibility", "format_levels",
-           "format_summary", "main", "parse_levels", "print_progress"]
+           "format_summary", "main", "console_main", "parse_levels", "print_progress"]
 
 
 def build_parser():
@@ -58,6 +58,24 @@ def main(argv=None) -> int:
     except (KeyboardInterrupt, Terminated) as exc:
         _err(_interrupted(args, exc))
         return interrupt_exit_code(exc)
+
+
+def console_main():
+    """The ``mdo-ascent`` console script and ``python -m mdo_ascent``: `main`, then the process ends without
+    Python's teardown of its modules and objects (about 0.7 s after a run that imported OpenMDAO, Dymos, SciPy
+    and matplotlib, measured on Delta III). Everything is written and closed by then: stdout and stderr are
+    flushed and the atexit handlers (temporary folders, multiprocessing, logging) run first. Never call it
+    from a process that has more to do; `main` returns instead."""
+    import atexit
+    import os
+    code = main()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):     # a closed or broken pipe: nothing more can be said
+            pass
+    os._exit(int(code or 0))
 
 
 #: Warnings of the dependencies that say nothing about the user's run (OpenMDAO 3.45, Dymos 1.15): the

@@ -1,7 +1,6 @@
 """``python -m mdo_ascent.cli``: the mdo-ascent command (as ``python -m mdo_ascent``)."""
-import sys
 
-from . import main
+from . import console_main
 
 if __name__ == "__main__":      # not when mpi4py.futures' worker ranks import it (docs/method.md, "Under MPI")
-    sys.exit(main())
+    console_main()
