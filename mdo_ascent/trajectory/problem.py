@@ -11,7 +11,6 @@ from ..drivers.control_interp import fast_control_transcription
 from ..drivers.ipopt import make_driver
 from ..drivers.linear import FeedForwardDirectSolver
 from ..odes import AscentODE
-from ..surrogates.kriging_aero import unread_std_off
 from .constraints import (_add_sized_drop, _add_stability, _add_terminal_constraints, _drops_mass,
                           _promote_sizing_inputs, _sized_duration, _sized_time, final_index)
 from .guess import set_initial_guess
@@ -89,6 +88,15 @@ def new_problem(name, cls=None, **kwargs):
                                **kwargs)
 
 
+def std_off_where_unread(problem):
+    """`surrogates.kriging_aero.unread_std_off` on a set-up problem: no Kriging variance where nothing reads
+    CD_std or CL_std. Without importing the surrogates (SMT, 0.7 s): if they are not imported, no
+    `KrigingAeroComp` is in the model."""
+    import sys
+    kriging_aero = sys.modules.get("mdo_ascent.surrogates.kriging_aero")
+    return [] if kriging_aero is None else kriging_aero.unread_std_off(problem)
+
+
 class AscentProblem(om.Problem):
     """The om.Problem `build_problem` returns: ``setup()`` also writes the automatic initial guess
     (`set_initial_guess`) when none has been set, so a problem built with ``setup=False`` (to add an outer
@@ -96,7 +104,7 @@ class AscentProblem(om.Problem):
 
     def setup(self, *args, **kwargs):
         out = super().setup(*args, **kwargs)
-        unread_std_off(self)        # nothing reads the Kriging s' in the trajectory: not computed (NaN)
+        std_off_where_unread(self)      # nothing reads the Kriging s' in the trajectory: not computed (NaN)
         meta = getattr(self, "_mdo_ascent", None)
         if meta is not None and meta.get("guess") is None:
             set_initial_guess(self, meta["mission"])

@@ -9,10 +9,9 @@ import openmdao.api as om
 
 from ..flight import segment_bounds
 from ..odes import AscentODE
-from ..surrogates.kriging_aero import unread_std_off
 from .extract import terminal_summary
 from .plan import launch_state, ode_kwargs, plan_phases, target_radius_speed, wind_profile
-from .problem import new_problem
+from .problem import new_problem, std_off_where_unread
 
 def _flat(vec_data):
     """The flat array view of one variable in an OpenMDAO vector (a `_VecData`, or an array before 3.35)."""
@@ -44,7 +43,7 @@ class _ODEEval:
         for comp in p.model.system_iter(recurse=True):
             if "values_only" in comp.options:
                 comp.options["values_only"] = True
-        unread_std_off(p)                   # the rates never read the Kriging s' (NaN here)
+        std_off_where_unread(p)             # the rates never read the Kriging s' (NaN here)
         self.p = p
         self._run = p.model.run_solve_nonlinear
         self._views = self._vector_views()
