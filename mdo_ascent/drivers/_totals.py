@@ -12,6 +12,10 @@ Jacobian's nonzeros, scaled by precomputed per-nonzero factors. It applies to a 
 coloring, forward, reverse or bidirectional (`fast_total_coloring`'s, or OpenMDAO's bidirectional one that
 the trajectory uses with the stability criterion's dense rows); `SparseTotals.applicable` says when, and
 the driver uses OpenMDAO's dense path otherwise.
+
+The seeds of a coloring do not change between Jacobians, so after the first one (OpenMDAO's per-color solves,
+its seeds captured) every color of a mode is solved in one `linear.TriangularSolve.solve_many` where the model's
+solver offers it and the first Jacobian came out the same that way (driver option ``batched_totals``).
 """
 import numpy as np
 

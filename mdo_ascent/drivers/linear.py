@@ -10,9 +10,12 @@ the diagonal pivots is exact for such a matrix and much cheaper; measured on Del
 
 Better still, an acyclic graph has a topological order: the unknowns permuted into it make the matrix lower
 triangular, and a triangular matrix needs no factorisation at all. The solver finds that order once per matrix
-structure (`TriangularSolve.of`: Kahn's algorithm on the sparsity) and then, per linearisation, only gathers the
-matrix's values into the permuted lower-triangular order; each solve is one forward (or, transposed, backward)
-substitution by SuperLU's own triangular solve (SciPy's `spsolve_triangular` kernel, without its per-call copies).
+structure (`TriangularSolve.of`: Kahn's algorithm on the sparsity, a whole level of independent unknowns at a
+time) and then, per linearisation, only gathers the matrix's values into the permuted lower-triangular order; each
+solve is one forward (or, transposed, backward) substitution by SuperLU's own triangular solve (SciPy's
+`spsolve_triangular` kernel, without its per-call copies). Many right-hand sides at once (`solve_many`, the
+batched total derivatives of `_totals.SparseTotals`) go level by level: one sparse block per level times all
+the solved columns.
 Seed physics, 10 segments (a 12,016-unknown system): 5.4 ms of natural-order LU per linearisation saved, the
 solutions equal to round-off (tests/drivers/test_linear.py). A structure with a cycle keeps the natural LU.
 
@@ -181,7 +184,6 @@ class TriangularSolve:
             x = x * (self._invd if x.ndim == 1 else self._invd[:, None])
         return x[inv]
 
-
     def solve_many(self, b, trans='N'):
         """``solve`` of the columns of ``b`` (n x k) at once, level by level (`level_plan`): each level's
         unknowns depend only on earlier levels' (on later ones, transposed), so a level is one sparse
@@ -245,7 +247,6 @@ def level_plan(cache):
     bounds = np.searchsorted(level[lorder], np.arange(level.max(initial=-1) + 2))
     cache["dpos"] = diag_pos[lorder]
     lower = csc_matrix((pos + 1.0, (linv[row], linv[col])), shape=(n, n)).tocsr()
-    lower.sort_indices()
     for part, mat in (("fwd", lower), ("rev", lower.T.tocsr())):
         mat.sort_indices()
         blocks = []
