@@ -69,6 +69,8 @@ def console_main():
     import atexit
     import os
     code = main()
+    if "mpi4py.MPI" in sys.modules:     # MPI: the launcher collects every rank's code at MPI's own finalisation
+        sys.exit(code)
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:
