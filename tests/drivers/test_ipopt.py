@@ -454,9 +454,11 @@ def test_rerun_reuses_the_coloring_and_structure_with_the_same_iterates():
         p.run_driver()
         assert not p.driver.structure_reused
         first = p.driver._coloring_info.coloring
+        totals = p.driver._sparse_totals
         drv = _perturbed_rerun(p)
         assert drv.structure_reused is reuse
         assert (drv._coloring_info.coloring is first) is reuse
+        assert totals is not None and (drv._sparse_totals is totals) is reuse     # its SparseTotals too
         runs[reuse] = (drv.ipopt_iterations, np.array(drv.ipopt_info['x']),
                        tuple(np.asarray(a).copy() for a in drv.jacobianstructure()))
         if reuse:                       # a new setup (new variables): computed again
