@@ -223,9 +223,13 @@ class AeroSurrogate:
                 out["CL_mach"], out["CL_alpha"] = g[:, 0] * s1[:, 0], g[:, 1] * s1[:, 1]
             else:
                 out[k] = p.mean(xs)
-            out[k + "_std"] = (np.sqrt(np.maximum(p.variance(x_raw), 0.0) + self.std_floor**2) if std
+            out[k + "_std"] = (self._standard_error(p.variance(x_raw)) if std
                                else np.full(mach.shape, np.nan))
         return out
+
+    def _standard_error(self, var):
+        """s' = sqrt(max(s'^2, 0) + std_floor^2) of a Kriging variance (module docstring)."""
+        return np.sqrt(np.maximum(var, 0.0) + self.std_floor**2)
 
     def _predict(self, mach, alpha, std=True):
         xs, s1, s2 = self._saturated(mach, alpha)
@@ -244,7 +248,7 @@ class AeroSurrogate:
                 out[k + "_std"] = (np.full(mach.shape, np.nan), zero, zero)
                 continue
             var, dvar = p.variance(x_raw, order=1)
-            s = np.sqrt(np.maximum(var, 0.0) + self.std_floor**2)
+            s = self._standard_error(var)
             out[k + "_std"] = (s, dvar[:, 0] / (2.0 * s), dvar[:, 1] / (2.0 * s))
         return out
 
