@@ -58,7 +58,8 @@ Modules (this package only re-exports them; every name is importable as ``mdo_as
   cheaper level's optimum (`presample`);
 * `levels`: the levels and how each is solved (`level_mission`, `build_level_problem`, `select_levels`,
   `ladder_plan`, `probe_level`, `INTERMEDIATE_IPOPT`, `LEVEL_MU_INIT`, `PROBE_MAX_ITER`, `PRESAMPLE`);
-* `ladder`: `run_ladder`, `LevelResult`, `SkippedLevel`, `LadderResult`.
+* `ladder`: `run_ladder`;
+* `records`: what it returns, `LevelResult`, `SkippedLevel`, `LadderResult`.
 
 A module's functions call each other directly: to replace one for a whole run (a test's monkeypatch), patch
 it where it is looked up, e.g. ``mdo_ascent.adaptive.ladder.initial_surrogate`` for `run_ladder`.

@@ -7,7 +7,6 @@ import contextlib
 import copy
 import dataclasses
 import time as _time
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -17,80 +16,11 @@ from ..surrogates.source_aero import source_aero_factory
 from .levels import (INTERMEDIATE_IPOPT, INTERMEDIATE_SEGMENTS, LEVEL_MU_INIT, PRESAMPLE, PROBE_MAX_ITER,
                      blas_threads, build_level_problem, intermediate_settings, ladder_plan, level_mission,
                      probe_level, select_levels, stability_applied)
-from .eif_path import EIFPath, _truth_of, path_eif_along, surrogate_quality
+from .eif_path import _truth_of, path_eif_along, surrogate_quality
+from .records import LadderResult, LevelResult, SkippedLevel
 from .sampling import EIFIteration, _optimum_text, adaptive_sampling, presample as presample_on
 from .sources import aero_runs_dir, aero_source, initial_surrogate, kriging_aero_factory, wind_model
 
-
-@dataclass
-class LevelResult:
-    level: object                       # mission.FidelityLevel
-    solution: object                    # Solution
-    n_aero_samples: int
-    guess: str                          # "automatic" | "warm: <level name>"
-    stability_requested: bool
-    stability_applied: bool
-    eif_history: list = field(default_factory=list)     # [EIFIteration] (adaptive levels)
-    initial_eif: EIFPath = field(default=None, repr=False)   # EIF of the optimum on the initial surfaces
-    setup_time_s: float = 0.0
-    nlp_iterations_total: int = 0
-    wall_time_s: float = 0.0
-    num_segments: int = 0               # segments per phase of the level's grid
-    loop_segments: int = 0              # of its EIF loop, when coarser (`LevelPlan.coarse_loop`); else 0
-    probe: dict = None                  # a failed probe of this level (`probe_level`), counted in its totals
-
-    def record(self):
-        sol = self.solution
-        lv = self.level
-        out = {"name": lv.name, "final_mass_kg": sol.final_mass, "converged": sol.converged,
-               "nlp_iterations": self.nlp_iterations_total, "wall_time_s": self.wall_time_s,
-               "n_aero_samples": self.n_aero_samples, "guess": self.guess, "num_segments": self.num_segments,
-               "physics": {"gravity": lv.gravity, "atmosphere": lv.atmosphere, "wind": lv.wind,
-                           "thrust_at_altitude": lv.thrust_at_altitude, "aero": lv.aero},
-               "q_alpha": lv.q_alpha, "stability_requested": self.stability_requested,
-               "stability_applied": self.stability_applied, "adaptive": lv.adaptive,
-               "final_time_s": sol.final_time, "message": sol.message}
-        if self.loop_segments:
-            out["loop_segments"] = self.loop_segments
-        if self.probe:
-            out["probe"] = dict(self.probe)
-        if self.stability_requested and not self.stability_applied:
-            out["note"] = "stability constraint W <= 1 requested but not in the trajectory yet; q*alpha only"
-        return out
-
-
-@dataclass
-class SkippedLevel:
-    """A level `run_ladder` did not run (``drop_levels``): the level and why."""
-    level: object                       # mission.FidelityLevel
-    why: str
-
-    def record(self):
-        return {"name": self.level.name, "skipped": True, "why": self.why, "note": f"skipped: {self.why}",
-                "converged": None, "final_mass_kg": None, "nlp_iterations": 0, "wall_time_s": 0.0,
-                "n_aero_samples": 0, "adaptive": self.level.adaptive}
-
-
-@dataclass
-class LadderResult:
-    levels: list                        # [LevelResult]
-    surrogate: object                   # AeroSurrogate, after adaptive sampling
-    initial_surrogate: object           # a copy of the surrogate before any adaptive sample
-    source: object
-    wind: object                        # WindProfile used by the wind levels (or None)
-    wall_time_s: float = 0.0
-    mission: object = None              # the mission (for the atmosphere figure)
-    truth: object = None                # exact aero functions (analytic source) for the surface figures
-    skipped: list = field(default_factory=list)     # [SkippedLevel] (``drop_levels``), in ladder order
-
-    @property
-    def solution(self):
-        """The last level's Solution, with extra['levels'] and extra['eif_history']."""
-        return self.levels[-1].solution
-
-    @property
-    def eif_history(self):
-        return [it for lv in self.levels for it in lv.eif_history]
 
 def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
                guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, threads=1,
