@@ -32,9 +32,10 @@ they run (`adaptive.PRESAMPLE`, 0).
 
 ``--ensemble SEEDS`` replaces the tables by an ensemble over perturbed automatic guesses
 (`guess.perturbed_automatic_guess`, 0: unperturbed): for each seed the runs of ``--configs`` one after
-the other (ladder: as above; full: every level, no presample; presample: every level, ``--presample`` or
-2 per level; cold-loop; cold), the truth once, then medians of wall time, iterations and final-mass
-error and the per-seed wall ratios against cold-loop. Iteration counts are reproducible for a given
+the other, each config first in turn (ladder: as above; beside: the same with the levels below the probe
+solved beside it, `levels_beside`; full: every level, no presample; presample: every level, ``--presample``
+or 2 per level; cold-loop; cold), the truth once, then medians of wall time, CPU time (the forked child's
+included), iterations and final-mass error and the per-seed wall ratios against cold-loop. Iteration counts are reproducible for a given
 seed and code; on a loaded machine wall times are not (run the configs interleaved, compare medians). ``--quick`` uses untuned kernels, a 3-sample budget and max_iter 60 (a smoke run of the code paths;
 its solves do not converge and its figures mean nothing). BLAS is limited to
 one thread (see adaptive.blas_threads).
@@ -47,6 +48,7 @@ import argparse                                         # noqa: E402
 import copy                                             # noqa: E402
 import dataclasses                                      # noqa: E402
 import json                                             # noqa: E402
+import resource                                         # noqa: E402
 import time                                             # noqa: E402
 from pathlib import Path                                # noqa: E402
 
@@ -56,6 +58,12 @@ from mdo_ascent.mission import load_mission             # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED = ROOT / "problems" / "seed_two_stage.toml"
+
+
+def cpu_time():
+    """CPU seconds of this process and of its finished children (the levels solved beside a probe, forked)."""
+    ch = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + ch.ru_utime + ch.ru_stime
 
 
 def say(msg):
@@ -117,7 +125,9 @@ def main(argv=None):
                     help="instead of the tables: for each perturbation seed (comma-separated, 0: unperturbed; "
                          "guess.perturbed_automatic_guess), the runs of --configs interleaved, then medians")
     ap.add_argument("--configs", default="ladder,cold-loop",
-                    help="--ensemble runs: ladder (the options above), full (every level, no presample), "
+                    help="--ensemble runs: ladder (the options above: by default the probe, the levels below it only after it "
+                         "fails), beside (the same, the levels below it solved beside the probe: levels_beside), full "
+                         "(every level, no presample), "
                          "presample (every level, --presample or 2 per level), cold-loop, cold")
     ap.add_argument("--figures", default=None, help="also draw the ladder figures into this directory")
     ap.add_argument("--json", default=None, help="write the figures as JSON here")
@@ -172,7 +182,7 @@ def main(argv=None):
         grids = [p.grid if p.grid == p.final_grid else f"{p.grid}->{p.final_grid}" for p in plan]
         print(f"== ladder, levels 1-5 (segments {grids}, reuse {not args.no_reuse}, intermediate levels' "
               f"IPOPT options {inter})", flush=True)
-        c_ladder = time.process_time()
+        c_ladder = cpu_time()
         t_ladder = time.perf_counter()
         ladder = A.run_ladder(mission, num_segments=nseg, surrogate=copy.deepcopy(surr50), source=source,
                               wind=wind, progress=say, name="bench_ladder", reuse=not args.no_reuse,
@@ -181,7 +191,7 @@ def main(argv=None):
                               loop_segments=args.loop_segments, drop_levels=not args.no_drop,
                               probe_max_iter=args.probe_iter, presample=args.presample)
         t_ladder = time.perf_counter() - t_ladder
-        c_ladder = time.process_time() - c_ladder
+        c_ladder = cpu_time() - c_ladder
         recs = ladder.solution.extra["levels"]
         lv4 = ladder.levels[-2].solution if len(ladder.levels) > 1 else ladder.levels[-1].eif_history[0].solution
         m_eif = ladder.solution.final_mass
@@ -217,13 +227,13 @@ def main(argv=None):
                 runs.append((f"cold level 5, EIF loop on {plan[-1].grid} seg", args.loop_segments))
             for label, loop in runs:
                 print(f"== {label}: level-5 physics + EIF from the automatic guess", flush=True)
-                c_cold = time.process_time()
+                c_cold = cpu_time()
                 t_cold = time.perf_counter()
                 cold = A.run_ladder(mission, levels=[len(levels)], num_segments=nseg, surrogate=copy.deepcopy(surr50),
                                     source=A.aero_source(mission), wind=wind, progress=say, name="bench_cold",
                                     loop_segments=loop)
                 colds.append((label, cold, time.perf_counter() - t_cold))
-                cpu_cold[label] = time.process_time() - c_cold
+                cpu_cold[label] = cpu_time() - c_cold
 
     m_true = truth.final_mass
     n0 = surr50.n_samples
@@ -318,6 +328,7 @@ def ensemble(mission, args, nseg, truth_level):
                   intermediate_segments=args.early_segments or None, loop_segments=args.loop_segments,
                   level_mu_init=None if args.warm_mu else A.LEVEL_MU_INIT, reuse=not args.no_reuse)
     kinds = {"ladder": dict(drop_levels=not args.no_drop, probe_max_iter=args.probe_iter, presample=args.presample),
+             "beside": dict(drop_levels=True, probe_max_iter=args.probe_iter, presample=0, levels_beside=True),
              "full": dict(drop_levels=False, presample=0),
              "presample": dict(drop_levels=False, presample=args.presample or 2),
              "cold-loop": dict(levels=[len(mission.ladder)]),
@@ -330,20 +341,21 @@ def ensemble(mission, args, nseg, truth_level):
         source = A.aero_source(mission)
         surr50 = A.initial_surrogate(mission, source)
         wind = A.wind_model(mission)
-        for seed in seeds:
-            for cfg in configs:
+        for i, seed in enumerate(seeds):
+            for cfg in configs[i % len(configs):] + configs[:i % len(configs)]:    # each config first in turn
                 kw = dict(common, **kinds[cfg])
-                c0 = time.process_time()
+                c0 = cpu_time()
                 t0 = time.perf_counter()
                 with perturbed_automatic_guess(seed) if seed else contextlib.nullcontext():
                     res = A.run_ladder(mission, surrogate=copy.deepcopy(surr50), source=A.aero_source(mission),
                                        wind=wind, name=f"ens_{cfg}_{seed}", simulate=False, **kw)
                 wall = time.perf_counter() - t0
-                cpu = time.process_time() - c0
+                cpu = cpu_time() - c0
                 recs = res.solution.extra["levels"]
                 row = {"seed": seed, "config": cfg, "wall_time_s": res.wall_time_s, "call_wall_time_s": wall,
                        "cpu_time_s": cpu,
                        "nlp_iterations": res.solution.extra["nlp_iterations_ladder"],
+                       "nlp_iterations_beside": res.solution.extra.get("nlp_iterations_beside", 0),
                        "final_mass_kg": res.solution.final_mass, "converged": res.solution.converged,
                        "skipped": [r["name"] for r in recs if r.get("skipped")],
                        "probe": [r["probe"] for r in recs if r.get("probe")],
@@ -358,6 +370,7 @@ def ensemble(mission, args, nseg, truth_level):
                       f"{row['final_mass_kg']:.3f} kg (error {row['final_mass_kg'] - truth.final_mass:+.3f}) "
                       f"{'converged' if row['converged'] else 'NOT converged'}"
                       + (f", skipped {len(row['skipped'])} level(s)" if row["skipped"] else "")
+                      + (f", {row['nlp_iterations_beside']} it beside (not used)" if row["nlp_iterations_beside"] else "")
                       + (f", failed probe {row['probe'][0]['nlp_iterations']} it" if row["probe"] else ""),
                       flush=True)
     print()

@@ -128,3 +128,25 @@ def _jsonable(obj):
 def read_progress(directory):
     """The ``ladder_progress.json`` of ``directory`` as a dict."""
     return json.loads((Path(directory) / PROGRESS).read_text(encoding="utf-8"))
+
+
+def failed_samples(source, err=None, with_log=False):
+    """Samples to keep in the checkpoint beside the surrogate's: a resumed run's file rows not asked for
+    yet (`CachedAeroSource.unused`), the completed samples of a failed call (`user_sources.AeroSampleError`
+    ``completed``) and, with ``with_log`` (no surrogate yet), every sample the source logged. None if none."""
+    parts = []
+    if hasattr(source, "unused"):
+        parts.append(source.unused())
+    if with_log:
+        smp = source.samples()
+        parts.append((smp["mach"], smp["alpha"], smp["CD"], smp["CL"]))
+    done = getattr(err, "completed", None)
+    if done is not None and not with_log:
+        parts.append(done)
+    parts = [tuple(np.atleast_1d(np.asarray(a, float)) for a in p) for p in parts if np.size(p[0])]
+    if not parts:
+        return None
+    arr = np.column_stack([np.concatenate([p[j] for p in parts]) for j in range(4)])
+    _, first = np.unique(np.round(arr[:, :2], 12), axis=0, return_index=True)
+    arr = arr[np.sort(first)]
+    return tuple(arr[:, j] for j in range(4))

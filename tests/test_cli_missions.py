@@ -104,10 +104,11 @@ def test_resume_takes_the_samples_of_the_failed_run(tmp_path, capsys, monkeypatc
     assert "only a fidelity-ladder run" in capsys.readouterr().err
 
 
-def test_drop_levels_flag_probes_the_top_level(tmp_path, monkeypatch):
-    """`--drop-levels` (run_ladder drop_levels): the top level of `--levels 1,2` is solved first from the
-    guess, and either level 1 is skipped with the reason (the probe converged) or level 2 records the failed
-    probe, whichever way IPOPT's path goes (without the flag every level runs: the other ladder tests)."""
+def test_ladder_probes_the_top_level_unless_every_level(tmp_path, monkeypatch):
+    """By default (run_ladder drop_levels) the top level of `--levels 1,2` is solved first from the guess, and
+    either level 1 is not used, with the reason (the probe converged; skipped, or solved beside it), or level 2
+    records the failed probe, whichever way IPOPT's path goes. `--every-level`: no probe, level 2 warm from
+    level 1 (the seed's ladder); `--drop-levels`, the old name of the default, is still accepted."""
     from mdo_ascent import adaptive
     from mdo_ascent.surrogates import AeroSurrogate, AnalyticAeroSource
 
@@ -115,11 +116,16 @@ def test_drop_levels_flag_probes_the_top_level(tmp_path, monkeypatch):
         return AeroSurrogate.from_source(source or AnalyticAeroSource(), n=12, tune=False, n_start=1)
 
     monkeypatch.setattr(adaptive.ladder, "initial_surrogate", small_surrogate)
-    out = tmp_path / "out"
-    argv = ["run", str(ROOT / "problems" / "seed_two_stage.toml"), "--out", str(out), "--no-n2", "-q",
-            "--segments", "2", "--levels", "1,2", "--drop-levels"]
-    code = main(argv)
-    summary = json.loads((out / "summary.json").read_text())
-    first, second = summary["levels"]
-    assert code == (0 if summary["converged"] else 1)
-    assert (first.get("skipped") and "probe" in first["why"]) or "probe" in second, (first, second)
+    for flag in ("--drop-levels", "--every-level"):
+        out = tmp_path / flag.strip("-")
+        argv = ["run", str(ROOT / "problems" / "seed_two_stage.toml"), "--out", str(out), "--no-n2", "-q",
+                "--segments", "2", "--levels", "1,2", flag]
+        code = main(argv)
+        summary = json.loads((out / "summary.json").read_text())
+        first, second = summary["levels"]
+        assert code == (0 if summary["converged"] else 1)
+        if flag == "--every-level":
+            assert not ({"skipped", "beside", "probe"} & (set(first) | set(second))) and second["guess"] == "warm: " + first["name"]
+        else:
+            assert ((first.get("skipped") or first.get("beside")) and "probe" in first["why"]) or "probe" in second, \
+                (first, second)

@@ -208,11 +208,12 @@ def level_grids(mission, chosen, num_segments=None, *, reuse=True, intermediate_
 
 #: Iteration cap of the probe of `run_ladder` ``drop_levels`` (`probe_level`): the top level solved first
 #: from the ladder's starting guess; converged within this many IPOPT iterations, the levels below it are
-#: skipped. Measured (docs/method.md, ladder section): seed case, level 4 from the automatic guess on the
-#: 6-segment loop grid with the intermediate exit, 43 iterations unperturbed, 43-175 perturbed (every probe
-#: of the 5-seed ensemble converged); where the ladder is needed (q*alpha <= 20 kPa*deg, 10 segments) the
-#: cold solve fails at max_iter 500, so a failed probe adds this many iterations to the ladder's.
-PROBE_MAX_ITER = 200
+#: not needed. Measured (docs/method.md, ladder section): seed case, level 4 from the automatic guess on the
+#: 6-segment loop grid with the intermediate exit, 40-59 iterations from 7 of 8 perturbed starts and 500
+#: (max_iter) from the eighth, where the ladder's warm level 4 took 26; levels 1-3 take 3-7 s, about as long
+#: as 100 iterations of that problem, so a probe unconverged by then has cost what the levels below it cost
+#: (and solved beside it, `levels_beside`, they are done by then). 200 until 24 Dec 2026.
+PROBE_MAX_ITER = 100
 
 
 def probe_level(chosen, plan):
