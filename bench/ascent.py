@@ -256,6 +256,9 @@ ENSEMBLE_OPTIONS = {
     "qamd": {"mumps_pivot_order": 6},
     "natural-lu": {},           # the model's linear systems by the natural-order LU instead of substitution
     "per-color": {},            # one linear solve per color of the total coloring instead of solve_many
+    "obj3e-6": {"acceptable_obj_change_tol": 3e-6},     # a looser 'acceptable' exit (trajectory.TRAJECTORY_IPOPT: 1e-6)
+    "obj1e-5": {"acceptable_obj_change_tol": 1e-5},
+    "acc3": {"acceptable_iter": 3},
 }
 #: option sets that change a module default, not IPOPT: (module, name, value) (FeedForwardDirectSolver's
 #: ``triangular``, the driver's ``batched_totals``)
