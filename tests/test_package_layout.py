@@ -20,6 +20,18 @@ def test_import_mdo_ascent_imports_no_dymos_and_no_trajectory():
            "assert 'dymos' not in sys.modules and 'mdo_ascent.trajectory' not in sys.modules, 'not light'")
 
 
+def test_a_problem_without_surrogates_imports_none():
+    """A mission without Kriging surfaces builds its problem without importing the surrogates (SMT and
+    scikit-learn: 0.85 s of Delta III's run; `mpi_env.mpi_launch` is asked without them)."""
+    root = PKG.parent
+    _fresh("import sys\n"
+           "from mdo_ascent import trajectory as T\n"
+           "from mdo_ascent.mission import load_mission\n"
+           f"m = load_mission({str(root / 'problems' / 'delta3_gto.toml')!r})\n"
+           "T.build_problem(m, num_segments=2, name='light').final_setup()\n"
+           "assert 'mdo_ascent.surrogates' not in sys.modules and 'smt' not in sys.modules, 'surrogates imported'")
+
+
 def test_the_lazy_names_are_the_trajectory_packages():
     import mdo_ascent
     from mdo_ascent import trajectory

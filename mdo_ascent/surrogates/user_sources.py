@@ -59,6 +59,7 @@ from pathlib import Path
 import numpy as np
 
 from mdo_ascent import constants as C
+from mdo_ascent.mpi_env import mpi_launch
 from mdo_ascent.surrogates.aero_data import AeroDataSource
 
 #: Placeholders of a command source's arguments (whole arguments only).
@@ -196,19 +197,6 @@ def load_function(spec, search_dir=None):
 MPI_LAUNCH = ("aero samples under MPI: launch with `mpiexec -n N python -m mpi4py.futures -m mdo_ascent run ...` "
               "(rank 0 runs the ladder, the N - 1 others evaluate the samples); under a plain `mpiexec -n N` "
               "every rank would run its own copy of the whole run")
-
-
-def mpi_launch():
-    """None when this process is not one of several MPI ranks; "futures" on rank 0 of a ``python -m
-    mpi4py.futures`` launch (the other ranks are its shared pool of workers); "plain" under any other
-    multi-rank launch (every rank runs the program)."""
-    mpi = sys.modules.get("mpi4py.MPI")          # imported by the mpi4py.futures launcher, never here
-    if mpi is None or mpi.COMM_WORLD.Get_size() < 2:
-        return None
-    core = sys.modules.get("mpi4py.futures._core")
-    # mpi4py 4.x: ``python -m mpi4py.futures`` sets the shared pool (SharedPoolCtx) for the whole run; no
-    # public accessor of it exists (tests/surrogates/test_user_sources_mpi.py fails if that changes)
-    return "futures" if core is not None and getattr(core, "SharedPool", None) is not None else "plain"
 
 
 def mpi_pool():

@@ -78,7 +78,7 @@ def new_problem(name, cls=None, **kwargs):
     the default communicator is MPI.COMM_SELF: the problem lives on that rank alone; outside an MPI launch it
     is `default_comm`'s (MPI is not started)."""
     if kwargs.get("comm") is None:
-        from ..surrogates.user_sources import mpi_launch
+        from ..mpi_env import mpi_launch          # not the surrogates package: SMT would cost 0.85 s here
         if mpi_launch() == "futures":
             from mpi4py import MPI
             kwargs["comm"] = MPI.COMM_SELF
