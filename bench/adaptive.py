@@ -174,6 +174,7 @@ def main(argv=None):
         wind = A.wind_model(mission)
         t_wind = time.perf_counter() - t0
         print(f"surfaces: aero {t_surr:.1f} s ({surr50.settings}), wind {t_wind:.1f} s", flush=True)
+        warm_up(mission, surr50, wind)
 
         inter = None if args.no_intermediate else A.INTERMEDIATE_IPOPT
         early = args.early_segments or None
@@ -309,6 +310,18 @@ def main(argv=None):
     return out
 
 
+def warm_up(mission, surrogate, wind):
+    """An untimed ladder of the top two levels on 2 segments, 3 iterations each, before anything is timed: the
+    first solve of a process pays ~1 s of one-off costs (lazy imports, first set-up) that would otherwise fall on
+    whichever run comes first (the same computation measured 1.07x when it ran first, 1.00x second)."""
+    t0 = time.perf_counter()
+    m = dataclasses.replace(mission, optimizer=dataclasses.replace(mission.optimizer, max_iter=3),
+                            adaptive=dataclasses.replace(mission.adaptive, budget=1))
+    A.run_ladder(m, levels=[len(m.ladder) - 1, len(m.ladder)], num_segments=2, surrogate=copy.deepcopy(surrogate),
+                 source=A.aero_source(m), wind=wind, name="warm_up", simulate=False, loop_segments=0)
+    print(f"warm-up (untimed): {time.perf_counter() - t0:.1f} s", flush=True)
+
+
 def _median(xs):
     xs = sorted(xs)
     n = len(xs)
@@ -341,6 +354,7 @@ def ensemble(mission, args, nseg, truth_level):
         source = A.aero_source(mission)
         surr50 = A.initial_surrogate(mission, source)
         wind = A.wind_model(mission)
+        warm_up(mission, surr50, wind)
         for i, seed in enumerate(seeds):
             for cfg in configs[i % len(configs):] + configs[:i % len(configs)]:    # each config first in turn
                 kw = dict(common, **kinds[cfg])
