@@ -588,7 +588,8 @@ def test_ladder_drops_the_levels_below_a_converged_probe(mission):
     assert res.solution.extra["nlp_iterations_ladder"] == rb["nlp_iterations"] >= 1
     summary = results.summary_dict(res.solution, m)
     assert summary["levels"][0]["skipped"] is True and summary["levels"][0]["why"] == ra["why"]
-    assert "skipped: level 2 converged" in format_levels(summary)
+    table = format_levels(summary).splitlines()
+    assert "skipped: level 2 converged" in table[1] and " NO " not in table[1]     # not run is not "not converged"
 
 
 def test_a_failed_probe_runs_every_level_and_is_counted(mission):
