@@ -166,6 +166,16 @@ def test_delta3_explicit_simulation_agrees(d3_solution):
     assert err["adequate"] and err["threshold_position_m"] == pytest.approx(1e-4 * 6558018.888)   # 1e-4 r_p
 
 
+def test_the_simulation_tolerance_adds_nothing_to_the_error_it_measures(d3_solution):
+    """`trajectory.SIMULATION_RTOL` (DOP853's rtol of the explicit simulation): the terminal errors agree with a
+    100x tighter integration to centimetres, far below the collocation error (metres) and the thresholds."""
+    m, sol = d3_solution
+    base = T.simulate_solution(m, sol)
+    tight = T.simulate_solution(m, sol, rtol=T.SIMULATION_RTOL / 100)
+    assert abs(base["position_m"] - tight["position_m"]) < 0.05 < 1.0 < tight["position_m"]
+    assert abs(base["velocity_m_s"] - tight["velocity_m_s"]) < 1e-4 and base["nfev"] <= tight["nfev"]
+
+
 def test_warm_start_from_a_solution_starts_at_its_optimum(d3_solution):
     """A warm start from a solution on the same grid: IPOPT's iteration 0 has the optimum's objective (the
     guess is written exactly), and the run converges to the same final mass. How many iterations it then

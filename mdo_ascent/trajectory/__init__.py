@@ -52,6 +52,6 @@ from .plan import (STABILITY_TIMESERIES_OUTPUTS, TIMESERIES_OUTPUTS, TRAJ, Phase
 from .problem import (_ISSUED_NAMES, _TRANSCRIPTIONS, TRAJECTORY_IPOPT, AscentProblem, _make_driver,  # noqa: F401
                       _problem_name, build_problem, default_comm, make_transcription, new_problem, openmdao_work_dir,
                       unique_problem_name)
-from .simulate import (SIMULATION_REL_TOL, _ODEEval, _segment_polynomials, attach_simulation,  # noqa: F401
+from .simulate import (SIMULATION_REL_TOL, SIMULATION_RTOL, _ODEEval, _segment_polynomials, attach_simulation,  # noqa: F401
                        grid_verdict, simulate_solution)
 from .run import objective_value, run_problem, solve  # noqa: F401

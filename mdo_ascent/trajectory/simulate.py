@@ -172,7 +172,15 @@ def _segment_polynomials(t, x):
 FIRST_STEP_FROM_PREVIOUS = True
 
 
-def simulate_solution(mission, sol, *, aero_factory=None, wind=None, rtol=1e-9, atol=None, comm=None):
+#: Relative tolerance of DOP853 in `simulate_solution` (1e-9 until 24 Dec 2026). Measured on the seed main job's
+#: answer (10 segments, Kriging aero and wind): 2017 right-hand sides and 1.88 s at 1e-9, 1297 and 1.20 s at
+#: 1e-7, the terminal errors 110.043 against 110.022 m and 0.18148 against 0.18160 m/s (thresholds 656 m and
+#: 0.779 m/s); Delta III 612 evaluations at either, 6.1018 against 6.1020 m: the integration adds hundredths of
+#: a metre to the collocation error it measures. The launch window's check uses 1e-6 (`SIM_CHECK_RTOL`).
+SIMULATION_RTOL = 1e-7
+
+
+def simulate_solution(mission, sol, *, aero_factory=None, wind=None, rtol=SIMULATION_RTOL, atol=None, comm=None):
     """Integrate the optimal controls explicitly (SciPy DOP853) from the launch state through every phase,
     applying the mass drops between phases; compare with the collocated trajectory.
 
