@@ -32,9 +32,8 @@ they run (`adaptive.PRESAMPLE`, 0).
 
 ``--ensemble SEEDS`` replaces the tables by an ensemble over perturbed automatic guesses
 (`guess.perturbed_automatic_guess`, 0: unperturbed): for each seed the runs of ``--configs`` one after
-the other, each config first in turn (ladder: as above; beside: the same with the levels below the probe
-solved beside it, `levels_beside`; full: every level, no presample; presample: every level, ``--presample``
-or 2 per level; cold-loop; cold), the truth once, then medians of wall time, CPU time (the forked child's
+the other, each config first in turn (ladder: as above; full: every level, no presample; presample: every
+level, ``--presample`` or 2 per level; cold-loop; cold), the truth once, then medians of wall time, CPU time (the forked child's
 included), iterations and final-mass error and the per-seed wall ratios against cold-loop. Iteration counts are reproducible for a given
 seed and code; on a loaded machine wall times are not (run the configs interleaved, compare medians). ``--quick`` uses untuned kernels, a 3-sample budget and max_iter 60 (a smoke run of the code paths;
 its solves do not converge and its figures mean nothing). BLAS is limited to
@@ -61,7 +60,7 @@ SEED = ROOT / "problems" / "seed_two_stage.toml"
 
 
 def cpu_time():
-    """CPU seconds of this process and of its finished children (the levels solved beside a probe, forked)."""
+    """CPU seconds of this process and of its finished children (forked helpers)."""
     ch = resource.getrusage(resource.RUSAGE_CHILDREN)
     return time.process_time() + ch.ru_utime + ch.ru_stime
 
@@ -126,7 +125,7 @@ def main(argv=None):
                          "guess.perturbed_automatic_guess), the runs of --configs interleaved, then medians")
     ap.add_argument("--configs", default="ladder,cold-loop",
                     help="--ensemble runs: ladder (the options above: by default the probe, the levels below it only after it "
-                         "fails), beside (the same, the levels below it solved beside the probe: levels_beside), full "
+                         "fails), full "
                          "(every level, no presample), "
                          "presample (every level, --presample or 2 per level), cold-loop, cold")
     ap.add_argument("--figures", default=None, help="also draw the ladder figures into this directory")
@@ -341,7 +340,6 @@ def ensemble(mission, args, nseg, truth_level):
                   intermediate_segments=args.early_segments or None, loop_segments=args.loop_segments,
                   level_mu_init=None if args.warm_mu else A.LEVEL_MU_INIT, reuse=not args.no_reuse)
     kinds = {"ladder": dict(drop_levels=not args.no_drop, probe_max_iter=args.probe_iter, presample=args.presample),
-             "beside": dict(drop_levels=True, probe_max_iter=args.probe_iter, presample=0, levels_beside=True),
              "full": dict(drop_levels=False, presample=0),
              "presample": dict(drop_levels=False, presample=args.presample or 2),
              "cold-loop": dict(levels=[len(mission.ladder)]),
@@ -369,7 +367,6 @@ def ensemble(mission, args, nseg, truth_level):
                 row = {"seed": seed, "config": cfg, "wall_time_s": res.wall_time_s, "call_wall_time_s": wall,
                        "cpu_time_s": cpu,
                        "nlp_iterations": res.solution.extra["nlp_iterations_ladder"],
-                       "nlp_iterations_beside": res.solution.extra.get("nlp_iterations_beside", 0),
                        "final_mass_kg": res.solution.final_mass, "converged": res.solution.converged,
                        "skipped": [r["name"] for r in recs if r.get("skipped")],
                        "probe": [r["probe"] for r in recs if r.get("probe")],
@@ -384,7 +381,6 @@ def ensemble(mission, args, nseg, truth_level):
                       f"{row['final_mass_kg']:.3f} kg (error {row['final_mass_kg'] - truth.final_mass:+.3f}) "
                       f"{'converged' if row['converged'] else 'NOT converged'}"
                       + (f", skipped {len(row['skipped'])} level(s)" if row["skipped"] else "")
-                      + (f", {row['nlp_iterations_beside']} it beside (not used)" if row["nlp_iterations_beside"] else "")
                       + (f", failed probe {row['probe'][0]['nlp_iterations']} it" if row["probe"] else ""),
                       flush=True)
     print()

@@ -2,7 +2,7 @@
 the seed case with tighter constraints.
 
     python bench/ladder_variants.py [--segments N] [--variants LIST] [--seeds LIST] [--no-drop] [--probe-iter N]
-                                    [--beside] [--json FILE]
+                                    [--json FILE]
 
 For each variant of problems/seed_two_stage.toml (``qa=X``: q*alpha limit X kPa*deg instead of 150;
 ``w=X``: stability limit W <= X instead of 1; ``ax=X``: axial limit X g; ``+`` combines), runs
@@ -10,8 +10,7 @@ For each variant of problems/seed_two_stage.toml (``qa=X``: q*alpha limit X kPa*
 * the ladder: levels 1-4 (`adaptive.run_ladder(levels=[1, 2, 3, 4])`: levels 1-3 on 3 segments with the
   intermediate exit, level 4 on ``--segments``, warm started; by default level 4 is probed first from the
   automatic guess, at most `adaptive.PROBE_MAX_ITER` iterations, and levels 1-3 are skipped when it
-  converges: ``--no-drop`` runs every level, ``--probe-iter`` sets the cap, ``--beside`` solves levels 1-3
-  beside the probe in a forked child, `levels_beside`), and
+  converges: ``--no-drop`` runs every level, ``--probe-iter`` sets the cap), and
 * cold: level 4 alone from the automatic guess on the same grid,
 
 both with the mission's optimizer settings (IPOPT, max_iter 500), and prints converged / iterations / wall
@@ -67,8 +66,6 @@ def main(argv=None):
                     help="the ladder runs every level (run_ladder drop_levels=False: no probe of level 4 first)")
     ap.add_argument("--probe-iter", type=int, default=A.PROBE_MAX_ITER,
                     help=f"iteration cap of the ladder's probe (run_ladder probe_max_iter, default {A.PROBE_MAX_ITER})")
-    ap.add_argument("--beside", action="store_true",
-                    help="levels 1-3 solved beside the probe in a forked child (run_ladder levels_beside=True)")
     ap.add_argument("--json", default=None, help="write the results as JSON here")
     args = ap.parse_args(argv)
     base = load_mission(SEED)
@@ -92,14 +89,13 @@ def main(argv=None):
                     with perturbed_automatic_guess(seed) if seed else contextlib.nullcontext():
                         res = A.run_ladder(mission, levels=levels, num_segments=nseg, surrogate=copy.deepcopy(surr50),
                                            source=source, wind=wind, name=f"variants_{label}_{len(rows)}",
-                                           drop_levels=not args.no_drop, probe_max_iter=args.probe_iter,
-                                           levels_beside=args.beside)
+                                           drop_levels=not args.no_drop, probe_max_iter=args.probe_iter)
                     recs = res.solution.extra["levels"]
                     row[label] = {"converged": res.solution.converged,
-                                  "nlp_iterations": sum(r["nlp_iterations"] for r in recs if not r.get("beside")),
+                                  "nlp_iterations": sum(r["nlp_iterations"] for r in recs),
                                   "wall_time_s": time.perf_counter() - t0,
                                   "final_mass_kg": res.solution.final_mass,
-                                  "skipped": [r["name"] for r in recs if r.get("skipped") or r.get("beside")],
+                                  "skipped": [r["name"] for r in recs if r.get("skipped")],
                                   "probe_iterations": sum(r.get("probe", {}).get("nlp_iterations", 0) for r in recs)}
                 rows.append(row)
                 lad, cold = row["ladder"], row["cold"]

@@ -42,9 +42,8 @@ class Forked:
         self._proc, self._recv = proc, recv
         self.forked = proc is not None          # whether a child was started
 
-    def result(self, fallback=True):
-        """The call's value: the child's, or (no child, or the child raised or died) the call made here;
-        with ``fallback`` False None instead of that call."""
+    def result(self):
+        """The call's value: the child's, or (no child, or the child raised or died) the call made here."""
         if self._proc is not None:
             try:
                 ok, value = self._recv.recv()
@@ -53,8 +52,6 @@ class Forked:
             self.close()
             if ok:
                 return value
-        if not fallback:
-            return None
         fn, args, kwargs = self._call
         return fn(*args, **kwargs)
 
@@ -68,10 +65,8 @@ class Forked:
             self._proc = self._recv = None
 
 
-def _child(send, nice, fn, args, kwargs):
+def _child(send, fn, args, kwargs):
     try:
-        if nice:
-            os.nice(nice)
         value = (True, fn(*args, **kwargs))
     except BaseException:  # noqa: BLE001 - the parent makes the call itself and raises its own error
         value = (False, None)
@@ -83,10 +78,10 @@ def _child(send, nice, fn, args, kwargs):
         send.close()
 
 
-def start(fn, *args, _nice=0, **kwargs):
+def start(fn, *args, **kwargs):
     """Start ``fn(*args, **kwargs)`` in a forked child where that is possible (`fork_safe`, two or more cores:
     `default_workers`) and return the `Forked` whose `result` gives its value; elsewhere the call is made by
-    `result` itself. ``_nice``: the child's niceness increment (work that may turn out not to be needed)."""
+    `result` itself."""
     if not fork_safe() or default_workers() < 2:
         return Forked(fn, args, kwargs)
     ctx = multiprocessing.get_context("fork")
@@ -95,7 +90,7 @@ def start(fn, *args, _nice=0, **kwargs):
     recv, send = ctx.Pipe(duplex=False)
     with warnings.catch_warnings():                 # Python >= 3.12 warns on any fork of a process with threads
         warnings.simplefilter("ignore", DeprecationWarning)
-        proc = ctx.Process(target=_child, args=(send, _nice, fn, args, kwargs), daemon=True)
+        proc = ctx.Process(target=_child, args=(send, fn, args, kwargs), daemon=True)
         proc.start()
     send.close()
     return Forked(fn, args, kwargs, proc, recv)

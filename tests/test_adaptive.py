@@ -573,13 +573,12 @@ def test_probe_level_is_the_top_nlp(mission):
 
 def test_ladder_drops_the_levels_below_a_converged_probe(mission):
     """drop_levels=True: level b, solved first from the automatic guess, converges, so level a is
-    skipped; summary.json and the CLI table say so and why (2 segments, a few iterations). Without the
-    child that would solve it beside the probe (levels_beside=False, as on one core): the tests below."""
+    skipped; summary.json and the CLI table say so and why (2 segments, a few iterations)."""
     from mdo_ascent import results
     from mdo_ascent.cli import format_levels
     m = _loose(_two_level_mission(mission, max_iter=4, nseg=2))
     s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
-    res = A.run_ladder(m, surrogate=s, name="ladder_drop", drop_levels=True, levels_beside=False)
+    res = A.run_ladder(m, surrogate=s, name="ladder_drop", drop_levels=True)
     ra, rb = res.solution.extra["levels"]
     assert ra["name"] == "a" and ra["skipped"] is True and ra["nlp_iterations"] == 0
     assert ra["why"].startswith("level 2 converged from the automatic guess")
@@ -604,95 +603,6 @@ def test_a_failed_probe_runs_every_level_and_is_counted(mission):
     assert rb["nlp_iterations"] == 4 + 4 and rb["wall_time_s"] >= rb["probe"]["wall_time_s"] > 0.0
     assert res.solution.extra["nlp_iterations_ladder"] == ra["nlp_iterations"] + rb["nlp_iterations"]
     assert res.skipped == []
-
-
-def _fork_here(monkeypatch):
-    """Let run_ladder fork the levels below a probe beside it here, even on one core, and after an earlier test's
-    ``om.Problem()`` started MPI (tests/test_forked.py's two_cores: this process is no MPI rank)."""
-    import sys
-    from mdo_ascent import forked
-    if not sys.platform.startswith("linux"):
-        pytest.skip("forks only on Linux (forked.fork_safe); elsewhere the ladder runs the levels after the probe")
-    monkeypatch.setattr(forked, "default_workers", lambda: 2)
-    monkeypatch.setattr(forked, "fork_safe", lambda: True)
-
-
-def _no_wall(recs):
-    """Level records without their wall times (also the probe's)."""
-    return [{k: _no_wall([v])[0] if isinstance(v, dict) else v for k, v in r.items() if "wall" not in k}
-            for r in recs]
-
-
-def test_levels_beside_a_converged_probe_are_reported_not_used(mission, monkeypatch):
-    """levels_beside: level a is solved in a forked child while the probe of b converges. The answer is the
-    sequential probe's to the bit; a's record is the full ladder's level a (the same solve), marked beside and
-    not used, outside the ladder's iteration count; the figures get it (res.levels)."""
-    from mdo_ascent import results
-    from mdo_ascent.cli import format_levels
-    _fork_here(monkeypatch)
-    m = _loose(_two_level_mission(mission, max_iter=4, nseg=2))
-
-    def run(**kw):
-        s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
-        return A.run_ladder(m, surrogate=s, name=f"ladder_beside_{len(kw)}_{kw.get('levels_beside')}", **kw)
-
-    seq, bes, full = run(drop_levels=True, levels_beside=False), run(drop_levels=True, levels_beside=True), \
-        run(drop_levels=False)
-    assert bes.solution.final_mass == seq.solution.final_mass
-    ra, rb = bes.solution.extra["levels"]
-    assert _no_wall([rb]) == _no_wall([seq.solution.extra["levels"][1]])
-    assert ra["beside"] is True and ra["used"] is False and "skipped" not in ra
-    assert ra["why"].startswith("level 2 converged from the automatic guess")
-    fa = full.solution.extra["levels"][0]
-    assert (ra["final_mass_kg"], ra["nlp_iterations"], ra["guess"]) == (fa["final_mass_kg"], fa["nlp_iterations"],
-                                                                         fa["guess"])
-    assert bes.solution.extra["nlp_iterations_ladder"] == rb["nlp_iterations"]
-    assert bes.solution.extra["nlp_iterations_beside"] == ra["nlp_iterations"] >= 1
-    assert [lv.level.name for lv in bes.levels] == ["a", "b"] and bes.skipped == []
-    assert bes.levels[0].initial_eif is not None and bes.levels[0].beside == ra["why"]
-    assert "solved beside, not used: level 2 converged" in format_levels(results.summary_dict(bes.solution, m))
-
-
-def test_levels_beside_a_failed_probe_are_the_ladders_levels(mission, monkeypatch):
-    """The probe of b fails: level a comes from the child, and every record is the sequential probe's (the same
-    solves in the same order), the probe counted in b's."""
-    _fork_here(monkeypatch)
-    m = _two_level_mission(mission, max_iter=4, nseg=2)
-    out = {}
-    for beside in (False, True):
-        s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
-        out[beside] = A.run_ladder(m, surrogate=s, name=f"ladder_beside_fails_{beside}", drop_levels=True,
-                                   levels_beside=beside)
-    recs = [out[b].solution.extra["levels"] for b in (False, True)]
-    assert _no_wall(recs[0]) == _no_wall(recs[1]) and recs[1][1]["probe"]["nlp_iterations"] == 4
-    assert "beside" not in recs[1][0] and recs[1][1]["guess"] == "warm: a"
-    assert out[True].solution.final_mass == out[False].solution.final_mass
-
-
-def test_a_failing_beside_child_changes_nothing(mission, monkeypatch):
-    """The child's solves fail (run_problem raises in it): a failed probe's levels are solved here instead, a
-    converged probe's are skipped as without the child; the answers are the sequential probe's."""
-    import os
-    from mdo_ascent import trajectory as T
-    _fork_here(monkeypatch)
-    parent, run_problem = os.getpid(), T.run_problem
-
-    def only_here(prob):
-        if os.getpid() != parent:
-            raise RuntimeError("the child fails")
-        return run_problem(prob)
-
-    for m, tag in ((_two_level_mission(mission, max_iter=4, nseg=2), "fails"),
-                   (_loose(_two_level_mission(mission, max_iter=4, nseg=2)), "converges")):
-        out = {}
-        for beside in (False, True):
-            s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
-            with monkeypatch.context() as mp:
-                mp.setattr(T, "run_problem", only_here)
-                out[beside] = A.run_ladder(m, surrogate=s, name=f"ladder_child_{tag}_{beside}", drop_levels=True,
-                                           levels_beside=beside)
-        assert _no_wall(out[True].solution.extra["levels"]) == _no_wall(out[False].solution.extra["levels"]), tag
-        assert out[True].solution.final_mass == out[False].solution.final_mass
 
 
 def test_presampled_points_are_kept_and_counted_against_the_budget(mission):

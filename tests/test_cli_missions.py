@@ -106,7 +106,7 @@ def test_resume_takes_the_samples_of_the_failed_run(tmp_path, capsys, monkeypatc
 
 def test_ladder_probes_the_top_level_unless_every_level(tmp_path, monkeypatch):
     """By default (run_ladder drop_levels) the top level of `--levels 1,2` is solved first from the guess, and
-    either level 1 is not used, with the reason (the probe converged; skipped, or solved beside it), or level 2
+    either level 1 is skipped, with the reason (the probe converged), or level 2
     records the failed probe, whichever way IPOPT's path goes. `--every-level`: no probe, level 2 warm from
     level 1 (the seed's ladder); `--drop-levels`, the old name of the default, is still accepted."""
     from mdo_ascent import adaptive
@@ -125,7 +125,6 @@ def test_ladder_probes_the_top_level_unless_every_level(tmp_path, monkeypatch):
         first, second = summary["levels"]
         assert code == (0 if summary["converged"] else 1)
         if flag == "--every-level":
-            assert not ({"skipped", "beside", "probe"} & (set(first) | set(second))) and second["guess"] == "warm: " + first["name"]
+            assert not ({"skipped", "probe"} & (set(first) | set(second))) and second["guess"] == "warm: " + first["name"]
         else:
-            assert ((first.get("skipped") or first.get("beside")) and "probe" in first["why"]) or "probe" in second, \
-                (first, second)
+            assert (first.get("skipped") and "probe" in first["why"]) or "probe" in second, (first, second)

@@ -86,17 +86,3 @@ def test_the_wind_surfaces_fitted_in_a_child_are_the_serial_fit(two_cores):
                  "speed_std", "direction_std"):
         np.testing.assert_array_equal(getattr(child, name)(h), getattr(here, name)(h), err_msg=name)
     assert secs > 0.0
-
-
-def test_without_fallback_a_failed_child_gives_none(two_cores):
-    """`Forked.result(fallback=False)`: the child's value, or None (not the call here) when it raised or died."""
-    parent = os.getpid()
-
-    def fails_in_the_child():
-        if os.getpid() != parent:
-            raise RuntimeError("child only")
-        return "parent"
-
-    assert forked.start(_pid_and, 2).result(fallback=False)[1] == 4
-    assert forked.start(fails_in_the_child).result(fallback=False) is None
-    assert forked.start(_pid_and, 2, _nice=5).result()[1] == 4          # a niced child works the same

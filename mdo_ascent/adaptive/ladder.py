@@ -25,7 +25,7 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                reuse=True, intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=INTERMEDIATE_SEGMENTS,
                level_mu_init=LEVEL_MU_INIT, loop_segments=None, checkpoint=None, simulate=True,
                drop_levels=True, probe_max_iter=PROBE_MAX_ITER, presample=PRESAMPLE, before_simulation=None,
-               on_surfaces=None, levels_beside=False):
+               on_surfaces=None):
     """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
     level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
 
@@ -86,16 +86,6 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     is adaptive, with a driver without IPOPT options, or for one level. The answer depends only on whether
     the probe converged, never on timing or on the machine.
 
-    levels_beside (default False): with the probe, solve the levels below it at the same time in a forked
-    child (where `forked.start` forks: Linux, not an MPI rank, two or more cores; not with ``presample`` or a
-    level flying the aero source itself), exactly as they would be solved after it. Probe converged: they
-    are reported, not used (`LevelResult.beside`, ``extra['levels']`` entries ``"beside": true, "used":
-    false``, the figures draw them; ``nlp_iterations_beside``). Not converged: their results start the top
-    level without waiting for them (a child that fails is replaced by the same solves here). Without the
-    child (False, or no fork) the levels are skipped (``{"skipped": true, "why": ...}``,
-    `LadderResult.skipped`) or run after a failed probe: the same answer either way. Off by default: on the
-    2-core machine measured the child slowed the probe's process by ~5 % (docs/method.md section 4).
-
     presample (default `PRESAMPLE`, 0: none): at most that many EIF samples on the optimum of each
     non-adaptive level that runs before an adaptive one and is not continued by it (levels 1-3 of the seed
     ladder), no re-solve (`sampling.presample`), counted against the adaptive level's ``budget`` and recorded
@@ -112,7 +102,7 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                            intermediate_segments=intermediate_segments, level_mu_init=level_mu_init,
                            loop_segments=loop_segments, checkpoint=checkpoint, simulate=simulate,
                            drop_levels=drop_levels, probe_max_iter=probe_max_iter, presample=presample,
-                           before_simulation=before_simulation, on_surfaces=on_surfaces, levels_beside=levels_beside)
+                           before_simulation=before_simulation, on_surfaces=on_surfaces)
 
 
 def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, name, say, iteration):
@@ -148,7 +138,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, reuse=True,
                 intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=None, level_mu_init=None,
                 loop_segments=None, checkpoint=None, simulate=True, drop_levels=False, probe_max_iter=PROBE_MAX_ITER,
-                presample=PRESAMPLE, before_simulation=None, on_surfaces=None, levels_beside=False):
+                presample=PRESAMPLE, before_simulation=None, on_surfaces=None):
     """`run_ladder` without the BLAS thread limit."""
     say = progress or (lambda msg: None)
     t_start = _time.perf_counter()
@@ -208,10 +198,10 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         return (kriging_aero_factory(surrogate) if lv.aero == "kriging"
                 else source_aero_factory(source) if lv.aero == "source" else None)
 
-    def solve_new(k, lv, start, start_name, cap=None, talk=say):
+    def solve_new(k, lv, start, start_name, cap=None):
         """Level k's own problem on its grid from ``start`` (a Solution, None: automatic), solved; ``cap``:
-        at most that many iterations (the probe); ``talk``: its progress callback. Returns (problem, Solution,
-        iterations, stability applied, set-up seconds, guess text)."""
+        at most that many iterations (the probe). Returns (problem, Solution, iterations, stability applied,
+        set-up seconds, guess text)."""
         lm = level_mission(mission, lv)
         t0 = _time.perf_counter()
         prob = build_level_problem(lm, num_segments=grids[k], aero_factory=factory_of(lv),
@@ -229,7 +219,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
             settings["max_iter"] = int(min(cap, full_iter or cap))
         applied = stability_applied(prob)
         gtxt = "automatic" if start is None else f"warm: {start_name}"
-        talk(f"level {k + 1}/{len(chosen)} '{lv.name}': {grids[k]} segments, {gtxt} guess"
+        say(f"level {k + 1}/{len(chosen)} '{lv.name}': {grids[k]} segments, {gtxt} guess"
             + (f" (probe: at most {settings['max_iter']} iterations)" if cap is not None else "")
             + (" (stability W <= 1 requested, not in the trajectory yet: q*alpha only)"
                if lv.stability and lm.constraints.stability and not applied else ""))
@@ -237,8 +227,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         if cap is not None and full_iter is not None:
             settings["max_iter"] = full_iter                # the EIF re-solves on this problem: the full count
         sol = T.extract_solution(prob, lm, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
-        talk(f"level {k + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
-             f"final mass {sol.final_mass:.3f} kg ({msg})")
+        say(f"level {k + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
+            f"final mass {sol.final_mass:.3f} kg ({msg})")
         return prob, sol, it, applied, t_setup, gtxt
 
     def new_result(k, lv, lm, sol, gtxt, applied, t_setup):
@@ -250,38 +240,11 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
             res.initial_eif = path_eif_along(sol, initial)
         return res
 
-    def below(n, talk):
-        """Levels 1..n solved in order from the ladder's guess exactly as the loop below solves them (each
-        warm from the last converged optimum; no checkpoint, no presample): their `LevelResult`. Run in a
-        forked child beside the probe of level n + 1 (``levels_beside``)."""
-        out, p, pn = [], prev, prev_name
-        for k in range(n):
-            t0 = _time.perf_counter()
-            lv, lm = chosen[k], level_mission(mission, chosen[k])
-            prob, sol, it, applied, t_setup, gtxt = solve_new(k, lv, p, pn, talk=talk)
-            prob.cleanup()
-            res = new_result(k, lv, lm, sol, gtxt, applied, t_setup)
-            res.nlp_iterations_total = sol.nlp_iterations = it
-            res.wall_time_s = _time.perf_counter() - t0
-            out.append(res)
-            if _stops(sol):
-                break
-            p, pn = _next_start(p, pn, sol, lv.name)
-        return out
-
     skipped, probed, probe_cost, top, presampled = [], None, None, 0, 0
-    beside, beside_done = None, []      # the levels below the probe in a forked child; their results (probe failed)
 
     try:
         top = probe_level(chosen, plan) if drop_levels and mission.optimizer.name.lower() == "ipopt" else 0
         if top > 0 and not _hopeless(level_mission(mission, chosen[0])):
-            if levels_beside and not presample \
-                    and all(lv.aero != "source" for lv in chosen[:top]):     # no aero code run that may not be needed
-                beside = forked.start(below, top, lambda msg: say(f"beside: {msg}"), _nice=BESIDE_NICE)
-                beside = beside if beside.forked else None
-                if beside is not None:
-                    say(f"level{'s 1-' if top > 1 else ' '}{top} solved beside the probe of level {top + 1}, "
-                        "in a forked child")
             t0 = _time.perf_counter()
             prob, sol, it, applied, t_setup, gtxt = solve_new(top, chosen[top], prev, prev_name, cap=probe_max_iter)
             if sol.converged:
@@ -290,28 +253,15 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                        "starting point")
                 skipped = [SkippedLevel(lv, why) for lv in chosen[:top]]
                 probed = (top, prob, sol, it, applied, t_setup, gtxt + " (probe)", t0)
-                say((f"levels 1-{top}" if top > 1 else "level 1")
-                    + (" (beside) not used: " if beside is not None else " skipped: ") + why)
+                say(f"levels 1-{top} skipped: {why}" if top > 1 else f"level 1 skipped: {why}")
             else:
                 prob.cleanup()
                 probe_cost = {"nlp_iterations": int(it), "wall_time_s": _time.perf_counter() - t0,
                               "outcome": f"not converged in {it} iterations ({sol.message}): every level runs"}
                 say(f"probe of level {top + 1}: {probe_cost['outcome']}")
-                if beside is not None:      # the child's levels (solved here if it failed)
-                    beside_done = beside.result()
-                    beside = None
         start_at = probed[0] if probed is not None else 0
         for k, lv in enumerate(chosen):
             if k < start_at:
-                continue
-            if k < len(beside_done):        # solved beside the failed probe: the same levels, already solved
-                res = beside_done[k]
-                results.append(res)
-                save()
-                if _stops(res.solution):
-                    say(f"level {k + 1}: insufficient performance: the ladder stops here")
-                    break
-                prev, prev_name = _next_start(prev, prev_name, res.solution, lv.name)
                 continue
             lm = level_mission(mission, lv)
             nseg = grids[k]
@@ -413,16 +363,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
             prev, prev_name = _next_start(prev, prev_name, sol, lv.name)
         if held is not None:
             held[0].cleanup()
-        if beside is not None:              # the probe converged: the levels below it, solved beside, not used
-            done = beside.result(fallback=False)
-            if done:
-                for res in done:
-                    res.beside = skipped[0].why
-                results[:0] = done
-                skipped = []
     except BaseException as err:
-        if beside is not None:
-            beside.close()
         try:
             save(f"failed: {type(err).__name__}: {err}", err)
         except Exception:  # noqa: BLE001 - a checkpoint that cannot be written never hides the error
@@ -442,11 +383,6 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     final.figure_data = out        # plots.py draws the ladder figures from it
     _honest_summary(mission, out, wind, say, simulate, before_simulation)
     return out
-
-
-#: Niceness of the child solving the levels below a probe beside it (`run_ladder` ``levels_beside``): its work is
-#: needed only if the probe fails, so on a loaded machine the probe (and what follows it) goes first.
-BESIDE_NICE = 10
 
 
 def _stops(sol):
@@ -476,8 +412,7 @@ def _honest_summary(mission, out, wind, say, simulate, before_simulation=None):
     lm = level_mission(mission, last.level)
     final.extra["solved_physics"] = dataclasses.asdict(lm.physics)
     final.extra["solved_level"] = last.level.name
-    final.extra["nlp_iterations_ladder"] = int(sum(r.nlp_iterations_total for r in out.levels if not r.beside))
-    final.extra["nlp_iterations_beside"] = int(sum(r.nlp_iterations_total for r in out.levels if r.beside))
+    final.extra["nlp_iterations_ladder"] = int(sum(r.nlp_iterations_total for r in out.levels))
     if simulate and final.converged:
         if before_simulation is not None:
             before_simulation(final)

@@ -211,8 +211,8 @@ def level_grids(mission, chosen, num_segments=None, *, reuse=True, intermediate_
 #: not needed. Measured (docs/method.md, ladder section): seed case, level 4 from the automatic guess on the
 #: 6-segment loop grid with the intermediate exit, 40-59 iterations from 7 of 8 perturbed starts and 500
 #: (max_iter) from the eighth, where the ladder's warm level 4 took 26; levels 1-3 take 3-7 s, about as long
-#: as 100 iterations of that problem, so a probe unconverged by then has cost what the levels below it cost
-#: (and solved beside it, `levels_beside`, they are done by then). 200 until 24 Dec 2026.
+#: as 100 iterations of that problem, so a probe unconverged by then has cost what the levels below it cost.
+#: 200 until 24 Dec 2026.
 PROBE_MAX_ITER = 100
 
 

@@ -24,7 +24,6 @@ class LevelResult:
     num_segments: int = 0               # segments per phase of the level's grid
     loop_segments: int = 0              # of its EIF loop, when coarser (`LevelPlan.coarse_loop`); else 0
     probe: dict = None                  # a failed probe of this level (`probe_level`), counted in its totals
-    beside: str = ""                    # solved beside the probe of a higher level and not used: why (else "")
 
     def record(self):
         sol = self.solution
@@ -41,8 +40,6 @@ class LevelResult:
             out["loop_segments"] = self.loop_segments
         if self.probe:
             out["probe"] = dict(self.probe)
-        if self.beside:
-            out.update(beside=True, used=False, why=self.beside, note=f"solved beside, not used: {self.beside}")
         if self.stability_requested and not self.stability_applied:
             out["note"] = "stability constraint W <= 1 requested but not in the trajectory yet; q*alpha only"
         return out

@@ -73,10 +73,6 @@ def add_parser(sub):
                           "guess (the probe), and the levels below it run and start it only if the probe does not "
                           "converge (summary.json and the levels table say which)")
     run.add_argument("--drop-levels", action="store_true", help=argparse.SUPPRESS)    # the default since 24 Dec 2026
-    run.add_argument("--levels-beside", action="store_true",
-                     help="fidelity ladder: solve the levels below the probe at the same time, in a forked child on "
-                          "another core, so a failed probe costs no waiting and a converged one still reports them "
-                          "(the same answer; more CPU)")
     run.add_argument("--no-n2", action="store_true", help="do not write the n2.html diagram")
     run.add_argument("-q", "--quiet", action="store_true", help="no per-iteration progress lines")
     run.set_defaults(func=cmd_run)
@@ -192,7 +188,6 @@ def _solve_ladder(mission, args, levels, progress_dir, figures=None):
         return adaptive.run_ladder(mission, levels=levels, num_segments=args.segments, progress=_say(args.quiet),
                                    checkpoint=progress_dir, source=source,
                                    drop_levels=not getattr(args, "every_level", False),
-                                   levels_beside=bool(getattr(args, "levels_beside", False)),
                                    before_simulation=figures,
                                    on_surfaces=None if figures is None else functools.partial(
                                        figures.surfaces, mission=mission)).solution
