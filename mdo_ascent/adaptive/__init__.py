@@ -19,10 +19,11 @@ Three layers, each usable alone:
 * **The ladder** (seed Sec. V): `run_ladder` solves the ``[[ladder]]`` levels in order, each on a new
   problem warm started from the previous level's optimum (`trajectory.set_initial_guess`), the last one
   with adaptive sampling, and returns a `LadderResult` whose ``solution.extra`` carries ``levels`` and
-  ``eif_history`` (passed to summary.json by results.py). With ``drop_levels`` it first solves the top level from
-  the starting guess (`probe_level`, at most `PROBE_MAX_ITER` iterations) and skips the levels below it
-  when that converges (``drop_levels``; skipped levels are ``levels`` entries with ``skipped`` and
-  ``why``); ``presample`` takes EIF samples on the cheaper levels' optima (off: `PRESAMPLE`).
+  ``eif_history`` (passed to summary.json by results.py). By default (``drop_levels``) it first solves the top
+  level from the starting guess (`probe_level`, at most `PROBE_MAX_ITER` iterations) and skips the levels
+  below it when that converges (skipped levels are ``levels`` entries with ``skipped`` and ``why``);
+  ``drop_levels=False`` runs every level in order; ``presample`` takes EIF samples on the cheaper levels'
+  optima (off: `PRESAMPLE`).
 
 Which EIF picks the sample (decision)
 -------------------------------------

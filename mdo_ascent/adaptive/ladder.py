@@ -27,7 +27,9 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                drop_levels=True, probe_max_iter=PROBE_MAX_ITER, presample=PRESAMPLE, before_simulation=None,
                on_surfaces=None):
     """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
-    level's optimum; adaptive levels run `adaptive_sampling` after their first optimum.
+    level's optimum; adaptive levels run `adaptive_sampling` after their first optimum. By default
+    (``drop_levels``) the top non-adaptive level is tried first from the guess, and the levels below it run
+    only if that probe does not converge.
 
     levels: subset (1-based indices or names; default all). num_segments: overrides the levels' grids, an
     int for every level or a sequence with one entry per chosen level (mesh sequencing: coarse early
@@ -200,8 +202,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
 
     def solve_new(k, lv, start, start_name, cap=None):
         """Level k's own problem on its grid from ``start`` (a Solution, None: automatic), solved; ``cap``:
-        at most that many iterations (the probe). Returns (problem, Solution, iterations, stability applied,
-        set-up seconds, guess text)."""
+        at most that many iterations (the probe). Returns (problem, Solution, iterations, stability
+        applied, set-up seconds, guess text)."""
         lm = level_mission(mission, lv)
         t0 = _time.perf_counter()
         prob = build_level_problem(lm, num_segments=grids[k], aero_factory=factory_of(lv),
@@ -230,15 +232,6 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         say(f"level {k + 1}: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
             f"final mass {sol.final_mass:.3f} kg ({msg})")
         return prob, sol, it, applied, t_setup, gtxt
-
-    def new_result(k, lv, lm, sol, gtxt, applied, t_setup):
-        """The `LevelResult` of level k's first optimum ``sol`` (with its EIF on the initial surfaces)."""
-        res = LevelResult(lv, sol, surrogate.n_samples if surrogate is not None and lv.aero == "kriging" else 0,
-                          gtxt, bool(lv.stability and lm.constraints.stability), applied, setup_time_s=t_setup,
-                          num_segments=plan[k].final_grid)
-        if initial is not None:
-            res.initial_eif = path_eif_along(sol, initial)
-        return res
 
     skipped, probed, probe_cost, top, presampled = [], None, None, 0, 0
 
@@ -308,7 +301,12 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 _, prob, sol, it, applied, t_setup, gtxt, t0 = probed
             else:
                 prob, sol, it, applied, t_setup, gtxt = solve_new(k, lv, prev, prev_name)
-            res = new_result(k, lv, lm, sol, gtxt, applied, t_setup)
+            res = LevelResult(lv, sol, surrogate.n_samples if surrogate is not None and lv.aero == "kriging" else 0,
+                              gtxt,
+                              bool(lv.stability and lm.constraints.stability), applied, setup_time_s=t_setup,
+                              num_segments=plan[k].final_grid)
+            if initial is not None:
+                res.initial_eif = path_eif_along(sol, initial)
             if presample and not lv.adaptive and lv.aero == "kriging" and not plan[k].continued \
                     and any(x.adaptive for x in chosen[k + 1:]) and sol.converged:
                 opts = adaptive_options or mission.adaptive
@@ -357,10 +355,11 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
             results.append(res)
             live["hist"] = []
             save()
-            if _stops(sol):
+            if not sol.converged and (sol.infeasibility or {}).get("verdict") == "insufficient performance":
                 say(f"level {k + 1}: insufficient performance: the ladder stops here")
                 break
-            prev, prev_name = _next_start(prev, prev_name, sol, lv.name)
+            if sol.converged or prev is None or not getattr(prev, "converged", True):
+                prev, prev_name = sol, lv.name
         if held is not None:
             held[0].cleanup()
     except BaseException as err:
@@ -383,19 +382,6 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     final.figure_data = out        # plots.py draws the ladder figures from it
     _honest_summary(mission, out, wind, say, simulate, before_simulation)
     return out
-
-
-def _stops(sol):
-    """Whether the ladder stops after a level with this solution: not converged, verdict insufficient performance."""
-    return not sol.converged and (sol.infeasibility or {}).get("verdict") == "insufficient performance"
-
-
-def _next_start(prev, prev_name, sol, name):
-    """The next level's start: this level's optimum if it converged (or nothing converged before), else the last
-    converged one."""
-    if sol.converged or prev is None or not getattr(prev, "converged", True):
-        return sol, name
-    return prev, prev_name
 
 
 def _timed(fn, *args):

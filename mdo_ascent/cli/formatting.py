@@ -116,9 +116,9 @@ def format_levels(summary):
     for lv in levels:
         seg = (f"{lv['loop_segments']}->{lv.get('num_segments')}" if lv.get("loop_segments")
                else str(lv.get("num_segments") or "-"))
-        if lv.get("skipped"):           # not run: no figures, not "NO" (docs/method.md section 4)
+        if lv.get("skipped"):           # not run: "-" in every column, not "NO" under conv
             lines.append(f"{str(lv.get('name'))[:52]:52s} {'-':>6s} {'-':>14s} {'-':>5s} {'-':>7s} {'-':>8s} "
-                         f"{'-':>5s}   (skipped: {lv.get('why')})")
+                         f"{'-':>5s}   ({lv.get('note')})")
             continue
         lines.append(f"{str(lv.get('name'))[:52]:52s} {seg:>6s} {_num(lv.get('final_mass_kg'), '14.3f')} "
                      f"{'yes' if lv.get('converged') else 'NO':>5s} {lv.get('nlp_iterations', 0):7d} "
