@@ -80,11 +80,11 @@ def path_eif_along(solution, surrogate, *, n_sub=8, scale=None):
     dense = _densify(ts, n_sub)
     scale = coefficient_scales(surrogate) if scale is None else scale
     qmax = float(np.max(dense["q"]))
-    pred = surrogate.predict(mach, alpha)
-    pred_d = surrogate.predict(dense["mach"], dense["alpha"])
-    std = {k: pred[k + "_std"][0] for k in COEFFICIENTS}
+    pred = surrogate.predict_values(mach, alpha)        # s' only: no derivatives (`predict`'s Hessians)
+    pred_d = surrogate.predict_values(dense["mach"], dense["alpha"])
+    std = {k: pred[k + "_std"] for k in COEFFICIENTS}
     eif_nodes = {k: _eif(q, std[k] / scale[k], qmax) for k in COEFFICIENTS}
-    eif_dense = {k: _eif(dense["q"], pred_d[k + "_std"][0] / scale[k], qmax) for k in COEFFICIENTS}
+    eif_dense = {k: _eif(dense["q"], pred_d[k + "_std"] / scale[k], qmax) for k in COEFFICIENTS}
     eif_dense["combined"] = sum(eif_dense[k] for k in COEFFICIENTS)
     return EIFPath(t, np.asarray(ts["phase"]), mach, alpha, q, std, eif_nodes, dense["time"], dense["phase"],
                    dense["mach"], dense["alpha"], dense["q"], eif_dense, dict(scale))
@@ -160,11 +160,11 @@ def surrogate_quality(surrogate, path=None, truth=None):
         for k in COEFFICIENTS:
             out[f"path_max_std_{k}"] = float(np.max(path.std[k]))
         if truth is not None:
-            pred = surrogate.predict(path.mach, path.alpha)
+            pred = surrogate.predict_values(path.mach, path.alpha, std=False)
             exact = dict(zip(COEFFICIENTS, truth(path.mach, path.alpha)))
             w = path.q ** 2
             for k in COEFFICIENTS:
-                err = pred[k][0] - exact[k]
+                err = pred[k] - exact[k]
                 out[f"path_rms_error_{k}"] = float(np.sqrt(np.mean(err * err)))
                 out[f"path_q_rms_error_{k}"] = float(np.sqrt(np.sum(w * err * err) / max(np.sum(w), 1e-300)))
     return out

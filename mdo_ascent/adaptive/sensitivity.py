@@ -91,7 +91,7 @@ def sensitivity_scores(path, sens, surrogate):
     """The "sensitivity" criterion along the dense path: |dJ/dCD(t)| s'_CD + |dJ/dCL(t)| s'_CL with the
     sensitivity densities (`AeroSensitivity.rate`, linear in time within each phase) and the surrogate's
     raw s' (not normalised: the product is in objective units per second)."""
-    pred = surrogate.predict(path.dense_mach, path.dense_alpha)
+    pred = surrogate.predict_values(path.dense_mach, path.dense_alpha)      # s' only, no derivatives
     score = np.zeros(path.dense_time.size)
     for name in dict.fromkeys(path.dense_phase):
         sel = path.dense_phase == name
@@ -99,5 +99,5 @@ def sensitivity_scores(path, sens, surrogate):
         t, keep = np.unique(sens.time[nsel], return_index=True)
         for k in COEFFICIENTS:
             r = np.abs(sens.rate[k][nsel][keep])
-            score[sel] += np.interp(path.dense_time[sel], t, r) * pred[k + "_std"][0][sel]
+            score[sel] += np.interp(path.dense_time[sel], t, r) * pred[k + "_std"][sel]
     return score
