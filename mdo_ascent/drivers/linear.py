@@ -271,6 +271,14 @@ except ImportError:  # pragma: no cover - another SciPy: the natural-order LU in
 _EMPTY_F, _EMPTY_I = np.zeros(0), np.zeros(0, dtype=np.intc)
 
 
+#: OpenMDAO sub-Jacobian classes whose COO data (``get_as_coo_data``) is their ``info['val']`` (flattened), in
+#: the same order: the scatter reads it directly, without ``as_coo_info`` building the rows and columns again
+#: on every linearisation (a dense sub-Jacobian's by ``np.repeat``/``np.tile``, a declared-rows one's by
+#: ``src_indices[cols]``). Any other class goes through ``get_as_coo_data``; tests/drivers/test_linear.py checks
+#: that both give the same values for every sub-Jacobian of a trajectory model.
+_VAL_IS_COO_DATA = frozenset({"DenseSubjac", "OMCOOSubjac", "DiagonalSubjac"})
+
+
 class ScatterAssembly:
     """
     Replacement of an assembled Jacobian's ``_update_matrix`` for its CSC matrices: one buffer, one scatter.
@@ -297,9 +305,10 @@ class ScatterAssembly:
         idx = getattr(matrixobj, '_coo_to_csc_map', None)
         if idx is None or not hasattr(matrixobj, '_coo_slices'):
             return None
-        items = [(sub, matrixobj._coo_slices[sub.key]) for sub in matrixobj._submats.values()]
+        items = [(sub, sub.info if type(sub).__name__ in _VAL_IS_COO_DATA else None, matrixobj._coo_slices[sub.key])
+                 for sub in matrixobj._submats.values()]
         factor = np.ones(idx.size)
-        for sub, sl in items:
+        for sub, _, sl in items:
             if sub.factor is not None:
                 factor[sl] = sub.factor
         shared = np.unique(idx).size != idx.size or idx.size != matrixobj._matrix.nnz
@@ -317,8 +326,8 @@ class ScatterAssembly:
             return self._original(matrixobj, randgen, dtype)
         items, factor, idx, shared, buf = plan
         matrixobj._pre_update(dtype)
-        for sub, sl in items:
-            buf[sl] = sub.get_as_coo_data(None)
+        for sub, info, sl in items:
+            buf[sl] = sub.get_as_coo_data(None) if info is None else info['val'].ravel()
         if factor is not None:
             buf *= factor
         data = matrixobj._matrix.data

@@ -104,7 +104,8 @@ def test_an_unstable_natural_factorisation_is_rejected():
 
 def test_scatter_assembly_gives_openmdaos_matrix():
     """The assembled model matrix of an ascent (unit conversions, shared entries) from ScatterAssembly equals
-    OpenMDAO's own per-sub-Jacobian update, at a second linearisation (the first installs it)."""
+    OpenMDAO's own per-sub-Jacobian update, at a second linearisation (the first installs it); the
+    sub-Jacobians it reads directly (`linear._VAL_IS_COO_DATA`) hold exactly OpenMDAO's COO data."""
     from mdo_ascent.drivers.linear import ScatterAssembly
     m = load_mission(ROOT / "problems" / "seed_two_stage.toml")
     mats = []
@@ -121,6 +122,11 @@ def test_scatter_assembly_gives_openmdaos_matrix():
         assert isinstance(jac.__dict__.get("_update_matrix"), ScatterAssembly) == scatter
         if scatter:                                      # and it handled the matrix (no fallback)
             assert [p is not None for _, p in jac._update_matrix._plans.values()] == [True]
+            (_, plan), = jac._update_matrix._plans.values()
+            direct = [(sub, info) for sub, info, _ in plan[0] if info is not None]    # read as info['val']
+            assert len(direct) > 0.9 * len(plan[0])
+            for sub, info in direct:                     # ... which is exactly OpenMDAO's COO data
+                assert np.array_equal(info["val"].ravel(), sub.get_as_coo_data(None))
         mats.append(jac.get_dr_do_matrix().copy())
     fast, ref = mats
     assert fast.nnz > 1000
