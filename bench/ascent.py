@@ -259,6 +259,8 @@ ENSEMBLE_OPTIONS = {
     "obj3e-6": {"acceptable_obj_change_tol": 3e-6},     # a looser 'acceptable' exit (trajectory.TRAJECTORY_IPOPT: 1e-6)
     "obj1e-5": {"acceptable_obj_change_tol": 1e-5},
     "acc3": {"acceptable_iter": 3},
+    "lbfgs": {"hessian": "limited-memory"},     # IPOPT's L-BFGS
+    "collocation": {"hessian": "collocation"},  # the exact Hessian from the ODEs' per-node second derivatives
 }
 #: option sets that change a module default, not IPOPT: (module, name, value) (FeedForwardDirectSolver's
 #: ``triangular``, the driver's ``batched_totals``)

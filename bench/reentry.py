@@ -1,6 +1,7 @@
 """Benchmark: Betts' Space Shuttle maximum-crossrange reentry, both published cases.
 
     /work/venv/bin/python bench/reentry.py [--grids 20 50 100] [--only free|heat_limited] [--states spherical|eci]
+                                           [--hessian limited-memory|collocation|fd-colored]
     /work/venv/bin/python bench/reentry.py --adaptive [--only free|heat_limited] [--segments 20] [--n-lhs 6]
                                            [--k-eif 4] [--seed 1] [--tune]
 
@@ -43,11 +44,13 @@ BETTS = {"free": ("shuttle_reentry.toml", 2008.59, 34.1412),
 TARGET = 5e-4
 
 
-def run_case(key, grids, states=None):
+def run_case(key, grids, states=None, hessian=None):
     fname, t_ref, cr_ref = BETTS[key]
     mission = load_reentry_mission(ROOT / "problems" / fname)
     if states is not None:
         mission = dataclasses.replace(mission, states=states)
+    if hessian is not None:
+        mission.optimizer.options["hessian"] = hessian
     t0 = time.perf_counter()
     sol = reentry.solve(mission, grids=grids)
     wall = time.perf_counter() - t0
@@ -135,6 +138,8 @@ def main(argv=None):
     ap.add_argument("--grids", type=int, nargs="+", default=[20, 50, 100])
     ap.add_argument("--only", choices=tuple(BETTS), default=None)
     ap.add_argument("--states", choices=("spherical", "eci"), default=None)
+    ap.add_argument("--hessian", choices=("limited-memory", "collocation", "fd-colored"), default=None,
+                    help="the IpoptDriver Hessian (default: the file's)")
     ap.add_argument("--adaptive", action="store_true", help="the adaptive vs uniform sampling table instead")
     ap.add_argument("--segments", type=int, default=20, help="--adaptive: the grid")
     ap.add_argument("--n-lhs", type=int, default=6, help="--adaptive: initial LHS samples N")
@@ -148,9 +153,9 @@ def main(argv=None):
             ok &= run_adaptive(key, args.segments, args.n_lhs, args.k_eif, args.seed, args.tune)
         return 0 if ok else 1
     for key in ([args.only] if args.only else list(BETTS)):
-        sol, rows, wall = run_case(key, args.grids, args.states)
+        sol, rows, wall = run_case(key, args.grids, args.states, args.hessian)
         _, t_ref, cr_ref = BETTS[key]
-        print(f"{key} ({args.states or 'file'} states, Radau order 3): Betts t_f {t_ref} s, crossrange {cr_ref} deg")
+        print(f"{key} ({args.states or 'file'} states, Radau order 3, {args.hessian or 'file'} Hessian): Betts t_f {t_ref} s, crossrange {cr_ref} deg")
         print(f"  {'seg':>4} {'conv':>5} {'iter':>5} {'time s':>8} {'t_f s':>10} {'cross deg':>10} "
               f"{'err t_f':>9} {'err cr':>9}")
         for r in rows:

@@ -23,7 +23,7 @@ from typing import Optional
 
 #: Options of `IpoptDriver` (not IPOPT's) that may be given among the IPOPT settings of a mission
 #: (``optimizer.options``): name -> allowed values.
-DRIVER_OPTIONS = {"hessian": ("limited-memory", "fd-colored")}
+DRIVER_OPTIONS = {"hessian": ("limited-memory", "fd-colored", "collocation", "auto")}
 
 #: Options naming a library IPOPT loads at run time (HSL, Pardiso): accepted by add_option, they fail only
 #: when the solve starts, so `check_ipopt_options` tries them on a one-variable solve.

@@ -230,8 +230,9 @@ def test_ladder_records_and_warm_start_fast(mission):
         v = ph.get_val("states:v")
         sel = np.asarray(sol_a.timeseries["phase"]) == plan.name
         ts_v = np.asarray(sol_a.timeseries["v"])[sel]
-        assert_allclose(v[-1], ts_v[-1], rtol=1e-9)
-        assert_allclose(v[0], ts_v[0], rtol=1e-9)
+        # (atol: a component that is exactly 0 in one may be round-off in the other; |v| is ~1e2-1e4 m/s)
+        assert_allclose(v[-1], ts_v[-1], rtol=1e-9, atol=1e-9)
+        assert_allclose(v[0], ts_v[0], rtol=1e-9, atol=1e-9)
     prob.cleanup()
 
 

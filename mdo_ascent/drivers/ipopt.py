@@ -29,7 +29,7 @@ from openmdao.core.driver import Driver
 from mdo_ascent.drivers._callbacks import IpoptCallbacks
 from mdo_ascent.drivers._coloring import fast_total_coloring
 from mdo_ascent.drivers._layout import NLPLayout
-from mdo_ascent.drivers._options import (DEFAULT_OPT_SETTINGS, STATUS_NAMES, SUCCESS_STATUSES,
+from mdo_ascent.drivers._options import (COLLOCATION_SETTINGS, DEFAULT_OPT_SETTINGS, STATUS_NAMES, SUCCESS_STATUSES,
                                          WARM_START_SETTINGS, declare_driver_options)
 from mdo_ascent.ipopt_options import check_ipopt_options
 
@@ -111,6 +111,11 @@ class IpoptDriver(IpoptCallbacks, NLPLayout, Driver):
         self._structure_cache = None
         #: whether the last run reused the previous run's coloring and structure
         self.structure_reused = False
+        #: the Hessian the last run used ('limited-memory', 'collocation', 'fd-colored'), and with 'auto' why
+        #: it is not 'collocation' (None if it is)
+        self.hessian_used = None
+        self.hessian_note = None
+        self._collocation_kept = None      # the last run's CollocationHessian, for a re-solve of the problem
         self._reset_state()
 
     def _declare_options(self):
@@ -249,12 +254,39 @@ class IpoptDriver(IpoptCallbacks, NLPLayout, Driver):
         self._build_linear_constraints(x0)
         self._setup_sparse_totals(coloring)
 
-        if self.options['hessian'] == 'fd-colored':
-            from mdo_ascent.drivers._hessian import LagrangianHessian
-            self._hess = LagrangianHessian(self)
-        else:
-            self._hess = None
+        self._hess = self._make_hessian(problem)
         return x0
+
+    def _make_hessian(self, problem):
+        """The Hessian callbacks of option ``hessian`` (None: IPOPT's L-BFGS); sets ``hessian_used`` and, where
+        'auto' fell back to L-BFGS, ``hessian_note`` (why). A collocation Hessian of the previous run is kept
+        when the structure was reused (`_reuse_structure`: the same set-up problem, variables and responses)."""
+        choice = self.options['hessian']
+        self.hessian_note = None
+        self.hessian_used = 'limited-memory'
+        if choice == 'fd-colored':
+            from mdo_ascent.drivers._hessian import LagrangianHessian
+            self.hessian_used = choice
+            return LagrangianHessian(self)
+        if choice not in ('collocation', 'auto'):
+            return None
+        from mdo_ascent.drivers._collocation_hessian import CollocationHessian, NotApplicable
+        kept = self._collocation_kept
+        if kept is not None and self.structure_reused and kept.model is problem.model:
+            hess = kept
+        else:
+            try:
+                hess = CollocationHessian(self)
+            except NotApplicable as err:
+                self._collocation_kept = None
+                if choice == 'collocation':
+                    raise ValueError(f"{self.msginfo}: hessian='collocation' does not apply to this model: "
+                                     f"{err}") from None
+                self.hessian_note = str(err)
+                return None
+        self._collocation_kept = hess
+        self.hessian_used = 'collocation'
+        return hess
 
     #: what `_build_jac_structure` computes: kept with the coloring for the next run of the same problem
     _STRUCTURE_ATTRS = ('_obj_size', '_obj_sparsity_cols', '_grad_idx', '_jac_rows_dense', '_jac_cols',
@@ -313,6 +345,8 @@ class IpoptDriver(IpoptCallbacks, NLPLayout, Driver):
             settings['hessian_approximation'] = 'limited-memory'
         else:
             settings['hessian_approximation'] = 'exact'
+        if self.hessian_used == 'collocation':
+            settings.update(COLLOCATION_SETTINGS)
         settings.update(user_settings)
         for key, val in settings.items():
             try:

@@ -2,7 +2,7 @@
 [msis], [grid] and [optimizer] (file layout: unit-suffixed keys; defaults in file units)."""
 
 from datetime import date as _date, datetime as _datetime
-from typing import Annotated, ClassVar, Literal, Union
+from typing import Annotated, ClassVar, Literal, Optional, Union
 
 from pydantic import Field, StrictBool, StrictFloat, StrictInt, StrictStr, field_validator, model_validator
 
@@ -177,10 +177,15 @@ class OptimizerTable(MissionModel):
     """Convergence tolerance."""
     print_level: Int = integer("a print level", ge=0, le=12, default=0)
     """Optimizer output level."""
+    hessian: Optional[Literal["limited-memory", "collocation", "auto", "fd-colored"]] = choice(
+        "the Hessian of the Lagrangian", default=None)
+    """IpoptDriver's Hessian (docs/drivers.md): IPOPT's L-BFGS ("limited-memory"), the exact Hessian of a Radau
+    NLP from its ODEs' per-node second derivatives ("collocation"; "auto": where it applies, else L-BFGS), or
+    colored finite differences of the whole model ("fd-colored"). Unset: ascent "limited-memory"; reentry
+    "auto" in spherical states, "fd-colored" in ECI states."""
     options: dict[str, OptionValue] = {}
     """Settings passed to the driver (`opt_settings`); for IPOPT checked at load against IPOPT's own option
-    list (name, type, range, valid strings) and, besides IPOPT's options, ``hessian = "limited-memory" |
-    "fd-colored"``."""
+    list (name, type, range, valid strings) and, besides IPOPT's options, ``hessian`` (as the key above)."""
 
     _options = field_validator("options", mode="before")(_options)
 

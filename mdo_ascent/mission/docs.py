@@ -77,7 +77,7 @@ loader cannot read (header, columns, numbers, at least 4 wind rows); a `grid.ref
 entry that IPOPT's own option list (read from the installed library) does not have, or a value of the
 wrong type, outside the option's range or not one of its strings, or a `linear_solver` whose library
 IPOPT cannot load (`"ma27"` without HSL) (an integer for a real option is
-converted: `tol = 1` is `1.0`; besides IPOPT's options, `hessian = "limited-memory" | "fd-colored"`), and
+converted: `tol = 1` is `1.0`; besides IPOPT's options, `hessian` as in `[optimizer]`), and
 more than 1000 entries; a target inclination a direct ascent cannot reach, outside
 `[|latitude|, 180 - |latitude|]` deg of `launch.latitude_deg`. On the command line: `--levels` for a
 mission without `[[ladder]]`, `--segments` above 1000, and `--optimizer ipopt` over options IPOPT does

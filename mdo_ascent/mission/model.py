@@ -160,6 +160,7 @@ class Optimizer:
     max_iter: int = 500
     tol: float = 1e-6
     print_level: int = 0
+    hessian: Optional[str] = None       # IpoptDriver's 'hessian' (None: the mission type's default)
     options: dict = field(default_factory=dict)   # passed to driver.opt_settings
 
 

@@ -34,6 +34,12 @@ def scales(mission):
 #: Hessian the ECI formulation never converged; the exact Hessian with a monotone barrier does).
 ECI_IPOPT_OPTIONS = {"hessian": "fd-colored", "mu_strategy": "monotone", "mu_init": 0.01}
 
+#: the IpoptDriver Hessian for ``states = "spherical"`` when the file names none: 'auto' = the exact Hessian from
+#: the ODE's per-node second derivatives (docs/drivers.md, "hessian='collocation'"). Measured, 8 perturbed
+#: starts each at 20 segments: free 11 iterations in every run (L-BFGS 87-106), q <= 70 20-23 (L-BFGS 94-365),
+#: the same crossrange to 1e-5 deg; the 20/50/100 sequence 18 instead of 129 and 48 instead of 278 iterations.
+SPHERICAL_HESSIAN = "auto"
+
 _OBJECTIVE_REFS = {"crossrange": -1.0, "downrange": -1.0, "latitude": -1.0}   # rad: maximise
 
 
@@ -41,10 +47,12 @@ def _make_driver(mission):
     opt = mission.optimizer
     if opt.name.lower() == "ipopt":
         settings = {"max_iter": int(opt.max_iter), "tol": float(opt.tol), "print_level": int(opt.print_level)}
-        if not is_spherical(mission) and not opt.options:
+        if not is_spherical(mission) and not opt.options and opt.hessian is None:
             settings.update(ECI_IPOPT_OPTIONS)     # measured: L-BFGS does not converge in ECI states
         settings.update(opt.options)
-        hessian = settings.pop("hessian", None)        # a driver option, not an IPOPT one
+        # a driver option, not an IPOPT one: the file's, else in spherical states the exact collocation Hessian
+        # where it applies (SPHERICAL_HESSIAN)
+        hessian = settings.pop("hessian", opt.hessian or (SPHERICAL_HESSIAN if is_spherical(mission) else None))
         drv = make_driver("ipopt", opt_settings=settings)
         if hessian is not None:
             drv.options["hessian"] = hessian

@@ -321,7 +321,7 @@ def _make_driver(mission):
         settings.update({"max_iter": int(opt.max_iter), "tol": float(opt.tol), "print_level": int(opt.print_level),
                          "acceptable_constr_viol_tol": 10.0 * float(opt.tol)})
         settings.update(opt.options)
-        hessian = settings.pop("hessian", "limited-memory")     # a driver option, not an IPOPT one
+        hessian = settings.pop("hessian", opt.hessian or "limited-memory")   # a driver option, not an IPOPT one
         drv = make_driver("ipopt", opt_settings=settings, hessian=hessian)
         drv.options["print_results"] = opt.print_level > 0
         return drv
