@@ -6,16 +6,17 @@ nonlinearity sits in the phases' ODEs, evaluated node by node, except the produc
 collocation defects ``(D x)_k - dt_dstau_k f(z_k)`` (``dt_dstau`` proportional to the phase duration): the
 rest (state and control interpolation of values, timeseries, path and boundary constraints, continuity,
 linkages) is linear. With ``z = T x`` the ODE inputs at the nodes (states, control values, parameters, the
-time: a constant linear map, `_collocation_nodes`) and ``phi_y`` the adjoint of L with respect to the ODE outputs ``y`` taken outside the
-ODE (one transposed solve with the model's factored Jacobian), the Hessian is
+time: a constant linear map, `_collocation_nodes`) and ``phi_y`` the adjoint of L with respect to the ODE
+outputs ``y`` taken outside the ODE (one transposed solve with the model's factored Jacobian), the Hessian is
 
     H = T^T blockdiag_k( sum_y phi_y,k d2 y_k / dz_k^2 ) T  +  the duration row and column
         -sum_k lambda_defect,k (dt_dstau_k / t_duration) (d f_k / dz_k) T.
 
 The per-node blocks come from one run and one reverse product of a copy of each phase's ODE on
-``(2 + n_z) x num_nodes`` nodes (block 0: the point, seeded with phi; block 1: the point, seeded with the
-duration row's weights; block 2 + j: input component j perturbed at every node): a forward difference of
-the reverse products gives column j of every node's block at once. Cost: about one model linearisation per
+``(2 + n_z) x num_nodes`` nodes (``1 + n_z`` without a free duration). Block 0: the point, seeded with phi;
+block 1, where the duration is a design variable: the point, seeded with the duration row's weights; then one
+block per input component j, moved at every node. A forward difference of the reverse products gives column j
+of every node's block at once. Cost: about one model linearisation per
 Hessian, instead of one per color of `_hessian.LagrangianHessian` ('fd-colored').
 
 Applies (else `NotApplicable`) to a single-process model whose components outside the phases' ODEs are the
@@ -100,11 +101,12 @@ class CollocationHessian:
         self._build_structure()
 
     def _stack(self, problem):
-        """One problem holding every phase's ODE class on ``(2 + len(dirs)) * num_nodes`` nodes."""
+        """One problem holding every phase's ODE class on ``(first + len(dirs)) * num_nodes`` nodes."""
         q = om.Problem(reports=False, comm=self._model.comm, name=f'{problem._name}_hessian_{next(_STACKS)}',
                        work_dir=problem.options['work_dir'])
         for i, po in enumerate(self._phases):
-            po.K = 2 + len(po.dirs)
+            po.first = 1 if po.duration is None else 2         # block 1: the duration row's seeds
+            po.K = po.first + len(po.dirs)
             q.model.add_subsystem(f'p{i}', po.phase.options['ode_class'](
                 num_nodes=po.K * po.nn, **po.phase.options['ode_init_kwargs']))
         q.setup(check=False)
@@ -113,6 +115,7 @@ class CollocationHessian:
         for i, po in enumerate(self._phases):
             po.q_in = {p: q.model._outputs.get_range(res.source(f'p{i}.{p}')) for p in po.inputs}
             po.q_out = {p: q.model._outputs.get_range(res.prom2abs(f'p{i}.{p}', 'output')) for p in po.outputs}
+            po._match_idx = None
         self._q = q
 
     def _build_seed_map(self):

@@ -1,7 +1,7 @@
 """One phase's ODE for `_collocation_hessian.CollocationHessian`: its inputs from outside and the constant
 linear map T = dz / dx from the design variables to them (states, control values, parameters, time; read
 back through the model's assembled Jacobian), the outputs read outside, the duration's defect terms, and its
-place in the stacked problem (the ODE class on ``(2 + len(dirs)) * num_nodes`` nodes) whose forward
+place in the stacked problem (the ODE class on ``(first + len(dirs)) * num_nodes`` nodes) whose forward
 differences of reverse products give the per-node second derivatives.
 """
 import re
@@ -22,7 +22,8 @@ class _PhaseODE:
     """One phase's ODE: its inputs from outside (z, node-major ``z[k * nz + j]``), its outputs read outside, the
     map T = dz / dx (scaled design variables; `_input_maps`), the phase duration's terms, and its place in the
     stacked problem (`CollocationHessian._stack`: block 0 the point seeded with the adjoint, block 1 the point
-    seeded with the duration row's weights, block 2 + i the point with component ``dirs[i]`` perturbed)."""
+    seeded with the duration row's weights where the duration is a design variable, block ``first + i`` (first =
+    2, or 1 without that block) the point with component ``dirs[i]`` perturbed)."""
 
     def __init__(self, driver, model, phase, ode):
         self.phase, self.ode, self.model = phase, ode, model
@@ -55,6 +56,7 @@ class _PhaseODE:
         self.nz = sum(self.sizes[p] for p in names)
         self.z_offset = dict(zip(names, np.cumsum([0] + [self.sizes[p] for p in names[:-1]]).tolist()))
         self.duration = self._duration(driver, model)
+        self._match_idx = None          # (stacked, model) output positions that `matches` compares
 
     def _duration(self, driver, model):
         """None if the phase duration is not a design variable, else (its column, d t_duration / d x_scaled, its
@@ -121,20 +123,24 @@ class _PhaseODE:
         h = step * np.maximum(1.0, np.abs(z))
         zs = np.broadcast_to(z, (K, nn, nz)).copy()
         for i, j in enumerate(self.dirs):
-            zs[2 + i, :, j] += h[:, j]
+            zs[self.first + i, :, j] += h[:, j]
         for p, (s, e) in self.q_in.items():
             o = self.z_offset[p]
             out[s:e] = zs[:, :, o:o + self.sizes[p]].ravel()
         return h
 
     def matches(self, out, rtol=1e-8):
-        """Whether the stacked problem's block 0 (output vector `out`) has the model's ODE outputs."""
-        for p, (s, e) in self.q_out.items():
-            ms, me = self.out_ranges[p]
-            ref = self.model._outputs.asarray()[ms:me]
-            if not np.allclose(out[s:s + me - ms], ref, rtol=rtol, atol=1e-300):
-                return False
-        return True
+        """Whether the stacked problem's block 0 (output vector `out`) has the model's ODE outputs (to rtol)."""
+        if self._match_idx is None:
+            q_idx, m_idx = [], []
+            for p, (s, e) in self.q_out.items():
+                ms, me = self.out_ranges[p]
+                q_idx.append(np.arange(s, s + me - ms))
+                m_idx.append(np.arange(ms, me))
+            self._match_idx = np.concatenate(q_idx), np.concatenate(m_idx)
+        q_idx, m_idx = self._match_idx
+        ref = self.model._outputs.asarray()[m_idx]
+        return bool(np.all(np.abs(out[q_idx] - ref) <= rtol * np.abs(ref)))
 
     def set_seeds(self, seed, phi, ext):
         """The reverse seeds: ext at the outputs read outside the ODE (every block but 1); block 1: the
@@ -145,7 +151,7 @@ class _PhaseODE:
             size = me - ms
             blocks = seed[s:e].reshape(K, size)
             blocks[0] = ext[ms:me]
-            blocks[2:] = ext[ms:me]
+            blocks[self.first:] = ext[ms:me]
         if self.duration is not None:
             model = self.model
             _, _, src, defects = self.duration
@@ -166,7 +172,7 @@ class _PhaseODE:
             g[:, :, o:o + self.sizes[p]] = dres[s:e].reshape(K, nn, -1)
         hz = np.zeros((nn, nz, nz))
         for i, j in enumerate(self.dirs):
-            hz[:, :, j] = (g[2 + i] - g[0]) / h[:, j:j + 1]
+            hz[:, :, j] = (g[self.first + i] - g[0]) / h[:, j:j + 1]
         hz = 0.5 * (hz + hz.transpose(0, 2, 1))
         return np.concatenate([hz.ravel(), g[1].ravel()]) if self.duration is not None else hz.ravel()
 
