@@ -107,7 +107,9 @@ class IpoptCallbacks:
         except EvalFailed:
             import cyipopt      # present: only IPOPT calls back
             raise cyipopt.CyIpoptEvaluationError() from None
-        except Exception:
+        except BaseException:
+            # kept here, so `intermediate` stops IPOPT and `run` raises it: cyipopt's Hessian callback swallows an
+            # exception (a KeyboardInterrupt, the CLI's SIGTERM) without stopping IPOPT
             if self._exc_info is None:
                 self._exc_info = sys.exc_info()
             raise

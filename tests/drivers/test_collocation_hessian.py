@@ -187,3 +187,22 @@ def test_mission_files_choose_the_hessian():
     raw['optimizer']['hessian'] = 'exact'
     with pytest.raises(MissionError, match='optimizer.hessian'):
         mission_from_dict(raw, source=str(ROOT / 'problems' / 'delta3_gto.toml'))
+
+
+def test_an_interrupt_in_the_hessian_stops_the_run(monkeypatch):
+    """A KeyboardInterrupt (the CLI's SIGINT; its SIGTERM alike) raised while the Hessian is computed stops IPOPT
+    and reaches the caller: cyipopt's own Hessian callback would swallow it and let IPOPT run on."""
+    from mdo_ascent.drivers import _collocation_hessian as CH
+    calls = []
+    original = CH.CollocationHessian._run_stack
+
+    def interrupted(self):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt()
+        return original(self)
+    monkeypatch.setattr(CH.CollocationHessian, '_run_stack', interrupted)
+    p = brachistochrone('brach_colloc_kbi', hessian='collocation')
+    with pytest.raises(KeyboardInterrupt):
+        p.run_driver()
+    assert len(calls) == 3 and p.driver.ipopt_iterations <= 3
