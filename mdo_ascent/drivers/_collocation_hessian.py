@@ -34,7 +34,8 @@ from openmdao.core.analysis_error import AnalysisError
 from scipy.sparse import csr_matrix
 
 from mdo_ascent.drivers._callbacks import EvalFailed
-from mdo_ascent.drivers._collocation_nodes import NotApplicable, _input_maps, _PhaseODE  # noqa: F401 - API
+from mdo_ascent.drivers._collocation_nodes import (NotApplicable, _input_maps, _PhaseODE,  # noqa: F401 - API
+                                                  vector_positions)
 
 #: components outside the ODEs that are linear in their inputs (class names: Dymos 1.15, OpenMDAO 3.45, ours),
 #: or whose nonlinearity is the defect product handled here (StateInterpComp's D x / dt_dstau times dt_dstau)
@@ -125,10 +126,7 @@ class CollocationHessian:
         pos, fac = [], []
         for name in drv._nl_responses:
             meta = drv._responses[name]
-            s, e = model._outputs.get_range(meta['source'])
-            idx = np.arange(s, e)
-            if meta['indices'] is not None:
-                idx = idx[meta['indices'].as_array()]
+            idx = vector_positions(model, meta)
             scaler = meta.get('total_scaler')
             pos.append(idx)
             fac.append(np.broadcast_to(1.0 if scaler is None else np.asarray(scaler, dtype=float), idx.shape))

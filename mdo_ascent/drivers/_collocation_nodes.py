@@ -188,9 +188,7 @@ def _input_maps(driver, model, phases):
     x_pos = np.empty(n, dtype=np.int64)             # each design variable entry's place in the output vector
     for name, sl in driver._dv_slices.items():
         meta = driver._designvars[name]
-        s, e = model._outputs.get_range(meta['source'])
-        idx = np.arange(s, e)
-        x_pos[sl] = idx if meta['indices'] is None else idx[meta['indices'].as_array()]
+        x_pos[sl] = vector_positions(model, meta)
     for po in phases:
         po.src = []
         for p, tgt in po.inputs.items():
@@ -282,6 +280,14 @@ def _source_positions(model, tgt, src):
     if not np.allclose(expect, model._abs_get_val(tgt, flat=True), rtol=1e-12, atol=1e-300):
         raise NotApplicable(f'{tgt}: its values are not its source\'s at the src_indices found')
     return pos, float(scale)
+
+
+def vector_positions(model, meta):
+    """Positions in the model's output vector of a driver variable (design variable or response metadata:
+    its source output at its indices)."""
+    s, e = model._outputs.get_range(meta['source'])
+    idx = np.arange(s, e)
+    return idx if meta['indices'] is None else idx[meta['indices'].as_array()]
 
 
 def _dv_factors(driver):

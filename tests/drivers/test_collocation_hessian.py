@@ -7,7 +7,7 @@ import pytest
 from openmdao.utils.assert_utils import assert_near_equal
 from scipy.sparse import coo_matrix
 
-from mdo_ascent.drivers._collocation_hessian import CollocationHessian, NotApplicable, _PhaseODE
+from mdo_ascent.drivers._collocation_hessian import CollocationHessian, NotApplicable, _PhaseODE, vector_positions
 from mdo_ascent.drivers._hessian import LagrangianHessian
 
 from .problems import ROOT, brachistochrone
@@ -85,9 +85,7 @@ def test_delta3_hessian_and_adjoint():
     grad = np.zeros(d._n)
     for name, sl in d._dv_slices.items():
         meta = d._designvars[name]
-        s, e = p.model._outputs.get_range(meta['source'])
-        idx = np.arange(s, e)[meta['indices'].as_array()] if meta['indices'] is not None else np.arange(s, e)
-        grad[sl] = phi[idx] / np.broadcast_to(meta['total_scaler'] if meta['total_scaler'] is not None else 1.0,
+        grad[sl] = phi[vector_positions(p.model, meta)] / np.broadcast_to(meta['total_scaler'] if meta['total_scaler'] is not None else 1.0,
                                               (sl.stop - sl.start,))
     expected = LagrangianHessian(d)._grad_lagrangian(x, lam[:d._m_nl], 0.7, record=False)
     assert_near_equal(grad, expected, 1e-10)
