@@ -50,6 +50,25 @@ _STACKS = itertools.count(1)        # names of the stacked problems (OpenMDAO wa
 _SUM_EXPR = re.compile(r'^\s*[A-Za-z_]\w*\s*=\s*[-+]?\s*[A-Za-z_]\w*(\s*[-+]\s*[A-Za-z_]\w*)*\s*$')
 
 
+def _mirror_switches(ode, copy):
+    """Give every component of the stacked `copy` of a phase's ODE the boolean options its counterpart in the
+    model's `ode` has now: switches set after the model's set-up (`kriging_aero.unread_std_off` switches the
+    Kriging variance off where nothing reads it, about half of that component's cost) reach the copy too. Only
+    booleans: no option sized by the node count is touched (the copy has more nodes); the copy's outputs are
+    checked against the model's at every Hessian (`_PhaseODE.matches`)."""
+    start = len(ode.pathname) + 1
+    comps = {c.pathname[start:]: c for c in ode.system_iter(recurse=True, typ=om.ExplicitComponent)}
+    start = len(copy.pathname) + 1
+    for c in copy.system_iter(recurse=True, typ=om.ExplicitComponent):
+        twin = comps.get(c.pathname[start:])
+        if twin is None:
+            continue
+        for key in c.options:
+            val = twin.options[key] if key in twin.options else None
+            if isinstance(val, bool) and c.options[key] is not val:
+                c.options[key] = val
+
+
 class CollocationHessian:
     """
     Hessian callbacks (``hessianstructure``, ``hessian``) for cyipopt.
@@ -112,6 +131,8 @@ class CollocationHessian:
                 num_nodes=po.K * po.nn, **po.phase.options['ode_init_kwargs']))
         q.setup(check=False)
         q.final_setup()
+        for i, po in enumerate(self._phases):
+            _mirror_switches(po.ode, q.model._get_subsystem(f'p{i}'))
         res = q.model._resolver
         for i, po in enumerate(self._phases):
             po.q_in = {p: q.model._outputs.get_range(res.source(f'p{i}.{p}')) for p in po.inputs}

@@ -116,6 +116,31 @@ def test_reentry_spherical_hessian_equals_fd_colored():
     assert np.max(np.abs(h1 - h2)) < 1e-5 * np.abs(h2).max()
 
 
+def test_kriging_ascent_hessian_and_the_copys_switches():
+    """The seed ascent without its stability criterion, C_D and C_L from Kriging surfaces (12 samples): the model's
+    Kriging component computes no variance (nothing reads s': `unread_std_off`), nor does its stacked copy
+    (the switch is mirrored: the variance was about a fifth of the seed's Hessian); the Hessian equals
+    fd-colored's (forward differences: to 1e-4 of the largest entry)."""
+    from mdo_ascent import adaptive as A
+    from mdo_ascent import trajectory as T
+    from mdo_ascent.mission import load_mission
+    from mdo_ascent.surrogates import AeroSurrogate, KrigingAeroComp
+    m = load_mission(ROOT / 'problems' / 'seed_two_stage.toml')
+    m.constraints.stability = []
+    a = m.surrogates.aero
+    sur = AeroSurrogate.from_source(A.aero_source(m), n=12, seed=1, tune=False,
+                                    bounds=((a.mach_min, a.mach_max), (a.alpha_min, a.alpha_max)))
+    p = T.build_problem(m, num_segments=2, name='seed_kriging_colloc', aero_factory=A.kriging_aero_factory(sur))
+    T.set_initial_guess(p, m)
+    p.driver.opt_settings['max_iter'] = 0
+    p.run_driver()
+    h1, h2, _, ch, _, _ = _compare_with_fd_colored(p)
+    model_std = [c.options['std'] for c in p.model.system_iter(recurse=True, typ=KrigingAeroComp)]
+    copy_std = [c.options['std'] for c in ch._q.model.system_iter(recurse=True, typ=KrigingAeroComp)]
+    assert len(model_std) == len(copy_std) == 3 and not any(model_std) and not any(copy_std)
+    assert np.max(np.abs(h1 - h2)) <= 1e-4 * np.max(np.abs(h2))
+
+
 def test_where_it_does_not_apply():
     """Gauss-Lobatto (its states at the collocation nodes depend on the ODE rates): 'collocation' raises a
     ValueError saying why, 'auto' runs with L-BFGS and says why; a model-level linear solver without a
