@@ -205,15 +205,21 @@ def test_betts_max_crossrange_eci_states():
     _check_betts(SHUTTLE, "free", 5e-3, states="eci")
 
 
-def test_cli_run_reentry(tmp_path, capsys):
-    """`mdo-ascent run problems/shuttle_reentry.toml` (20 segments, no n2): summary.json carries the reentry
-    figures of merit; the printed summary names them."""
+def test_cli_run_reentry(tmp_path, capsys, monkeypatch):
+    """`mdo-ascent run problems/shuttle_reentry.toml` (20 segments): summary.json carries the reentry figures
+    of merit; the printed summary names them; n2.html is drawn from the problem that was solved (no problem is
+    built for it: `reentry.build_problem` is what the CLI would call)."""
     import json
     from mdo_ascent import cli
+
+    def no_build(*args, **kwargs):
+        raise AssertionError("a problem was built for n2.html")
+    monkeypatch.setattr(reentry, "build_problem", no_build)
     out = tmp_path / "shuttle"
-    rc = cli.main(["run", str(SHUTTLE), "--segments", "20", "--out", str(out), "--no-n2", "--quiet"])
+    rc = cli.main(["run", str(SHUTTLE), "--segments", "20", "--out", str(out), "--quiet"])
     assert rc == 0
     s = json.loads((out / "summary.json").read_text())
+    assert s["files"]["n2"] == "n2.html" and (out / "n2.html").stat().st_size > 10_000
     assert s["converged"] is True and 0 < s["nlp_iterations"] <= load_reentry_mission(SHUTTLE).optimizer.max_iter
     assert s["final_time_s"] == pytest.approx(BETTS["free"][0], rel=5e-3)
     assert s["crossrange_deg"] == pytest.approx(BETTS["free"][1], rel=5e-3)

@@ -204,7 +204,7 @@ def _solve(mission, args, levels, progress_dir, figures=None):
         return _solve_ladder(mission, args, levels, progress_dir, figures)
     if getattr(mission, "type", "ascent") == "reentry":
         from .. import reentry
-        return reentry.solve(mission, progress=_say(args.quiet))
+        return reentry.solve(mission, progress=_say(args.quiet), keep_problem=not args.no_n2)
     from .. import trajectory             # after the mission check: a bad file fails fast
     return trajectory.solve(mission, progress=None if args.quiet else print_progress,
                             iteration_progress=None if args.quiet else print_progress,

@@ -48,10 +48,9 @@ def solve(mission, *, progress=None, guess=None, grids=None, name=None, keep_pro
                         "message": msg})
         say(f"grid {nseg}: {'converged' if ok else 'NOT converged'} in {iters} iterations, {secs:.1f} s, "
             f"t_f {sol.final_time:.2f} s, crossrange {sol.extra['crossrange_deg']:.4f} deg ({msg})")
-        if keep_problem and j == len(grids) - 1:
-            sol.extra["problem"] = prob
-        else:
-            prob.cleanup()
+        prob.cleanup()
+        if keep_problem and (j == len(grids) - 1 or not ok):
+            sol.extra["problem"] = prob         # for n2.html (the last grid solved); results.py does not write it
         if not ok:
             break
         prev = sol
