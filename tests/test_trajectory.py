@@ -167,7 +167,7 @@ def test_delta3_explicit_simulation_agrees(d3_solution):
 
 
 def test_the_simulation_tolerance_adds_nothing_to_the_error_it_measures(d3_solution):
-    """`trajectory.SIMULATION_RTOL` (DOP853's rtol of the explicit simulation): the terminal errors agree with a
+    """`trajectory.SIMULATION_RTOL` (the rtol of the explicit simulation's RK45): the terminal errors agree with a
     100x tighter integration to centimetres, far below the collocation error (metres) and the thresholds."""
     m, sol = d3_solution
     base = T.simulate_solution(m, sol)

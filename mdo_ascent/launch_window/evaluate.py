@@ -139,11 +139,12 @@ def _solve_start(mission, wind, start, guess, coarse, *, aero_factory, name, com
     return sol
 
 
-#: relative tolerance of the explicit simulation check (DOP853). Measured on s01's optimum (10 segments, table
-#: wind): terminal position error 98.77 m at rtol 1e-9 (113.6 s, 2276 evaluations), 98.91 m at 1e-7 (60.2 s),
-#: 98.32 m at 1e-6 (30.8 s, 1460), on the loaded 2-core machine: the integration adds < 0.5 m to an error of
-#: the collocation judged against 656 m.
-SIM_CHECK_RTOL = 1e-6
+#: relative tolerance of the explicit simulation check (`trajectory.simulate_solution`'s RK45; DOP853 at 1e-6 until
+#: 24 Dec 2026, measured then on s01's optimum: 98.32 m at 1e-6 against 98.77 m at 1e-9). On the seed main job's
+#: answer (`bench/simulate.py seed`): RK45 at 1e-7 811 right-hand sides, its terminal position error 0.12 m from
+#: DOP853 at 1e-12's (110.05 m), against DOP853 at 1e-6's 1105 and 0.14 m: the integration adds a fraction of a
+#: metre to an error of the collocation judged against 656 m.
+SIM_CHECK_RTOL = 1e-7
 
 
 def simulation_check(mission, sol, wind, *, aero_factory=None, comm=None):

@@ -3,7 +3,7 @@ the ground (summary.json ``dropped_stages``: what range safety asks first).
 
 A body dropped at the start of a phase (``[[phases]] drop``) leaves at the state of the end of the phase
 before, with the mass the solution drops there (dry mass and leftover propellant). It is integrated by
-SciPy (DOP853) with the mission's own equations of motion: `simulate._ODEEval`, the `AscentODE` of the
+SciPy (RK45, `METHOD`) with the mission's own equations of motion: `simulate._ODEEval`, the `AscentODE` of the
 mission's physics (gravity model, atmosphere, wind, aerodynamics) with no engine, its axis kept along the
 airflow (angle of attack zero: drag only). Assumption, stated here because range safety will ask: the spent
 body has the vehicle's reference area and drag coefficient model (``vehicle.reference_area``, ``cd`` or
@@ -29,9 +29,12 @@ from .simulate import _ODEEval, attach_simulation
 
 #: Longest ballistic flight integrated, s (a body still up then is in orbit or on a long arc).
 MAX_FLIGHT_S = 3.0 * 3600.0
-#: Integration tolerances of the ballistic flight (relative; absolute in m and m/s). rtol 1e-8 moves the seed's
-#: stage-1 impact point by 0.03 m from rtol 1e-11 (Delta III's three bodies: < 0.01 m) with a third fewer
-#: right-hand sides than 1e-9; 1e-7 would move it 1.1 m (docs/drivers.md).
+#: SciPy integrator and tolerances of the ballistic flight (relative; absolute in m and m/s). DOP853 until 24 Dec
+#: 2026: rtol 1e-8 moved the seed's stage-1 impact point by 0.05 m from rtol 1e-12, in 2237 right-hand sides;
+#: RK45 at 1e-8 by 0.035 m in 1526 (the Kriging drag and the wind are smooth to a few orders only, where an
+#: 8th-order step does not pay); Delta III's three bodies: 1368 against DOP853's 1203, within
+#: 6 mm (`bench/simulate.py`). The seed's is the one on the main job's critical path.
+METHOD = "RK45"
 RTOL, ATOL_R, ATOL_V = 1e-8, 1e-3, 1e-6
 
 
@@ -73,7 +76,7 @@ def propagate(mission, plan, t0, r0, v0, mass, *, aero_factory=None, wind=None, 
         return math.sqrt(y[0:3] @ y[0:3]) - radius
     ground.terminal, ground.direction = True, -1
     atol = np.array([ATOL_R] * 3 + [ATOL_V] * 3)
-    return solve_ivp(rhs, (t0, t0 + max_flight), np.concatenate([r0, v0]), method="DOP853", rtol=RTOL,
+    return solve_ivp(rhs, (t0, t0 + max_flight), np.concatenate([r0, v0]), method=METHOD, rtol=RTOL,
                      atol=atol, events=ground, dense_output=False)
 
 

@@ -1,4 +1,4 @@
-"""Explicit integration of the optimal controls (SciPy DOP853) through every phase, compared with the
+"""Explicit integration of the optimal controls (SciPy RK45) through every phase, compared with the
 collocated trajectory: whether the grid resolves it (`grid_verdict`)."""
 from __future__ import annotations
 
@@ -172,17 +172,21 @@ def _segment_polynomials(t, x):
 FIRST_STEP_FROM_PREVIOUS = True
 
 
-#: Relative tolerance of DOP853 in `simulate_solution` (1e-9 until 24 Dec 2026). Measured on the seed main job's
-#: answer (10 segments, Kriging aero and wind): 2017 right-hand sides and 1.88 s at 1e-9, 1297 and 1.20 s at
-#: 1e-7, the terminal errors 110.043 against 110.022 m and 0.18148 against 0.18160 m/s (thresholds 656 m and
-#: 0.779 m/s); Delta III 612 evaluations at either, 6.1018 against 6.1020 m: the integration adds hundredths of
-#: a metre to the collocation error it measures. The launch window's check uses 1e-6 (`SIM_CHECK_RTOL`).
-SIMULATION_RTOL = 1e-7
+#: SciPy integrator and relative tolerance of `simulate_solution` (DOP853 at 1e-9 until 24 Dec 2026, then at
+#: 1e-7). The right-hand side is smooth only to a few orders (the Kriging surfaces' saturation, spline
+#: atmospheres, wind bands), each transcription segment is integrated on its own, and an 8th-order step costs
+#: 12 evaluations: RK45 (6 per step) needs fewer and is at least as accurate. Against DOP853 at 1e-12
+#: (`bench/simulate.py`): the seed main job's answer (10 segments, Kriging aero and wind) 1045 right-hand sides
+#: at RK45 1e-8 against 1321 at DOP853 1e-7, the terminal position error within 0.0014 m of the reference's
+#: against 0.0083 m (the error itself 110.05 m, threshold 656 m); Delta III 390 against 612 evaluations,
+#: within 0.0085 against 0.0000 m (5.22 m). The launch window's check uses `SIM_CHECK_RTOL`.
+SIMULATION_METHOD = "RK45"
+SIMULATION_RTOL = 1e-8
 
 
 def simulate_solution(mission, sol, *, aero_factory=None, wind=None, rtol=SIMULATION_RTOL, atol=None, comm=None):
-    """Integrate the optimal controls explicitly (SciPy DOP853) from the launch state through every phase,
-    applying the mass drops between phases; compare with the collocated trajectory.
+    """Integrate the optimal controls explicitly (SciPy's `SIMULATION_METHOD`) from the launch state through
+    every phase, applying the mass drops between phases; compare with the collocated trajectory.
 
     The control w is interpolated per transcription segment by the Lagrange polynomial through the
     segment's nodes (`_segment_polynomials`) and each segment is integrated on its own, so the only
@@ -213,7 +217,7 @@ def simulate_solution(mission, sol, *, aero_factory=None, wind=None, rtol=SIMULA
         step = None         # each segment starts with the step the previous one ended with (no new step search)
         for t0, t1, w_of_t in _segment_polynomials(t_all, np.asarray(ts["w"])[sel]):
             res = solve_ivp(lambda tt, yy, f=f, w_of_t=w_of_t: f(yy, np.asarray(w_of_t(tt))), (t0, t1), y,
-                            method="DOP853", rtol=rtol, atol=atol,
+                            method=SIMULATION_METHOD, rtol=rtol, atol=atol,
                             **({} if step is None or not FIRST_STEP_FROM_PREVIOUS else
                                {"first_step": min(step, t1 - t0)}))
             nfev += res.nfev
@@ -227,7 +231,7 @@ def simulate_solution(mission, sol, *, aero_factory=None, wind=None, rtol=SIMULA
     last = per_phase[-1]
     out = {"position_m": last["position_m"], "velocity_m_s": last["velocity_m_s"], "mass_kg": last["mass_kg"],
            "terminal": terminal_summary(mission, y[0:3], y[3:6]), "phases": per_phase, "nfev": int(nfev),
-           "method": "scipy DOP853 per transcription segment (control: the segment's Lagrange polynomial), "
+           "method": f"scipy {SIMULATION_METHOD} per transcription segment (control: the segment's Lagrange polynomial), "
                      "chained through the phases from the launch state"}
     out.update(grid_verdict(mission, out))
     return out
