@@ -252,3 +252,47 @@ def test_a_later_job_adopts_a_background_jobs_figures(tmp_path, monkeypatch):
     assert not bg.directory.exists() and not job.directory.exists()     # both closed with the job
     monkeypatch.setattr(plots.render, "default_workers", lambda: 1)
     assert plots.start_background(early) is None                        # one core: nothing to overlap
+
+
+def test_eif_figures_fit_their_outside_legends_and_colour_bar(tmp_path, monkeypatch):
+    """The EIF figures of a ladder (fixed margins, the legends outside the axes measured once: `_outside_legends`)
+    on made-up histories: every legend lies right of its axes and inside the figure, left of the colour bar,
+    whose labels end inside the figure; a longer level name widens the margin instead of leaving the figure."""
+    from types import SimpleNamespace
+
+    from mdo_ascent.plots import ladder as L
+    figures = {}
+    real_save = L._save
+
+    def keep(fig, path):
+        figures[path.name] = fig
+        return real_save(fig, path)
+    monkeypatch.setattr(L, "_save", keep)
+    t = np.linspace(0.0, 450.0, 200)
+
+    def path(scale):
+        return SimpleNamespace(dense_time=t, dense_eif={"CD": scale * np.exp(-t / 100.0), "CL": scale * np.sin(t) ** 2})
+    hist = [SimpleNamespace(path=path(10.0 ** -j), new_samples=[{"time_s": 100.0 + j, "eif_CD": 0.1, "eif_CL": 0.2}])
+            for j in range(6)]
+    names = ("4 + J2, thrust at altitude, stability, q-alpha", "5 + EIF adaptive aero sampling, with a name much "
+             "longer than any shipped level's")
+    ladder = SimpleNamespace(eif_history=hist, levels=[SimpleNamespace(initial_eif=path(1.0 + k),
+                                                                      level=SimpleNamespace(name=n))
+                                                      for k, n in enumerate(names)])
+    L.plot_eif_history(ladder, tmp_path / "eif_history.png")
+    L.plot_eif_levels(ladder, tmp_path / "eif_levels.png")
+    _nonblank([tmp_path / "eif_history.png", tmp_path / "eif_levels.png"])
+    for name, fig in figures.items():
+        r = fig.canvas.get_renderer()
+        width = fig.bbox.width
+        panels = [ax for ax in fig.axes if ax.get_legend() is not None]
+        bars = [ax for ax in fig.axes if ax.get_legend() is None]
+        assert len(panels) == 2 and len(bars) == (1 if name == "eif_history.png" else 0), name
+        for ax in panels:
+            leg, box = ax.get_legend().get_window_extent(r), ax.get_window_extent(r)
+            assert box.x1 < leg.x0 and leg.x1 <= width, name
+            assert ax.get_tightbbox(r).x0 >= 0.0, name          # the tick and axis labels inside the figure
+            for bar in bars:
+                assert leg.x1 < bar.get_window_extent(r).x0, name
+        for bar in bars:
+            assert bar.get_tightbbox(r).x1 <= width, name        # the colour bar's tick labels and label

@@ -94,6 +94,31 @@ def _figure(nrows=1, height=4.0, *, twin=False, constrained=False):
     return fig, list(fig.subplots(nrows, 1, sharex=True, squeeze=False, gridspec_kw=grid)[:, 0])
 
 
+#: A colour bar at the right edge of a figure (`_outside_legends`): its width and the room for its tick labels
+#: and label, inches.
+_COLORBAR_IN = {"width": 0.18, "labels": 0.85, "gap": 0.2}
+
+
+def _outside_legends(fig, axes, legends, colorbar=None, label=None):
+    """Make room at the right of a fixed-margin figure (`_figure`) for `legends` placed just outside its
+    `axes` (``bbox_to_anchor=(1.01, 1.0)``) and, when given, a colour bar of the ScalarMappable `colorbar`
+    (with `label`) at the right edge. The legends are measured once, their own texts only (matplotlib's
+    constrained layout measures every text of the figure in an extra draw: most of such a figure's cost)."""
+    renderer = fig.canvas.get_renderer()
+    width = fig.get_size_inches()[0]
+    grid = axes[0].get_gridspec()
+    legend_in = max((leg.get_window_extent(renderer).width / fig.dpi for leg in legends), default=0.0)
+    bar = _COLORBAR_IN["gap"] + _COLORBAR_IN["width"] + _COLORBAR_IN["labels"] if colorbar is not None else 0.0
+    axes_in = width * (1.0 - grid.left) - _MARGIN_IN["right"] - legend_in - bar
+    grid.update(right=1.0 - (_MARGIN_IN["right"] + 0.01 * axes_in + legend_in + bar) / width)
+    for ax in axes:         # (GridSpec.update moves the axes of pyplot's figures only)
+        ax.set_position(ax.get_subplotspec().get_position(fig))
+    if colorbar is not None:
+        left = 1.0 - (_MARGIN_IN["right"] + _COLORBAR_IN["width"] + _COLORBAR_IN["labels"]) / width
+        cax = fig.add_axes((left, grid.bottom, _COLORBAR_IN["width"] / width, grid.top - grid.bottom))
+        fig.colorbar(colorbar, cax=cax, label=label)
+
+
 def _grid_figure(nrows, ncols, width=11.0, height=4.2, **margins):
     """An off-screen figure of nrows x ncols panels with fixed margins (`_margins` keywords: right_labels,
     suptitle, row_labels)."""
@@ -102,10 +127,11 @@ def _grid_figure(nrows, ncols, width=11.0, height=4.2, **margins):
     return fig, fig.subplots(nrows, ncols, squeeze=False, gridspec_kw=_margins(width, h, nrows, ncols, **margins))
 
 
-def _title(ax, text):
+def _title(ax, text, loc="center"):
     """The axes' title at its default place (y = 1 given: matplotlib then skips measuring the axes for a
-    title position that only top tick labels would change)."""
-    ax.set_title(text, y=1.0)
+    title position that only top tick labels would change); ``loc="left"`` above axes narrowed by an outside
+    legend (`_outside_legends`), where a centred title could leave the figure."""
+    ax.set_title(text, y=1.0, loc=loc)
 
 
 def _save(fig, path):

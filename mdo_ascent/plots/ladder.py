@@ -10,8 +10,8 @@ from matplotlib import colormaps
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
-from .base import (_STYLES, _by_phase, _colour, _figure, _grid_figure, _legend, _mark_boundaries, _save, _series,
-                   _title, airspeed, phase_runs)
+from .base import (_STYLES, _by_phase, _colour, _figure, _grid_figure, _legend, _mark_boundaries, _outside_legends,
+                   _save, _series, _title, airspeed, phase_runs)
 
 #: Points of the (Mach, alpha) grid the aero surfaces are drawn on.
 _SURFACE_GRID = (121, 81)
@@ -162,7 +162,7 @@ def plot_mach_alpha_levels(ladder, path, mach_max=None, zoom=None):
 
 def plot_eif_levels(ladder, path):
     """Seed Fig. 6: EIF(-q, s') of C_D and C_L along every level's optimum, on the ORIGINAL surfaces."""
-    fig, axes = _figure(2, height=3.6, constrained=True)
+    fig, axes = _figure(2, height=3.6)
     for k, lv in enumerate(ladder.levels):
         p = lv.initial_eif
         if p is None:
@@ -170,11 +170,14 @@ def plot_eif_levels(ladder, path):
         for ax, c in zip(axes, ("CD", "CL")):
             ax.semilogy(p.dense_time, np.maximum(p.dense_eif[c], 1e-12), linestyle=_STYLES[k % len(_STYLES)],
                         color=_colour(k), label=lv.level.name)
+    legends = []
     for ax, c in zip(axes, ("CD", "CL")):
         ax.set_ylabel(f"EIF(-q, s') of {c}")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")   # outside: hides no curve
-    _title(axes[0], "EIF along the flight, initial (unadapted) surfaces")
+        if ax.get_legend_handles_labels()[0]:
+            legends.append(ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small"))  # hides no curve
+    _outside_legends(fig, axes, legends)
+    _title(axes[0], "EIF along the flight, initial (unadapted) surfaces", loc="left")
     axes[-1].set_xlabel("time [s]")
     return _save(fig, path)
 
@@ -182,7 +185,7 @@ def plot_eif_levels(ladder, path):
 def plot_eif_history(ladder, path):
     """EIF along the flight at every adaptive iteration (current surfaces) and the samples taken."""
     hist = ladder.eif_history
-    fig, axes = _figure(2, height=3.6, constrained=True)
+    fig, axes = _figure(2, height=3.6)
     cmap = colormaps["viridis"]
     for j, it in enumerate(hist):
         p = it.path
@@ -191,17 +194,20 @@ def plot_eif_history(ladder, path):
             ax.semilogy(p.dense_time, np.maximum(p.dense_eif[c], 1e-12), color=col, linewidth=1.0)
             for smp in it.new_samples:
                 ax.plot(smp["time_s"], max(smp[f"eif_{c}"], 1e-12), "x", color="tab:red")
+    legends = []
     for ax, c in zip(axes, ("CD", "CL")):
         ax.set_ylabel(f"EIF of {c}")
         ax.grid(True, alpha=0.3)
-        ax.legend(handles=[Line2D([], [], marker="x", color="tab:red", linestyle="none", label="sample taken")],
-                  loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
+        legends.append(ax.legend(handles=[Line2D([], [], marker="x", color="tab:red", linestyle="none",
+                                                 label="sample taken")],
+                                 loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small"))
+    sm = None
     if hist:
         from matplotlib.cm import ScalarMappable
         from matplotlib.colors import Normalize
         sm = ScalarMappable(norm=Normalize(0, max(len(hist) - 1, 1)), cmap=cmap)
-        fig.colorbar(sm, ax=list(axes), label="adaptive iteration")
-    _title(axes[0], "adaptive sampling: EIF per iteration (colour: iteration), x: samples")
+    _outside_legends(fig, axes, legends, colorbar=sm, label="adaptive iteration")
+    _title(axes[0], "adaptive sampling: EIF per iteration (colour: iteration), x: samples", loc="left")
     axes[-1].set_xlabel("time [s]")
     return _save(fig, path)
 
