@@ -70,8 +70,10 @@ def test_a_failing_ladder_keeps_its_progress(tmp_path, capsys, monkeypatch):
 
 def test_resume_takes_the_samples_of_the_failed_run(tmp_path, capsys, monkeypatch):
     """After a failed ladder run: a plain rerun refuses to overwrite its samples (exit 2); --resume answers
-    the same points from the file (no new evaluation), finishes, and removes DIR.progress/."""
-    from mdo_ascent import adaptive
+    the same points from the file (no new evaluation), finishes, and removes DIR.progress/. Its n2.html is of
+    the problem that produced the answer (the last level's, parked by run_ladder's keep_problem), not of one
+    built for it from the mission's base physics."""
+    from mdo_ascent import adaptive, results
     from mdo_ascent import trajectory as T
     from mdo_ascent.surrogates import AeroSurrogate, AnalyticAeroSource
 
@@ -93,9 +95,17 @@ def test_resume_takes_the_samples_of_the_failed_run(tmp_path, capsys, monkeypatc
     capsys.readouterr()
     assert main(argv) == 2
     assert "--resume reuses them" in capsys.readouterr().err and not out.exists()
-    code = main([*argv, "--resume"])
+    drawn, write_n2 = [], results._write_n2
+
+    def spy(problem, path):
+        drawn.append(problem._name)
+        return write_n2(problem, path)
+    monkeypatch.setattr(results, "_write_n2", spy)
+    code = main([a for a in argv if a != "--no-n2"] + ["--resume"])
     summary = json.loads((out / "summary.json").read_text())
     assert code == (0 if summary["converged"] else 1)          # cli docstring: 0 converged, 1 not (results written)
+    assert summary["files"]["n2"] == "n2.html" and (out / "n2.html").stat().st_size > 10_000
+    assert len(drawn) == 1 and drawn[0].startswith("ladder_seed_two_stage_1"), drawn
     assert summary["extra"]["aero_samples_from_cache"] == 12 and summary["extra"]["aero_samples_evaluated"] == 0
     assert not (tmp_path / "out.progress").exists()
     assert main([*argv, "--resume"]) == 2                     # nothing left to resume
@@ -128,3 +138,4 @@ def test_ladder_probes_the_top_level_unless_every_level(tmp_path, monkeypatch):
             assert not ({"skipped", "probe"} & (set(first) | set(second))) and second["guess"] == "warm: " + first["name"]
         else:
             assert (first.get("skipped") and "probe" in first["why"]) or "probe" in second, (first, second)
+

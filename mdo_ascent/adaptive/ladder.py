@@ -25,7 +25,7 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                reuse=True, intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=INTERMEDIATE_SEGMENTS,
                level_mu_init=LEVEL_MU_INIT, loop_segments=None, checkpoint=None, simulate=True,
                drop_levels=True, probe_max_iter=PROBE_MAX_ITER, presample=PRESAMPLE, before_simulation=None,
-               on_surfaces=None):
+               on_surfaces=None, keep_problem=False):
     """Solve the fidelity ladder of ``mission`` (seed Sec. V), each level warm started from the previous
     level's optimum; adaptive levels run `adaptive_sampling` after their first optimum. By default
     (``drop_levels``) the top non-adaptive level is tried first from the guess, and the levels below it run
@@ -76,6 +76,9 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
     before that simulation, as in `trajectory.solve` (`mdo-ascent run` starts drawing the figures there).
     on_surfaces: optional callable(stage, surrogate, initial, wind, truth) when the surface figures' data are
     final (`plots.surface_tasks`): "fitted" (the initial surfaces, wind) and "final" (the last level's loop done).
+    keep_problem: park the (cleaned-up) om.Problem that produced the answer in ``solution.extra["problem"]``
+    (the last level's, on the grid of its last solve), as `trajectory.solve` does: `mdo-ascent run` draws
+    n2.html from it instead of building one more problem of the mission's base physics.
 
     drop_levels (default True: issue #18's automatic choice, docs/method.md; False: every level in order, as
     the seed's ladder does): the levels below the top one (`probe_level`: the last non-adaptive level whose
@@ -104,12 +107,13 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                            intermediate_segments=intermediate_segments, level_mu_init=level_mu_init,
                            loop_segments=loop_segments, checkpoint=checkpoint, simulate=simulate,
                            drop_levels=drop_levels, probe_max_iter=probe_max_iter, presample=presample,
-                           before_simulation=before_simulation, on_surfaces=on_surfaces)
+                           before_simulation=before_simulation, on_surfaces=on_surfaces, keep_problem=keep_problem)
 
 
 def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, name, say, iteration):
     """The solve after a coarse EIF loop (`LevelPlan.coarse_loop`) on the level's own grid, warm from the loop's
-    last optimum ``guess``: (Solution, EIFIteration of that optimum: no sample added, ``stop`` says what)."""
+    last optimum ``guess``: (Solution, EIFIteration of that optimum: no sample added, ``stop`` says what, the
+    cleaned-up problem)."""
     t0 = _time.perf_counter()
     prob = build_level_problem(mission, num_segments=plan.final_grid, aero_factory=kriging_aero_factory(surrogate),
                                wind=wind if level.wind else None, guess=guess, name=name)
@@ -127,7 +131,7 @@ def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, 
                        float(secs), path.max_eif(), [], 0, surrogate_quality(surrogate, path, _truth_of(source)),
                        stop=f"final solve on the level's grid ({plan.final_grid} segments per phase)",
                        num_segments=plan.final_grid, path=path, solution=sol)
-    return sol, rec
+    return sol, rec, prob
 
 
 def _hopeless(mission):
@@ -140,7 +144,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 guess=None, progress=None, name=None, adaptive_options=None, max_cycles=None, reuse=True,
                 intermediate_options=INTERMEDIATE_IPOPT, intermediate_segments=None, level_mu_init=None,
                 loop_segments=None, checkpoint=None, simulate=True, drop_levels=False, probe_max_iter=PROBE_MAX_ITER,
-                presample=PRESAMPLE, before_simulation=None, on_surfaces=None):
+                presample=PRESAMPLE, before_simulation=None, on_surfaces=None, keep_problem=False):
     """`run_ladder` without the BLAS thread limit."""
     say = progress or (lambda msg: None)
     t_start = _time.perf_counter()
@@ -234,6 +238,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         return prob, sol, it, applied, t_setup, gtxt
 
     skipped, probed, probe_cost, top, presampled = [], None, None, 0, 0
+    answer = None               # (the last level's Solution, its problem) with keep_problem
 
     try:
         top = probe_level(chosen, plan) if drop_levels and mission.optimizer.name.lower() == "ipopt" else 0
@@ -301,6 +306,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 _, prob, sol, it, applied, t_setup, gtxt, t0 = probed
             else:
                 prob, sol, it, applied, t_setup, gtxt = solve_new(k, lv, prev, prev_name)
+            solved_by = prob                    # the problem this level's answer comes from (n2.html)
             res = LevelResult(lv, sol, surrogate.n_samples if surrogate is not None and lv.aero == "kriging" else 0,
                               gtxt,
                               bool(lv.stability and lm.constraints.stability), applied, setup_time_s=t_setup,
@@ -334,9 +340,9 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                     on_surfaces("final", surrogate, initial, wind, _truth_of(source))
                 if plan[k].coarse_loop:
                     res.loop_segments = nseg
-                    sol, last = _final_solve(lm, lv, surrogate, source, wind, sol, plan[k],
-                                             intermediate_options if plan[k].final_intermediate else None,
-                                             f"{base}_{k + 1}_final", say, len(hist))
+                    sol, last, solved_by = _final_solve(lm, lv, surrogate, source, wind, sol, plan[k],
+                                                        intermediate_options if plan[k].final_intermediate
+                                                        else None, f"{base}_{k + 1}_final", say, len(hist))
                     hist.append(last)
                     total_it += last.nlp_iterations
                 res.eif_history = hist
@@ -349,6 +355,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 held = (prob, lv, nseg)                  # the next level's EIF loop starts on this problem
             else:
                 prob.cleanup()
+            answer = (res.solution, solved_by) if keep_problem else None
             res.nlp_iterations_total = total_it
             res.wall_time_s = _time.perf_counter() - t0
             sol.nlp_iterations = total_it
@@ -380,6 +387,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     if hasattr(source, "n_cached"):             # a resumed run (aero_data.CachedAeroSource)
         final.extra["aero_samples_from_cache"] = int(source.n_cached)
     final.figure_data = out        # plots.py draws the ladder figures from it
+    if answer is not None and answer[0] is final:
+        final.extra["problem"] = answer[1]      # for n2.html; results.py does not write it
     _honest_summary(mission, out, wind, say, simulate, before_simulation)
     return out
 

@@ -188,6 +188,7 @@ def _solve_ladder(mission, args, levels, progress_dir, figures=None):
         return adaptive.run_ladder(mission, levels=levels, num_segments=args.segments, progress=_say(args.quiet),
                                    checkpoint=progress_dir, source=source,
                                    drop_levels=not getattr(args, "every_level", False),
+                                   keep_problem=not args.no_n2,
                                    before_simulation=figures,
                                    on_surfaces=None if figures is None else functools.partial(
                                        figures.surfaces, mission=mission)).solution
