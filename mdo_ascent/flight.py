@@ -182,3 +182,11 @@ def _burning(mission_phase):
     if mission_phase is None or mission_phase.kind != "burn":
         return set()
     return set(mission_phase.engines)
+
+
+def airspeed(ts):
+    """Airspeed (m/s) from the timeseries: ``airspeed`` if present, else the norm of ``v_rel``."""
+    if "airspeed" in ts:
+        return np.asarray(ts["airspeed"], dtype=float)
+    v = np.asarray(ts["v_rel"], dtype=float)
+    return np.sqrt(np.sum(v * v, axis=-1))

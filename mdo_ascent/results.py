@@ -34,8 +34,7 @@ import numpy as np
 from . import __version__, outdir
 from .checkpoint import AERO_SAMPLES, write_aero_samples
 from .constants import G0
-from .flight import segment_and_node
-from .plots import airspeed, plot_all, start_figures
+from .flight import airspeed, segment_and_node
 from .report import REPORT, write_report
 
 SUMMARY = "summary.json"
@@ -248,6 +247,18 @@ def read_timeseries_csv(path):
             for h, c in zip(header, cols)}
 
 
+def plot_all(solution, plots_dir, *, job=None):
+    """The figures of `solution` in `plots_dir` (their paths, in `plots.plot_all`'s order): collected from `job`
+    (a `figure_server.ServedFigures`: its ``write_plots``; a `plots.FigureJob`: `plots.plot_all` with it) or
+    drawn. The plotting modules are imported here only: a process whose figures the figure server draws never
+    imports them."""
+    served = getattr(job, "write_plots", None)
+    if served is not None:
+        return served(solution, plots_dir)
+    from .plots import plot_all as draw
+    return draw(solution, plots_dir, job=job)
+
+
 # --- the directory ---------------------------------------------------------------------------
 
 def _write_n2(problem, path):
@@ -265,10 +276,14 @@ def _write_n2(problem, path):
 
 def _write_contents(solution, d, mission, problem, figures=None):
     """Everything but the marker into `d`. The figures are drawn in worker processes (plots.start_figures, or
-    the job `figures` the caller started) while this process writes timeseries.csv, the aero samples and
-    n2.html; plot_all collects them."""
+    the job `figures` the caller started: a `plots.FigureJob`, or a `figure_server.ServedFigures`, whose
+    process imported the plotting modules instead of this one) while this process writes timeseries.csv, the
+    aero samples and n2.html; `plot_all` collects them."""
     files = {"timeseries": TIMESERIES}
-    with figures if figures is not None else start_figures(solution, directory=d / PLOTS) as job:
+    if figures is None:
+        from .plots import start_figures
+        figures = start_figures(solution, directory=d / PLOTS)
+    with figures as job:
         write_timeseries_csv(solution, d / TIMESERIES)
         ladder = solution.figure_data
         if getattr(ladder, "surrogate", None) is not None:       # a ladder run (adaptive.LadderResult)

@@ -10,7 +10,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from ..cs_math import norm
+from ..flight import airspeed  # noqa: F401 - plots.airspeed, as before
 
 _PHASE_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
                   "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
@@ -32,13 +32,6 @@ def phase_runs(phase):
     starts = np.concatenate(([0], cuts))
     stops = np.concatenate((cuts, [names.size]))
     return [(names[a], int(a), int(b)) for a, b in zip(starts, stops)]
-
-
-def airspeed(ts):
-    """Airspeed (m/s) from the timeseries: ``airspeed`` if present, else the norm of ``v_rel``."""
-    if "airspeed" in ts:
-        return np.asarray(ts["airspeed"], dtype=float)
-    return norm(np.asarray(ts["v_rel"], dtype=float))
 
 
 def _series(ts, key, scale=1.0):

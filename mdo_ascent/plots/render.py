@@ -98,6 +98,12 @@ class FigureJob:
     def collect(self, plots_dir, tasks=None):
         """The paths of the figures of `tasks` (default: the job's) in `plots_dir`, in that order: the job's
         figures (moved there from the job's folder) and those it does not hold, drawn here meanwhile."""
+        tasks = self.tasks if tasks is None else tasks
+        out = self.collect_tasks(plots_dir, tasks)
+        return [p for names, _ in tasks for p in out[names]]
+
+    def collect_tasks(self, plots_dir, tasks=None):
+        """`collect`, as {file names of a task: [its paths]}."""
         plots_dir = Path(plots_dir)
         tasks = self.tasks if tasks is None else tasks
         index = {t[0]: i for i, t in enumerate(self.tasks)}
@@ -126,7 +132,7 @@ class FigureJob:
                 out[names] = draw(plots_dir)
                 continue
             out[names] = [self._move(name, plots_dir) for name in done[i]]
-        return [p for names, _ in tasks for p in out[names]]
+        return out
 
     def _move(self, name, plots_dir):
         src, dst = self.directory / name, plots_dir / name
