@@ -159,7 +159,10 @@ def test_python_dash_m():
 def test_figures_start_before_the_simulation_and_the_ground_track_waits_for_it(tmp_path, monkeypatch, fake):
     """`mdo-ascent run` hands the solve a before_simulation hook that starts drawing the figures; the ground
     track (impact points of the dropped stages) is drawn once the simulation's records are in; every figure is
-    written. A solve that raises after the hook leaves no figure worker running."""
+    written. A solve that raises after the hook leaves no figure worker running. (Where no figure server runs,
+    the figures are drawn by this process's own workers: tests/test_figure_server.py has the server's path.)"""
+    from mdo_ascent import figure_server
+    monkeypatch.setattr(figure_server.FigureServer, "start", classmethod(lambda cls: None))
     started, seen = [], []
     real_start, real_track = plots.start_figures, plots.plot_ground_track
 

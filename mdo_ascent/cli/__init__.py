@@ -48,6 +48,7 @@ def main(argv=None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_BAD_INPUT
     _quiet_dependency_warnings()
+    _no_report_plugins()
     from ..outdir import Terminated, handle_sigterm, interrupt_exit_code
     try:
         with handle_sigterm():
@@ -85,6 +86,20 @@ def console_main():
 #: OpenMDAO's deprecated INF_BOUND.
 _QUIET_WARNINGS = ("The top level group has a nonlinear solver that computes gradients",
                    "The INF_BOUND sentinel in OpenMDAO is deprecated")
+
+
+def _no_report_plugins():
+    """Every problem a command builds has OpenMDAO's reports off (`trajectory.new_problem`), but OpenMDAO 3.45's
+    first ``om.Problem()`` loads every report plugin whatever its ``reports`` (the 'openmdao_report' entry
+    points: OpenMDAO's own and Dymos'), importing their modules, matplotlib.pyplot among them: 0.4-0.6 s of
+    every command that builds a problem (docs/drivers.md). The command's process marks them loaded. Only here:
+    a library must not, a user's own problems may want their reports."""
+    try:
+        from openmdao.utils import reports_system
+    except ImportError:         # pragma: no cover - OpenMDAO is a dependency
+        return
+    if hasattr(reports_system, "_plugins_loaded"):
+        reports_system._plugins_loaded = True
 
 
 def _quiet_dependency_warnings():

@@ -149,16 +149,22 @@ class _EarlyFigures:
     (`plots.start_figures`) while this process simulates it and a child propagates the dropped stages; the
     figures of the simulation's records (`plots.AFTER_SIMULATION`) are left for `write_results`. ``job`` is the
     `FigureJob` (None until the hook ran); `close` stops it if it was never handed to `write_results`.
+    With a ``server`` (`figure_server.FigureServer`, forked when a single solve starts) the job is the server's
+    (`figure_server.ServedFigures`) and this process never imports the plotting modules.
 
     In a ladder run it is also the ladder's ``on_surfaces`` hook (`surfaces`): the surface, wind and
     atmosphere figures are drawn by a background worker (`plots.start_background`) as soon as their data are
     final, on the core the ladder leaves idle, and the answer's job adopts them."""
 
-    def __init__(self):
+    def __init__(self, server=None):
         self.job = None
         self.background = []
+        self.server = server
 
     def __call__(self, solution):
+        if self.server is not None:
+            self.job = self.server.figures(solution)
+            return
         from ..plots import AFTER_SIMULATION, start_figures
         self.job = start_figures(solution, exclude=AFTER_SIMULATION, adopt=self.background)
         self.background = []                # the job closes them now
@@ -175,6 +181,9 @@ class _EarlyFigures:
         for job in self.background:
             job.close()
         self.background = []
+        if self.server is not None:
+            self.server.close()
+            self.server = None
 
 
 def _solve_ladder(mission, args, levels, progress_dir, figures=None):
@@ -266,6 +275,9 @@ def cmd_run(args):
     early = _EarlyFigures()         # the figures are drawn while the answer is simulated
     with blas.threads(1):
         try:
+            if progress_dir is None:        # one solve: a forked process imports the plotting code meanwhile
+                from ..figure_server import FigureServer
+                early.server = FigureServer.start()
             try:
                 solution = _solve(mission, args, levels, progress_dir, early)
             except CommandError:
@@ -275,6 +287,8 @@ def cmd_run(args):
                 _err("the optimisation raised an error; no results written")
                 return EXIT_FAILED
             job, early.job = early.job, None        # write_results takes it over (and closes it)
+            if job is None and early.server is not None:    # no hook ran (a reentry, an unconverged solve)
+                job = early.server.figures(solution)
             out = _write(solution, out_dir, mission, args, job)
         finally:
             early.close()

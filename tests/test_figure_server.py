@@ -1,0 +1,123 @@
+"""The figure server (`mdo_ascent.figure_server`): a process forked when `mdo-ascent run` starts a single solve,
+which imports the plotting modules and draws the figures, so the command's own process never imports them."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mdo_ascent import figure_server, forked, plots
+from tests.test_results import synthetic_solution
+
+ROOT = Path(__file__).resolve().parents[1]
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
+                                reason="the figure server forks (Linux only: forked.fork_safe)")
+
+
+@pytest.fixture
+def server(monkeypatch):
+    """A server, whatever an earlier test's om.Problem did to MPI (forked.fork_safe) or the cores."""
+    monkeypatch.setattr(figure_server, "fork_safe", lambda: True)
+    monkeypatch.setattr(figure_server, "default_workers", lambda: 2)
+    srv = figure_server.FigureServer.start()
+    yield srv
+    srv.close()
+
+
+def _bytes(paths):
+    return [(Path(p).name, Path(p).read_bytes()) for p in paths]
+
+
+def test_served_figures_are_plot_alls(tmp_path, server):
+    """The early figures, then the rest after the 'simulation' (here: dropped-stage records added, which the
+    ground track shows): the same files, byte for byte and in the same order, as `plots.plot_all` draws here."""
+    sol = synthetic_solution()
+    job = server.figures(sol)
+    sol.extra["dropped_stages"] = [{"name": "stage1", "impact_lat_deg": 0.5, "impact_lon_deg": 3.0}]
+    with job:
+        served = job.write_plots(sol, tmp_path / "served")
+    assert not job.directory.exists()
+    here = plots.plot_all(sol, tmp_path / "here", workers=1)
+    assert len(served) >= 8 and _bytes(served) == _bytes(here)
+    assert server._proc.is_alive()          # until closed
+
+
+def test_a_dead_server_leaves_the_figures_to_this_process(tmp_path, server):
+    sol = synthetic_solution()
+    job = server.figures(sol)
+    server._proc.kill()
+    server._proc.join()
+    served = job.write_plots(sol, tmp_path / "served")
+    assert _bytes(served) == _bytes(plots.plot_all(sol, tmp_path / "here", workers=1))
+
+
+def test_a_figure_that_fails_in_the_server_raises_here(tmp_path, monkeypatch):
+    """A drawing error in the server: this process draws every figure itself, so the error is raised here with
+    its own traceback; no file of the server is left."""
+    def broken(solution, path):
+        raise RuntimeError("no ink")
+    monkeypatch.setattr(plots, "FIGURES", ((broken, "altitude.png", ("h",)),) + plots.FIGURES[1:])
+    monkeypatch.setattr(figure_server, "fork_safe", lambda: True)
+    monkeypatch.setattr(figure_server, "default_workers", lambda: 2)
+    srv = figure_server.FigureServer.start()           # forked after the patch: the server has it too
+    try:
+        sol = synthetic_solution()
+        with srv.figures(sol) as job:
+            with pytest.raises(RuntimeError, match="no ink"):
+                job.write_plots(sol, tmp_path / "plots")
+        assert not job.directory.exists() and srv._proc.is_alive()
+    finally:
+        srv.close()
+    assert srv._proc is None
+
+
+def test_files_the_server_lost_are_drawn_here(tmp_path, server):
+    """A reply naming a file that is not there (its folder emptied meanwhile): every figure is drawn here."""
+    import shutil
+    sol = synthetic_solution()
+    job = server.figures(sol)
+    assert server.send(("final", sol)) and server.receive()[0] == "done"      # the early figures are in
+    shutil.rmtree(job.directory)
+    job.directory.mkdir()
+    served = job.write_plots(sol, tmp_path / "served")
+    assert _bytes(served) == _bytes(plots.plot_all(sol, tmp_path / "here", workers=1))
+
+
+def test_no_server_where_it_would_overlap_nothing(monkeypatch):
+    monkeypatch.setattr(figure_server, "fork_safe", lambda: True)
+    monkeypatch.setattr(figure_server, "default_workers", lambda: 1)
+    assert figure_server.FigureServer.start() is None
+    monkeypatch.setattr(figure_server, "fork_safe", lambda: False)
+    monkeypatch.setattr(figure_server, "default_workers", lambda: 2)
+    assert figure_server.FigureServer.start() is None
+
+
+CLI_RUN = r"""
+import json, sys
+from mdo_ascent.cli import main
+code = main(["run", sys.argv[1], "--out", sys.argv[2], "-q", "--segments", "3"])
+print("RESULT " + json.dumps({"code": code, "plots": "mdo_ascent.plots" in sys.modules,
+                               "pyplot": "matplotlib.pyplot" in sys.modules}))
+"""
+
+
+@pytest.mark.skipif(not forked.fork_safe() or forked.default_workers() < 2,
+                    reason="one core or no fork here: the command draws the figures itself")
+def test_a_single_solve_never_imports_the_plotting_code(tmp_path):
+    """`mdo-ascent run` of Delta III (3 segments) in a fresh process: every figure written, n2.html too, and the
+    command's process never imported `mdo_ascent.plots` nor matplotlib's pyplot (no report plugin loaded:
+    `cli._no_report_plugins`)."""
+    out = tmp_path / "d3"
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, "-c", CLI_RUN, str(ROOT / "problems" / "delta3_gto.toml"), str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
+    line = [s for s in proc.stdout.splitlines() if s.startswith("RESULT ")]
+    assert line, proc.stderr[-3000:]
+    rec = json.loads(line[0][len("RESULT "):])
+    summary = json.loads((out / "summary.json").read_text())
+    assert rec == {"code": 0 if summary["converged"] else 1, "plots": False, "pyplot": False}
+    assert sorted(Path(p).name for p in summary["files"]["plots"]) == sorted(p.name for p in (out / "plots").iterdir())
+    assert len(summary["files"]["plots"]) == 11 and summary["files"]["n2"] == "n2.html"
