@@ -265,8 +265,12 @@ def _write_n2(problem, path):
     """N2 diagram; a failure is a warning (returned as text), never a lost run."""
     import openmdao.api as om
     try:
-        # OpenMDAO 3.45 spells it show_browser (not display_in_browser)
-        om.n2(problem, outfile=str(path), show_browser=False, display_in_notebook=False)
+        with warnings.catch_warnings():
+            # the min/max of an all-NaN output (the Kriging s' a solved problem does not compute where nothing
+            # reads it: kriging_aero.unread_std_off) is NaN in the diagram, which says so once per variable
+            warnings.filterwarnings("ignore", message="All-NaN slice encountered")
+            # OpenMDAO 3.45 spells it show_browser (not display_in_browser)
+            om.n2(problem, outfile=str(path), show_browser=False, display_in_notebook=False)
         return None
     except Exception as err:  # noqa: BLE001 - the diagram is a nicety, the results are not
         msg = f"n2 diagram not written: {type(err).__name__}: {err}"

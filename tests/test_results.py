@@ -240,6 +240,21 @@ def test_n2_written_when_problem_given(tmp_path, monkeypatch):
     assert results.read_summary(out)["files"]["n2"] == "n2.html"
 
 
+def test_n2_of_a_problem_with_an_all_nan_output_says_nothing(tmp_path, monkeypatch):
+    """A solved problem's unread Kriging s' is all NaN (kriging_aero.unread_std_off): the diagram is written
+    without OpenMDAO's 'All-NaN slice encountered' warning for it (once per such variable in the main job)."""
+    import warnings
+    monkeypatch.chdir(tmp_path)
+    p = _tiny_problem("test_results_n2_nan")
+    p.set_val("x", np.full(1, np.nan))
+    p.run_model()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert results._write_n2(p, tmp_path / "n2.html") is None
+    assert (tmp_path / "n2.html").stat().st_size > 10000
+    assert not [w for w in caught if "All-NaN" in str(w.message)], [str(w.message) for w in caught]
+
+
 def test_n2_failure_is_a_warning_not_a_lost_run(tmp_path):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
