@@ -107,11 +107,12 @@ print("RESULT " + json.dumps({"code": code, "plots": "mdo_ascent.plots" in sys.m
 @pytest.mark.skipif(not forked.fork_safe() or forked.default_workers() < 2,
                     reason="one core or no fork here: the command draws the figures itself")
 def test_a_single_solve_never_imports_the_plotting_code(tmp_path):
-    """`mdo-ascent run` of Delta III (3 segments) in a fresh process: every figure written, n2.html too, and the
-    command's process never imported `mdo_ascent.plots` nor matplotlib's pyplot (no report plugin loaded:
-    `cli._no_report_plugins`)."""
+    """`mdo-ascent run` of Delta III (3 segments) in a fresh process without ``MPLBACKEND``, as from a shell:
+    every figure written, n2.html too, and the command's process never imported `mdo_ascent.plots` nor
+    matplotlib's pyplot (no report plugin loaded, `cli._no_report_plugins`; no backend to resolve,
+    `cli._headless_matplotlib`)."""
     out = tmp_path / "d3"
-    env = dict(os.environ, MPLBACKEND="Agg")
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
     proc = subprocess.run([sys.executable, "-c", CLI_RUN, str(ROOT / "problems" / "delta3_gto.toml"), str(out)],
                           cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
     line = [s for s in proc.stdout.splitlines() if s.startswith("RESULT ")]

@@ -48,6 +48,7 @@ def main(argv=None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_BAD_INPUT
     _quiet_dependency_warnings()
+    _headless_matplotlib()
     _no_report_plugins()
     from ..outdir import Terminated, handle_sigterm, interrupt_exit_code
     try:
@@ -86,6 +87,18 @@ def console_main():
 #: OpenMDAO's deprecated INF_BOUND.
 _QUIET_WARNINGS = ("The top level group has a nonlinear solver that computes gradients",
                    "The INF_BOUND sentinel in OpenMDAO is deprecated")
+
+
+def _headless_matplotlib():
+    """Matplotlib's Agg backend for the command (``MPLBACKEND=Agg``) unless the user chose one: it writes PNG
+    files only, and never through pyplot (plots/base.py). Without a choice, OpenMDAO 3.45's ``openmdao.api``
+    asks matplotlib for its backend while it is imported (drivers/modopt_driver.py), and matplotlib then
+    imports pyplot and its figure machinery to resolve it: in a single solve, whose figures the figure server
+    draws, that was the only import of them left in the command's process (docs/drivers.md). Processes the
+    command starts inherit the choice (an aero code's own figures: Agg too)."""
+    import os
+    if "matplotlib" not in sys.modules:
+        os.environ.setdefault("MPLBACKEND", "Agg")
 
 
 def _no_report_plugins():
