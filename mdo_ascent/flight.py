@@ -188,5 +188,5 @@ def airspeed(ts):
     """Airspeed (m/s) from the timeseries: ``airspeed`` if present, else the norm of ``v_rel``."""
     if "airspeed" in ts:
         return np.asarray(ts["airspeed"], dtype=float)
-    v = np.asarray(ts["v_rel"], dtype=float)
-    return np.sqrt(np.sum(v * v, axis=-1))
+    from .cs_math import norm           # (cs_math imports SciPy's interpolate: not at this module's import)
+    return norm(np.asarray(ts["v_rel"], dtype=float))

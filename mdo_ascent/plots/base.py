@@ -71,19 +71,18 @@ def _margins(width, height, nrows, ncols, *, right_labels=False, suptitle=False,
             "top": 1.0 - top / height, "hspace": gap / panel_h, "wspace": m["column_gap"] / panel_w}
 
 
-def _new_figure(width, height, constrained=False):
-    fig = Figure(figsize=(width, height), dpi=_DPI, layout="constrained" if constrained else None)
+def _new_figure(width, height):
+    fig = Figure(figsize=(width, height), dpi=_DPI)
     FigureCanvasAgg(fig)
     return fig
 
 
-def _figure(nrows=1, height=4.0, *, twin=False, constrained=False):
+def _figure(nrows=1, height=4.0, *, twin=False):
     """An off-screen figure of `nrows` stacked panels sharing x, with fixed margins (``twin``: room for a
-    right-hand axis) or matplotlib's constrained layout (``constrained``: for a legend placed outside the axes,
-    whose width only a layout pass knows)."""
+    right-hand axis; a legend outside the axes: `_outside_legends`)."""
     h = height * nrows
-    fig = _new_figure(_WIDTH, h, constrained)
-    grid = None if constrained else _margins(_WIDTH, h, nrows, 1, right_labels=twin)
+    fig = _new_figure(_WIDTH, h)
+    grid = _margins(_WIDTH, h, nrows, 1, right_labels=twin)
     return fig, list(fig.subplots(nrows, 1, sharex=True, squeeze=False, gridspec_kw=grid)[:, 0])
 
 
