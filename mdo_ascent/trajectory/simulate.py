@@ -231,8 +231,8 @@ def simulate_solution(mission, sol, *, aero_factory=None, wind=None, rtol=SIMULA
     last = per_phase[-1]
     out = {"position_m": last["position_m"], "velocity_m_s": last["velocity_m_s"], "mass_kg": last["mass_kg"],
            "terminal": terminal_summary(mission, y[0:3], y[3:6]), "phases": per_phase, "nfev": int(nfev),
-           "method": f"scipy {SIMULATION_METHOD} per transcription segment (control: the segment's Lagrange polynomial), "
-                     "chained through the phases from the launch state"}
+           "method": f"scipy {SIMULATION_METHOD} per transcription segment (control: the segment's Lagrange "
+                     "polynomial), chained through the phases from the launch state"}
     out.update(grid_verdict(mission, out))
     return out
 
