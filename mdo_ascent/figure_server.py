@@ -59,7 +59,7 @@ class FigureServer:
             warnings.simplefilter("ignore", DeprecationWarning)
             # not a daemon: a daemon may not fork the figure workers. It ends when this process closes it, or
             # at the end of its pipe when this process is gone
-            proc = ctx.Process(target=_serve, args=(child,), daemon=False)
+            proc = ctx.Process(target=_serve, args=(child, conn), daemon=False)
             proc.start()
         child.close()
         server = cls(proc, conn)
@@ -167,7 +167,8 @@ def _warm_up(plots):
     fig.savefig(io.BytesIO(), format="png")
 
 
-def _serve(conn):
+def _serve(conn, parent_end):
+    parent_end.close()          # this process's copy of the command's end: the pipe ends when the command does
     signal.signal(signal.SIGINT, signal.SIG_DFL)         # Ctrl-C or a SIGTERM ends the server quietly; the
     signal.signal(signal.SIGTERM, signal.SIG_DFL)        # command's own handlers run in the parent only
     try:

@@ -122,3 +122,36 @@ def test_a_single_solve_never_imports_the_plotting_code(tmp_path):
     assert rec == {"code": 0 if summary["converged"] else 1, "plots": False, "pyplot": False}
     assert sorted(Path(p).name for p in summary["files"]["plots"]) == sorted(p.name for p in (out / "plots").iterdir())
     assert len(summary["files"]["plots"]) == 11 and summary["files"]["n2"] == "n2.html"
+
+
+ORPHAN = r"""
+import os, signal, sys
+from mdo_ascent import figure_server
+figure_server.fork_safe = lambda: True
+figure_server.default_workers = lambda: 2
+srv = figure_server.FigureServer.start()
+with open(sys.argv[1], "w") as f:
+    f.write(str(srv._proc.pid))
+os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def test_the_server_ends_when_the_command_is_killed(tmp_path):
+    """A command killed outright (SIGKILL: no handler, no close) leaves no server behind: the server's pipe ends
+    (the server does not keep the command's end open) and it exits."""
+    import time
+    where = tmp_path / "pid"
+    proc = subprocess.run([sys.executable, "-c", ORPHAN, str(where)], cwd=ROOT, stdout=subprocess.DEVNULL,
+                          stderr=subprocess.DEVNULL, timeout=120)
+    assert proc.returncode == -9
+    pid = int(where.read_text())
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        os.kill(pid, 9)
+        pytest.fail("the figure server outlived the command")
