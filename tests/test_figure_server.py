@@ -47,11 +47,12 @@ def test_served_figures_are_plot_alls(tmp_path, server):
 
 def test_a_dead_server_leaves_the_figures_to_this_process(tmp_path, server):
     sol = synthetic_solution()
-    job = server.figures(sol)
-    server._proc.kill()
-    server._proc.join()
-    served = job.write_plots(sol, tmp_path / "served")
+    with server.figures(sol) as job:
+        server._proc.kill()
+        server._proc.join()
+        served = job.write_plots(sol, tmp_path / "served")
     assert _bytes(served) == _bytes(plots.plot_all(sol, tmp_path / "here", workers=1))
+    assert not job.directory.exists()
 
 
 def test_a_figure_that_fails_in_the_server_raises_here(tmp_path, monkeypatch):
@@ -78,12 +79,13 @@ def test_files_the_server_lost_are_drawn_here(tmp_path, server):
     """A reply naming a file that is not there (its folder emptied meanwhile): every figure is drawn here."""
     import shutil
     sol = synthetic_solution()
-    job = server.figures(sol)
-    assert server.send(("final", sol)) and server.receive()[0] == "done"      # the early figures are in
-    shutil.rmtree(job.directory)
-    job.directory.mkdir()
-    served = job.write_plots(sol, tmp_path / "served")
+    with server.figures(sol) as job:
+        assert server.send(("final", sol)) and server.receive()[0] == "done"      # the early figures are in
+        shutil.rmtree(job.directory)
+        job.directory.mkdir()
+        served = job.write_plots(sol, tmp_path / "served")
     assert _bytes(served) == _bytes(plots.plot_all(sol, tmp_path / "here", workers=1))
+    assert not job.directory.exists()
 
 
 def test_no_server_where_it_would_overlap_nothing(monkeypatch):
