@@ -23,7 +23,6 @@ from __future__ import annotations
 import atexit
 import copy
 import multiprocessing
-import os
 import pickle
 import shutil
 import signal
@@ -33,11 +32,7 @@ import traceback
 import warnings
 from pathlib import Path
 
-from .forked import default_workers, fork_safe
-
-#: how much the server lowers its scheduling priority (as the figure workers: plots.render.WORKER_NICE)
-SERVER_NICE = 10
-
+from .forked import default_workers, fork_safe, lower_priority
 
 class FigureServer:
     """A forked process holding the plotting modules, drawing the figures of the solutions sent to it."""
@@ -171,10 +166,7 @@ def _serve(conn, parent_end):
     parent_end.close()          # this process's copy of the command's end: the pipe ends when the command does
     signal.signal(signal.SIGINT, signal.SIG_DFL)         # Ctrl-C or a SIGTERM ends the server quietly; the
     signal.signal(signal.SIGTERM, signal.SIG_DFL)        # command's own handlers run in the parent only
-    try:
-        os.nice(SERVER_NICE)
-    except (AttributeError, OSError):       # pragma: no cover - no nice here: the same figures
-        pass
+    lower_priority()
     from . import plots
     try:
         _warm_up(plots)

@@ -19,6 +19,20 @@ import sys
 import warnings
 
 
+#: how much a forked helper that only fills idle cores (a figure worker, the figure server) lowers its
+#: scheduling priority (``os.nice``): the work on the critical path (the ladder, the explicit simulation, the
+#: dropped stages) keeps its core
+WORKER_NICE = 10
+
+
+def lower_priority():
+    """This process at `WORKER_NICE` below its parent's priority (where ``os.nice`` exists)."""
+    try:
+        os.nice(WORKER_NICE)
+    except (AttributeError, OSError):       # pragma: no cover - no nice here: the same work, later
+        pass
+
+
 def fork_safe():
     """Whether this process may fork workers: Linux (macOS' system libraries are not fork-safe), and not an
     MPI rank (a forked rank is undefined behaviour)."""

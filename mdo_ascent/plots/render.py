@@ -11,7 +11,6 @@ whichever process draws them. Elsewhere (one core, macOS, Windows, under MPI) th
 from __future__ import annotations
 
 import multiprocessing
-import os
 import shutil
 import signal
 import sys
@@ -19,7 +18,7 @@ import tempfile
 import warnings
 from pathlib import Path
 
-from ..forked import default_workers, fork_safe  # noqa: F401 - where a job may fork (forked.py)
+from ..forked import WORKER_NICE, default_workers, fork_safe, lower_priority  # noqa: F401 - forked.py
 
 #: Figures drawn first by the workers (the slowest: contour grids and the multi-panel figures), so the last
 #: figure to finish is a small one.
@@ -167,7 +166,7 @@ def _work(tasks, order, counter, directory, send):
     """A worker: draw the next unclaimed task until none is left; report (index, file names or None)."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)         # Ctrl-C or a SIGTERM ends a worker, no handler of the
     signal.signal(signal.SIGTERM, signal.SIG_DFL)        # parent's runs here
-    _lower_priority()
+    lower_priority()
     for i in iter(lambda: _claim(counter, order), None):
         try:
             names = [Path(p).name for p in tasks[i][1](directory)]
@@ -175,18 +174,6 @@ def _work(tasks, order, counter, directory, send):
             names = None
         send.send((i, names))
     send.close()
-
-
-#: how much a figure worker lowers its scheduling priority (``os.nice``): the figures fill the cores that the
-#: work on the critical path (the ladder, the explicit simulation, the dropped stages) leaves idle
-WORKER_NICE = 10
-
-
-def _lower_priority():
-    try:
-        os.nice(WORKER_NICE)
-    except (AttributeError, OSError):       # pragma: no cover - no nice here: the same figures, later
-        pass
 
 
 def _claim(counter, order):
