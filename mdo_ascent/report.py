@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import html
 import platform
+import sys
 from pathlib import Path
 
 REPORT = "report.html"
@@ -59,12 +60,16 @@ def _table(header, rows, classes=None):
 
 
 def versions():
-    """{package: version} of the software that produced the run."""
+    """{package: version} of the software that produced the run: a package's ``__version__`` where this process
+    imported it, else its installed distribution's (never imported for it: matplotlib's import is 0.15 s in a
+    command whose figures another process drew)."""
+    from importlib import metadata
+
     from . import __version__
     out = {"mdo_ascent": __version__, "python": platform.python_version()}
     for mod in ("openmdao", "dymos", "numpy", "scipy", "matplotlib"):
         try:
-            out[mod] = __import__(mod).__version__
+            out[mod] = sys.modules[mod].__version__ if mod in sys.modules else metadata.version(mod)
         except Exception:  # noqa: BLE001 - a version we cannot read is left out
             pass
     return out

@@ -1,5 +1,6 @@
 """The figure server (`mdo_ascent.figure_server`): a process forked when `mdo-ascent run` starts a single solve,
 which imports the plotting modules and draws the figures, so the command's own process never imports them."""
+import importlib.util
 import json
 import os
 import subprocess
@@ -102,7 +103,9 @@ import json, sys
 from mdo_ascent.cli import main
 code = main(["run", sys.argv[1], "--out", sys.argv[2], "-q", "--segments", "3"])
 print("RESULT " + json.dumps({"code": code, "plots": "mdo_ascent.plots" in sys.modules,
-                               "pyplot": "matplotlib.pyplot" in sys.modules}))
+                               "pyplot": "matplotlib.pyplot" in sys.modules,
+                               "matplotlib": "matplotlib" in sys.modules,
+                               "modopt driver": "openmdao.drivers.modopt_driver" in sys.modules}))
 """
 
 
@@ -112,7 +115,8 @@ def test_a_single_solve_never_imports_the_plotting_code(tmp_path):
     """`mdo-ascent run` of Delta III (3 segments) in a fresh process without ``MPLBACKEND``, as from a shell:
     every figure written, n2.html too, and the command's process never imported `mdo_ascent.plots` nor
     matplotlib's pyplot (no report plugin loaded, `cli._no_report_plugins`; no backend to resolve,
-    `cli._headless_matplotlib`)."""
+    `cli._headless_matplotlib`); where modOpt is not installed, not even matplotlib
+    (`cli._modopt_driver_without_matplotlib`), though OpenMDAO's modopt driver module was imported."""
     out = tmp_path / "d3"
     env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
     proc = subprocess.run([sys.executable, "-c", CLI_RUN, str(ROOT / "problems" / "delta3_gto.toml"), str(out)],
@@ -121,7 +125,9 @@ def test_a_single_solve_never_imports_the_plotting_code(tmp_path):
     assert line, proc.stderr[-3000:]
     rec = json.loads(line[0][len("RESULT "):])
     summary = json.loads((out / "summary.json").read_text())
-    assert rec == {"code": 0 if summary["converged"] else 1, "plots": False, "pyplot": False}
+    no_modopt = importlib.util.find_spec("modopt") is None
+    assert rec == {"code": 0 if summary["converged"] else 1, "plots": False, "pyplot": False,
+                   "matplotlib": not no_modopt, "modopt driver": True}
     assert sorted(Path(p).name for p in summary["files"]["plots"]) == sorted(p.name for p in (out / "plots").iterdir())
     assert len(summary["files"]["plots"]) == 11 and summary["files"]["n2"] == "n2.html"
 
@@ -157,3 +163,32 @@ def test_the_server_ends_when_the_command_is_killed(tmp_path):
     else:
         os.kill(pid, 9)
         pytest.fail("the figure server outlived the command")
+
+
+HIDDEN_MATPLOTLIB = r"""
+import json, sys
+from mdo_ascent import cli
+cli._modopt_driver_without_matplotlib()
+import openmdao.api as om
+import openmdao.drivers.modopt_driver as md
+rec = {"matplotlib after openmdao.api": "matplotlib" in sys.modules, "modopt": md.mo is None,
+       "finder left": any(isinstance(f, cli._HiddenMatplotlib) for f in sys.meta_path)}
+import matplotlib
+from matplotlib.figure import Figure
+rec["matplotlib later"] = matplotlib.__name__ == "matplotlib" and Figure is not None
+print("RESULT " + json.dumps(rec))
+"""
+
+
+@pytest.mark.skipif(importlib.util.find_spec("modopt") is not None, reason="modOpt installed: nothing is hidden")
+def test_openmdao_api_imported_without_matplotlib_where_modopt_is_missing():
+    """`cli._modopt_driver_without_matplotlib`: ``openmdao.api`` no longer imports matplotlib for its modOpt
+    driver when modOpt is missing; that driver module still finds modOpt missing (``mo`` None, as it always
+    did), the finder is gone once used, and matplotlib imports normally afterwards."""
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
+    proc = subprocess.run([sys.executable, "-c", HIDDEN_MATPLOTLIB], cwd=ROOT, capture_output=True, text=True,
+                          timeout=120, env=env)
+    line = [s for s in proc.stdout.splitlines() if s.startswith("RESULT ")]
+    assert line, proc.stderr[-3000:]
+    assert json.loads(line[0][len("RESULT "):]) == {"matplotlib after openmdao.api": False, "modopt": True,
+                                                    "finder left": False, "matplotlib later": True}

@@ -1,8 +1,10 @@
 """report.html: self-contained, every figure embedded; rendered in headless Chromium (Debian's package)."""
+import json
 import os
 import re
 import shutil
 import subprocess
+import sys
 import tempfile
 
 import pytest
@@ -69,3 +71,13 @@ def test_report_renders_in_headless_chromium(report_dir):
     loaded = int(re.search(r'data-figures-loaded="(\d+)"', body).group(1))
     assert n == len(list((out / "plots").glob("*.png"))) and loaded == n
     assert "data-errors" not in body
+
+
+def test_versions_read_without_importing_the_packages():
+    """`report.versions` names matplotlib's version without importing it (a command whose figures another process
+    drew never imports matplotlib), and it is the version the package itself gives."""
+    code = ("import json, sys\nfrom mdo_ascent.report import versions\nv = versions()\n"
+            "before = 'matplotlib' in sys.modules\nimport matplotlib\n"
+            "print(json.dumps([before, v['matplotlib'] == matplotlib.__version__, v == versions()]))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == [False, True, True], proc.stderr[-2000:]
