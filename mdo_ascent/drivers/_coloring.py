@@ -9,7 +9,8 @@ IPOPT iteration; in a prototype that let OpenMDAO color lazily it showed up as I
 
 This module computes the sparsity from ``num_full_jacs`` full Jacobians (default 1: OpenMDAO
 fills every partial subjacobian with random values in [1, 2) while doing it, so a structural
-nonzero is missed only by an exact cancellation) and colors it with a vectorised greedy
+nonzero is missed only by an exact cancellation), each with one batched solve of all its seeds where the
+model's solver offers it (`batched_total_jac_sparsity`), and colors it with a vectorised greedy
 (largest-first and natural orders, forward and reverse; the cheapest is kept).  The result is an
 ordinary OpenMDAO ``Coloring`` installed on the driver, so the rest of OpenMDAO uses it as if it had
 computed it.
@@ -204,9 +205,12 @@ def fast_total_coloring(driver, num_full_jacs=1):
     info = driver._coloring_info
     ofs, wrts, _ = model._get_totals_metadata(driver, None, None)
     driver._total_jac = None
-    J, sparsity_info = _cmod._get_total_jac_sparsity(
-        problem, num_full_jacs=num_full_jacs, tol=info.tol, orders=info.orders, setup=False,
-        run_model=False, of=list(ofs), wrt=list(wrts), driver=driver)
+    found = batched_total_jac_sparsity(problem, driver, list(ofs), list(wrts), num_full_jacs, info.tol, info.orders)
+    if found is None:               # OpenMDAO's: one linear solve per design variable or response
+        found = _cmod._get_total_jac_sparsity(
+            problem, num_full_jacs=num_full_jacs, tol=info.tol, orders=info.orders, setup=False,
+            run_model=False, of=list(ofs), wrt=list(wrts), driver=driver)
+    J, sparsity_info = found
     driver._total_jac = None
 
     mode = problem._orig_mode if problem._orig_mode in ('fwd', 'rev') else 'auto'
@@ -223,3 +227,119 @@ def fast_total_coloring(driver, num_full_jacs=1):
     driver._setup_tot_jac_sparsity(coloring)
     driver._total_jac = None
     return coloring
+
+
+def batched_total_jac_sparsity(problem, driver, of, wrt, num_full_jacs, tol, orders):
+    """
+    OpenMDAO's `_get_total_jac_sparsity` (3.45) with every seed of a full total Jacobian solved at once.
+
+    OpenMDAO computes each of the ``num_full_jacs`` random Jacobians with one linear solve, and one pass
+    through its vectors, per design variable (forward) or response (reverse): on Delta III about a third of
+    a second before the first iteration. Here the same seeds are set up by OpenMDAO's own setters, solved
+    together by the model's factorisation (`linear.TriangularSolve.solve_many`) and put into the Jacobian by
+    OpenMDAO's own Jacobian setters, then scaled, normalised and thresholded as OpenMDAO does; the first and
+    last seed of each mode are solved OpenMDAO's way too, as a check.
+
+    Returns
+    -------
+    (coo_matrix, dict) or None
+        OpenMDAO's (sparsity, metadata), the metadata's 'batched' True; None where the model's linear solver
+        has no ``solve_many``, scales, or caches linear solutions, or the check differs (the caller then uses
+        OpenMDAO's).
+    """
+    from openmdao.core.total_jac import _TotalJacInfo
+
+    from mdo_ascent.drivers._totals import _linearize
+
+    model = problem.model
+    ln_solver = model._linear_solver
+    if not (ln_solver is not None and getattr(ln_solver, '_lin_rhs_checker', None) is None
+            and not model._has_output_scaling and not model._has_resid_scaling and model.comm.size == 1):
+        return None
+    info = driver._coloring_info
+    start = time.perf_counter()
+    full = None
+    with _cmod._compute_total_coloring_context(problem, info):
+        try:
+            for _ in range(num_full_jacs):
+                J = _batched_totals(problem, driver, model, of, wrt, info.use_scaling, _TotalJacInfo, _linearize)
+                if J is None:
+                    return None
+                full = np.abs(J) if full is None else full + np.abs(J)
+        finally:
+            driver._total_jac = None
+    # what `_get_total_jac_sparsity` does with its sum
+    full *= 1.0 / np.max(full)
+    meta = _cmod._tol_sweep(full, tol, orders)
+    meta.update(J_shape=full.shape, nz_entries=np.count_nonzero(full), num_full_jacs=num_full_jacs,
+                sparsity_time=time.perf_counter() - start, type='total', batched=True)
+    meta['class'] = type(problem).__name__
+    meta['pathname'] = problem._metadata['pathname']
+    rows, cols = np.nonzero(full > meta['good_tol'])
+    return coo_matrix((np.ones(rows.size, dtype=bool), (rows, cols)), shape=full.shape), meta
+
+
+def _batched_totals(problem, driver, model, of, wrt, driver_scaling, total_jac_info, linearize):
+    """One total Jacobian (dense array) of the model at its current point, as `_TotalJacInfo.compute_totals`
+    without coloring computes it (single seeds, ``simple_single_jac_scatter``), its linear solves done at once
+    per mode (`linear.TriangularSolve.solve_seeds`); None if not applicable or the check fails (see
+    `batched_total_jac_sparsity`)."""
+    tj = total_jac_info(problem, of, wrt, 'array', approx=False, driver_scaling=driver_scaling, coloring_info=False)
+    if tj.simul_coloring is not None or tj.jac_scratch is not None or not tj.get_remote:
+        return None
+    model._problem_meta['ncompute_totals'] += 1
+    model._dinputs.set_val(0.0)
+    model._doutputs.set_val(0.0)
+    model._dresiduals.set_val(0.0)
+    model._tot_jac = tj
+    with tj._totjac_context():
+        relevance = tj.relevance
+        ln_solver = model._linear_solver
+        with relevance.active(ln_solver.use_relevance()):
+            linearize(tj, model)
+            lu = getattr(ln_solver, '_lu', None)
+            if not hasattr(lu, 'solve_seeds') or model._get_assembled_jac() is None:
+                return None
+            tj.J[:] = 0.0
+            for mode in tj.modes:
+                seeds = []
+                for _, (imeta, idx_iter) in tj.idx_iter_dict[mode].items():
+                    for inds, input_setter, jac_setter, itermeta in idx_iter(imeta, mode):
+                        if (getattr(input_setter, '__func__', None) is not type(tj).single_input_setter
+                                or getattr(jac_setter, '__func__', None) is not type(tj).single_jac_setter
+                                or tj.in_idx_map[mode][inds][0] or tj.in_loc_idxs[mode][inds] < 0):
+                            return None     # anything but a plain single seed (cached, parallel): OpenMDAO's
+                        seeds.append((inds, input_setter, itermeta))
+                if not seeds:
+                    continue
+                idx = np.array([i for i, _, _ in seeds], dtype=np.int64)
+                deriv_idxs, jac_idxs, _ = tj.sol2jac_map[mode]
+                deriv_idxs, jac_idxs = np.asarray(deriv_idxs), np.asarray(jac_idxs)
+                x = lu.solve_seeds(np.asarray(tj.in_loc_idxs[mode])[idx], np.asarray(tj.seeds[mode])[idx],
+                                   deriv_idxs, 'N' if mode == 'fwd' else 'T')
+                for j in sorted({0, len(seeds) - 1}):        # the check: OpenMDAO's own solve of two seeds
+                    i, input_setter, itermeta = seeds[j]
+                    input_setter(i, itermeta, mode)
+                    model._problem_meta['seed_vars'] = itermeta['seed_vars']
+                    fwd = mode == 'fwd'
+                    with relevance.seeds_active(fwd_seeds=itermeta['seed_vars'] if fwd else None,
+                                                rev_seeds=None if fwd else itermeta['seed_vars']):
+                        with model._scaled_context_all():
+                            model._solve_linear(mode)
+                    model._problem_meta['seed_vars'] = None
+                    if not _same_solution(tj.output_vec[mode].asarray()[deriv_idxs], x[:, j]):
+                        return None
+                if mode == 'fwd':
+                    tj.J[jac_idxs[:, None], idx[None, :]] = x
+                else:
+                    tj.J[idx[:, None], jac_idxs[None, :]] = x.T
+                tj.nsolves += len(seeds)
+            tj._apply_unit_scaling(tj.J_dict)
+            if tj.has_scaling:
+                driver._autoscaler.apply_jac_scaling(tj.J_dict)
+    return tj.J
+
+
+def _same_solution(a, b, rtol=1e-10):
+    """Whether two solutions agree to rtol of the largest entry."""
+    return bool(np.max(np.abs(a - b), initial=0.0) <= rtol * max(np.max(np.abs(b), initial=0.0), 1e-300))

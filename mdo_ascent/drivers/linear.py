@@ -199,6 +199,27 @@ class TriangularSolve:
                 x[s:e] -= block @ x[e:]
         return x[linv]
 
+    def solve_seeds(self, pos, val, rows, trans='N', chunk=128):
+        """``solve(b, trans)[rows]`` for the k right-hand sides ``b_j = val_j e_(pos_j)`` (the unit seeds of a
+        total Jacobian without coloring): `solve_many` without building the n x k right-hand sides or gathering
+        the whole solutions, ``chunk`` columns at a time (a few MB of solutions at once)."""
+        lorder, linv, invd, fwd, rev = self._level_blocks()
+        pos, val = np.asarray(pos, dtype=np.int64), np.asarray(val, dtype=float)
+        want = linv[np.asarray(rows, dtype=np.int64)]
+        out = np.empty((want.size, pos.size))
+        for a in range(0, pos.size, chunk):
+            lp = linv[pos[a:a + chunk]]
+            x = np.zeros((lorder.size, lp.size))
+            x[lp, np.arange(lp.size)] = val[a:a + chunk] * invd[lp]
+            if trans == 'N':
+                for s, e, block in fwd:
+                    x[s:e] -= block @ x[:s]
+            else:
+                for s, e, block in reversed(rev):
+                    x[s:e] -= block @ x[e:]
+            out[:, a:a + lp.size] = x[want]
+        return out
+
     def _level_blocks(self):
         """(level order, its inverse, the inverse diagonal in level order, forward blocks, transposed blocks)
         with this matrix's values: per level

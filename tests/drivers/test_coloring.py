@@ -121,3 +121,29 @@ def test_split_coloring_gives_the_uncolored_totals_of_the_seed_ascent():
     outside[drv._jac_flat] = False
     outside[:J.shape[1]] = False
     assert np.max(np.abs(J.reshape(-1)[outside])) == 0.0
+
+
+def test_batched_sparsity_is_openmdaos():
+    """`batched_total_jac_sparsity` (all seeds of a random total Jacobian solved at once) finds OpenMDAO's own
+    sparsity (`_get_total_jac_sparsity`), its tolerance too, on the seed ascent; a model whose linear solver has no
+    batched solve is left to OpenMDAO (None)."""
+    from openmdao.utils import coloring as cmod
+
+    from mdo_ascent.drivers._coloring import batched_total_jac_sparsity
+    prob = seed_at_start('seed_batched_sparsity')
+    drv = prob.driver
+    ofs, wrts, _ = prob.model._get_totals_metadata(drv, None, None)
+    info = drv._coloring_info
+    for n in (1, 2):
+        ours = batched_total_jac_sparsity(prob, drv, list(ofs), list(wrts), n, info.tol, info.orders)
+        ref = cmod._get_total_jac_sparsity(prob, num_full_jacs=n, tol=info.tol, orders=info.orders,
+                                           of=list(ofs), wrt=list(wrts), driver=drv)
+        assert ours is not None and ours[1]['batched']
+        assert ours[0].shape == ref[0].shape and ours[0].nnz == ref[0].nnz > 0
+        assert (ours[0].tocsr() != ref[0].tocsr()).nnz == 0
+        assert ours[1]['good_tol'] == ref[1]['good_tol'] and ours[1]['nz_entries'] == ref[1]['nz_entries']
+    p = _brachistochrone('brach_batched_sparsity', 'fast')
+    p.final_setup()
+    p.run_model()
+    ofs, wrts, _ = p.model._get_totals_metadata(p.driver, None, None)
+    assert batched_total_jac_sparsity(p, p.driver, list(ofs), list(wrts), 1, 1e-25, 20) is None

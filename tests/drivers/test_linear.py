@@ -189,6 +189,24 @@ def test_solve_many_is_solve_column_by_column(trans):
     assert_allclose(tri2.solve_many(b, trans), ref2, rtol=1e-12, atol=1e-12 * np.max(np.abs(ref2)))
 
 
+@pytest.mark.parametrize("trans", ["N", "T"])
+def test_solve_seeds_is_solve_of_unit_seeds(trans):
+    """`TriangularSolve.solve_seeds` (the unit seeds of a total Jacobian, a few columns at a time) gives the
+    chosen rows of ``solve``'s solutions of ``val_j e_(pos_j)``, forward and transposed, whatever the chunk."""
+    from mdo_ascent.drivers.linear import TriangularSolve
+    A = _random_acyclic(400, 3)
+    tri = TriangularSolve.of(A, {})
+    rng = np.random.default_rng(5)
+    pos, val = rng.choice(400, 9, replace=False), rng.choice([-1.0, 1.0, 2.5], 9)
+    rows = rng.choice(400, 30, replace=False)
+    b = np.zeros((400, 9))
+    b[pos, np.arange(9)] = val
+    ref = np.column_stack([tri.solve(b[:, j], trans) for j in range(9)])[rows]
+    for chunk in (4, 128):
+        assert_allclose(tri.solve_seeds(pos, val, rows, trans, chunk=chunk), ref, rtol=1e-12,
+                        atol=1e-12 * np.max(np.abs(ref)))
+
+
 def test_triangular_solve_refuses_a_cycle_and_a_zero_diagonal():
     from scipy.sparse import csc_matrix
     from mdo_ascent.drivers.linear import TriangularSolve
