@@ -1,10 +1,14 @@
 """The mission file's JSON Schema (mdo_ascent.mission.schema): the shipped schema file and docs/mission-file.md
 are what the models generate, the schema accepts every shipped mission file and rejects bad ones as the loader
 does, and the file models' defaults are the SI dataclasses' defaults."""
+import ast
 import copy
 import dataclasses
+import inspect
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import jsonschema
@@ -57,6 +61,70 @@ def test_kinds_and_bad_kind():
     assert M.mission_json_schema()["title"] == "mdo_ascent mission file"
     with pytest.raises(ValueError, match="kind = 'orbit'"):
         M.mission_json_schema("orbit")
+
+
+def test_a_field_docstring_is_its_description():
+    """The text under a field is its description (then what Key appends); here read from the source directly."""
+    tree = ast.parse(inspect.getsource(A.EngineTable))
+    body = tree.body[0].body
+    at = next(i for i, s in enumerate(body) if isinstance(s, ast.AnnAssign) and s.target.id == "isp_s")
+    doc = inspect.cleandoc(body[at + 1].value.value)
+    assert doc and A.EngineTable.model_fields["isp_s"].description in (None, doc)
+    isp = M.mission_json_schema("ascent")["$defs"]["EngineTable"]["properties"]["isp_s"]
+    assert isp["description"] == " ".join(doc.split()) + " Units: s. Range: (0, 10000]."
+    assert A.EngineTable.model_fields["isp_s"].description == doc
+    # inherited: ReentryHead's name is MissionHead's; an explicit description (the reentry `type`) is kept
+    head = M.mission_json_schema("reentry")["$defs"]["ReentryHead"]["properties"]
+    assert head["name"]["description"] == R.ReentryHead.model_fields["name"].description == \
+        common.MissionHead.model_fields["name"].description == "Mission name (results, plots)."
+    assert head["type"]["description"] == '`"reentry"` (required).'
+
+
+_LAZY = """
+import inspect, json, sys
+reads = []                      # every reading of a mission module's source (inspect.getsource or pydantic's)
+real_findsource = inspect.findsource
+def findsource(obj, *args, **kwargs):
+    module = obj.f_globals.get("__name__") if inspect.isframe(obj) else getattr(obj, "__module__", None)
+    module = obj.__name__ if inspect.ismodule(obj) else module
+    if str(module).startswith("mdo_ascent"):
+        reads.append(str(module))
+    return real_findsource(obj, *args, **kwargs)
+inspect.findsource = findsource
+from pydantic._internal import _docs_extraction, _fields
+def extract(cls, *args, **kwargs):
+    raise AssertionError(f"pydantic reads the docstrings of {cls.__name__}")
+_docs_extraction.extract_docstrings_from_cls = _fields.extract_docstrings_from_cls = extract
+
+import mdo_ascent.mission as M
+from mdo_ascent.mission import ascent, docs, schema
+from mdo_ascent.mission._types import MissionModel
+assert not reads, reads
+assert "use_attribute_docstrings" not in MissionModel.model_config, MissionModel.model_config
+assert ascent.EngineTable.model_fields["isp_s"].description is None
+M.load_mission(sys.argv[1])                      # the models are built (validators, core schemas) before
+M.load_reentry_mission(sys.argv[2])
+assert not reads, reads
+engine = ascent.EngineTable.model_json_schema()    # one table's own schema has its descriptions too
+doc = " ".join(ascent.EngineTable.model_fields["isp_s"].description.split())
+assert reads and doc and engine["properties"]["isp_s"]["description"] == doc + " Units: s. Range: (0, 10000]."
+first = docs.schema_text()                          # then the whole file's (the other tables described now)
+n = len(reads)
+schema._schema.cache_clear()                     # a second generation: the sources are not read again
+second = docs.schema_text()
+assert len(reads) == n and second == first, (reads, n)
+M.load_mission(sys.argv[1])
+print(json.dumps(first))
+"""
+
+
+def test_import_does_not_read_docstrings():
+    """Importing the mission models reads no class source (use_attribute_docstrings did, at class creation: a
+    startup cost); the first schema does, once, and is the shipped one even after loading built the models."""
+    out = subprocess.run([sys.executable, "-c", _LAZY, str(SEED), str(SHUTTLE)], capture_output=True, text=True,
+                         check=False, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout) == SCHEMA_PATH.read_text()
 
 
 def _data(path):

@@ -4,7 +4,8 @@ key (`number`, `integer`, `text`, `name`, `flag`, `choice`, `names`, `table`, `t
 
     isp_s: Finite = number("a vacuum specific impulse in s", "s", gt=0, le=1e4, attr="isp_vac")
 
-with the field's docstring below it (its description).
+with the field's docstring below it (its description in the JSON Schema, read from the source when a
+schema is first generated: `describe_fields`).
 
 Each factory returns a pydantic ``Field`` (default, range) whose ``json_schema_extra`` is a `Key`. The Key
 holds what pydantic does not: the wording of the error messages (``what``), the SI conversion (the `model`
@@ -14,7 +15,10 @@ while it writes the JSON Schema, it adds ``units`` and appends the units and ran
 """
 from __future__ import annotations
 
+import ast
 import functools
+import inspect
+import sys
 import types
 import typing
 from typing import Annotated, Literal, Optional
@@ -241,6 +245,100 @@ def tables(what, missing=None, *, default=_REQUIRED, min_length=None, **override
 
 class MissionModel(BaseModel):
     """One table of a mission file: the key names are the file's (unit-suffixed), unknown keys are errors,
-    instances are frozen, and each field's docstring is its description in the JSON Schema."""
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True,
-                              field_title_generator=lambda name, info: name, defer_build=True)
+    instances are frozen, and each field's docstring is its description in the JSON Schema (set by
+    `describe_fields` when a schema is first generated, not at import)."""
+    # Not use_attribute_docstrings=True: pydantic would read and parse every table class's source when the
+    # class is created (at `import mdo_ascent.mission`, about 80 ms of it), for descriptions that only the
+    # JSON Schema (and the docs made from it) uses.
+    model_config = ConfigDict(extra="forbid", frozen=True, field_title_generator=lambda name, info: name,
+                              defer_build=True)
+
+    @classmethod
+    def model_json_schema(cls, *args, **kwargs):
+        """pydantic's, with the field docstrings as descriptions (`describe_fields`) as for the whole file."""
+        describe_fields(cls)
+        return super().model_json_schema(*args, **kwargs)
+
+
+_DESCRIBED: set = set()       # the models whose fields `describe_fields` has done
+
+
+def _models_under(roots) -> list:
+    """The MissionModel classes reachable from `roots` through their fields' annotations, each after the tables
+    it holds (so a table's core schema is rebuilt before those of the tables that hold it)."""
+    order, seen = [], set()
+
+    def models_in(ann):
+        if isinstance(ann, type) and issubclass(ann, MissionModel):
+            yield ann
+        for arg in typing.get_args(ann):
+            yield from models_in(arg)
+
+    def visit(model):
+        if model in seen:
+            return
+        seen.add(model)
+        for f in model.model_fields.values():
+            for sub in models_in(f.annotation):
+                visit(sub)
+        order.append(model)
+
+    for root in roots:
+        visit(root)
+    return order
+
+
+@functools.lru_cache(maxsize=None)
+def _module_docstrings(module) -> dict:
+    """{class qualname: {field: docstring}} of the classes of a module (one parse of its source, none if the
+    source cannot be read). A field's docstring is a string statement right after its annotated assignment
+    in the class body, cleaned by ``inspect.cleandoc``: pydantic's rule for ``use_attribute_docstrings``.
+
+    Our own reading, not pydantic's (``pydantic._internal._docs_extraction.extract_docstrings_from_cls``):
+    that is private, and after class creation it can only find a class's source through
+    ``inspect.getsourcelines``, which below Python 3.13 parses the whole module again for every class (about
+    0.25 s for the mission tables, four times the schema itself). tests/test_schema.py holds the result to the
+    shipped schema, which pydantic's own extraction wrote."""
+    try:
+        tree = ast.parse(inspect.getsource(sys.modules[module]))
+    except (KeyError, OSError, TypeError, SyntaxError):
+        return {}
+    out = {}
+
+    def visit(body, prefix):
+        for node in body:
+            if isinstance(node, ast.ClassDef):          # of two classes of one name, the later (the module's)
+                qualname = prefix + node.name
+                out[qualname] = {a.target.id: inspect.cleandoc(b.value.value)
+                                 for a, b in zip(node.body, node.body[1:])
+                                 if isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)
+                                 and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)
+                                 and isinstance(b.value.value, str)}
+                visit(node.body, qualname + ".")
+    visit(tree.body, "")
+    return out
+
+
+def describe_fields(*roots) -> None:
+    """Set each field's description to its docstring (the text below the field in the class body), as
+    ``use_attribute_docstrings=True`` would have at class creation, for every MissionModel reachable from the
+    `roots` (`ascent.AscentFile`, `reentry.ReentryFile`); called before a JSON Schema is generated. A field
+    with an explicit description keeps it; an inherited field gets the docstring of the class that declares
+    it (the nearest in the MRO), as pydantic copies the parent's field. Models already built (a mission file
+    was loaded) are rebuilt so that the schema sees the descriptions. Idempotent: a model is done once."""
+    models = _models_under(roots)
+    todo = [m for m in models if m not in _DESCRIBED]
+    if not todo:
+        return
+    for model in todo:
+        for fname, field in model.model_fields.items():
+            if field.description is not None:
+                continue
+            owner = next((c for c in model.__mro__ if fname in c.__dict__.get("__annotations__", {})), model)
+            doc = _module_docstrings(owner.__module__).get(owner.__qualname__, {}).get(fname)
+            if doc is not None:
+                field.description = doc
+    for model in models:              # tables before the tables that hold them
+        if model.__pydantic_complete__:
+            model.model_rebuild(force=True)
+    _DESCRIBED.update(todo)

@@ -14,6 +14,7 @@ from typing import Optional, Union
 
 from pydantic import TypeAdapter
 
+from ._types import describe_fields
 from .ascent import AscentFile
 from .reentry import ReentryFile
 
@@ -31,6 +32,7 @@ def _is_reentry():
 
 @functools.lru_cache(maxsize=None)
 def _schema(kind):
+    describe_fields(AscentFile, ReentryFile)          # the docstrings, read now and once
     if kind is not None:
         schema = _KINDS[kind].model_json_schema()
     else:
