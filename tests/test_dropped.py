@@ -110,3 +110,35 @@ def test_dropped_stages_beside_the_simulation_are_the_serial_records(monkeypatch
     assert out.extra["dropped_stages"] == ref
     assert "simulation" in out.extra or "error" in out.simulate_terminal_error
     assert "propagating the dropped stages to the ground" in said
+
+
+def test_the_bodies_share_one_coast_ode(monkeypatch):
+    """`dropped._coast_ode`: the bodies dropped at the start of different phases fly the same engine-less ODE
+    (`plan.ode_kwargs`), so they share one one-node problem; other ODE options (another wind) get their own. A body
+    propagated with the shared evaluator, after another body, has the trajectory it has with its own."""
+    from mdo_ascent.trajectory import dropped as TD
+    m = _constant_drag_seed()
+    plans = T.plan_phases(m)
+    built = []
+    real = TD._ODEEval
+
+    def counting(*args, **kwargs):
+        built.append(kwargs.get("name"))
+        return real(*args, **kwargs)
+    monkeypatch.setattr(TD, "_ODEEval", counting)
+    shared = []
+    f1 = TD._coast_ode(m, plans[1], None, None, "t_coast_a", shared)
+    f2 = TD._coast_ode(m, plans[2], None, None, "t_coast_b", shared)
+    assert f1 is f2 and built == ["t_coast_a"]
+    other_wind = T.wind_profile(dataclasses.replace(m, physics=dataclasses.replace(m.physics, wind=True)))
+    assert TD._coast_ode(m, plans[2], None, other_wind, "t_coast_c", shared) is not f1 and len(shared) == 2
+    _, _, up = T.launch_state(m)
+    r0 = up * (m.planet.radius + 60e3)
+    v0 = 2000.0 * up + np.cross([0.0, 0.0, m.planet.omega], r0) + 1500.0 * np.cross([0.0, 0.0, 1.0], up)
+    first = dropped.propagate(m, plans[1], 100.0, r0, v0, 9000.0, name="t_coast_d", evaluators=shared)
+    after = dropped.propagate(m, plans[2], 150.0, r0 * 1.001, v0 * 0.99, 4000.0, name="t_coast_e",
+                              evaluators=shared)
+    alone = dropped.propagate(m, plans[2], 150.0, r0 * 1.001, v0 * 0.99, 4000.0, name="t_coast_f")
+    assert first.status == 1 and after.status == 1
+    assert np.array_equal(after.t, alone.t) and np.array_equal(after.y, alone.y)
+    assert built == ["t_coast_a", "t_coast_c", "t_coast_f"]

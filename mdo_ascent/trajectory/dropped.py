@@ -3,8 +3,8 @@ the ground (summary.json ``dropped_stages``: what range safety asks first).
 
 A body dropped at the start of a phase (``[[phases]] drop``) leaves at the state of the end of the phase
 before, with the mass the solution drops there (dry mass and leftover propellant). It is integrated by
-SciPy (RK45, `METHOD`) with the mission's own equations of motion: `simulate._ODEEval`, the `AscentODE` of the
-mission's physics (gravity model, atmosphere, wind, aerodynamics) with no engine, its axis kept along the
+SciPy (RK45, `METHOD`) with the mission's own equations of motion: `simulate._ODEEval` (one for all the
+bodies, `_coast_ode`), the `AscentODE` of the mission's physics (gravity model, atmosphere, wind, aerodynamics) with no engine, its axis kept along the
 airflow (angle of attack zero: drag only). Assumption, stated here because range safety will ask: the spent
 body has the vehicle's reference area and drag coefficient model (``vehicle.reference_area``, ``cd`` or
 the aero model at alpha = 0); a tumbling stage's real ballistic coefficient differs.
@@ -54,19 +54,39 @@ def separations(mission, sol):
     return out
 
 
+def _coast(plan):
+    """The plan of a body dropped at the start of `plan`'s phase: no engine."""
+    return dataclasses.replace(plan, engine=None, kind="coast", mdot=0.0)
+
+
+def _coast_ode(mission, plan, aero_factory, wind, name, evaluators):
+    """The `simulate._ODEEval` of a dropped body: one of `evaluators` (a list of (ODE options, evaluator) that
+    it extends) built for the same AscentODE options (`plan.ode_kwargs`: with no engine, those of every phase
+    are the same, so all the bodies of a mission share one one-node problem), else a new one."""
+    from .plan import ode_kwargs
+    key = ode_kwargs(mission, _coast(plan), aero_factory=aero_factory, wind=wind, stability_rates=False)
+    for known, f in evaluators:
+        if known == key:
+            return f
+    f = _ODEEval(mission, _coast(plan), aero_factory, wind, name=name)
+    evaluators.append((key, f))
+    return f
+
+
 def propagate(mission, plan, t0, r0, v0, mass, *, aero_factory=None, wind=None, max_flight=MAX_FLIGHT_S,
-              name="drop"):
+              name="drop", evaluators=None):
     """Integrate one body from (t0, r0, v0) with constant `mass` until it reaches the ground. Returns the
-    SciPy result (t, y with rows r, v; ``status`` 1 when the ground was reached)."""
+    SciPy result (t, y with rows r, v; ``status`` 1 when the ground was reached). evaluators: a list the
+    one-node ODE is taken from or added to (`_coast_ode`; the bodies of one solution share it)."""
     from scipy.integrate import solve_ivp
-    coast = dataclasses.replace(plan, engine=None, kind="coast", mdot=0.0)
-    f = _ODEEval(mission, coast, aero_factory, wind, name=name)
-    omega = np.array([0.0, 0.0, mission.planet.omega])
+    f = _coast_ode(mission, plan, aero_factory, wind, name, [] if evaluators is None else evaluators)
+    spin = float(mission.planet.omega)
     radius = mission.planet.radius
 
     def rhs(t, y):
         r, v = y[0:3], y[3:6]
-        air = v - np.cross(omega, r)                 # the body's axis along its motion through the air
+        # the body's axis along its motion through the air (the atmosphere turns with the planet: omega x r)
+        air = np.array([v[0] + spin * r[1], v[1] - spin * r[0], v[2]])
         n = math.sqrt(air @ air)
         u = air / n if n > 0.0 else r / math.sqrt(r @ r)
         d = f(np.concatenate([r, v, [mass], u]), np.zeros(3))
@@ -87,7 +107,7 @@ def dropped_stages(mission, sol, *, aero_factory=None, wind=None):
     plans = plan_phases(mission)
     wind = wind_profile(mission) if wind is None else wind
     ts = sol.timeseries
-    out = []
+    out, evaluators = [], []
     for j, (body, k, i, mass) in enumerate(separations(mission, sol)):
         t0 = float(ts["time"][i])
         r0, v0 = np.asarray(ts["r"][i], float), np.asarray(ts["v"][i], float)
@@ -101,7 +121,7 @@ def dropped_stages(mission, sol, *, aero_factory=None, wind=None):
             continue
         try:
             res = propagate(mission, plans[k], t0, r0, v0, mass, aero_factory=aero_factory, wind=wind,
-                            name=f"drop_{plans[k].pid}_{j}")
+                            name=f"drop_{plans[k].pid}_{j}", evaluators=evaluators)
         except Exception as err:  # noqa: BLE001 - a report, never a lost run
             rec["note"] = f"propagation failed: {type(err).__name__}: {err}"
             out.append(rec)
