@@ -4,8 +4,8 @@ the ground (summary.json ``dropped_stages``: what range safety asks first).
 A body dropped at the start of a phase (``[[phases]] drop``) leaves at the state of the end of the phase
 before, with the mass the solution drops there (dry mass and leftover propellant). It is integrated by
 SciPy (RK45, `METHOD`) with the mission's own equations of motion: `simulate._ODEEval` (one for all the
-bodies, `_coast_ode`), the `AscentODE` of the mission's physics (gravity model, atmosphere, wind, aerodynamics) with no engine, its axis kept along the
-airflow (angle of attack zero: drag only). Assumption, stated here because range safety will ask: the spent
+bodies, `_coast_ode`), the `AscentODE` of the mission's physics (gravity model, atmosphere, wind,
+aerodynamics) with no engine, its axis kept along the airflow (angle of attack zero: drag only). Assumption, stated here because range safety will ask: the spent
 body has the vehicle's reference area and drag coefficient model (``vehicle.reference_area``, ``cd`` or
 the aero model at alpha = 0); a tumbling stage's real ballistic coefficient differs.
 
