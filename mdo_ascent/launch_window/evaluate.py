@@ -144,7 +144,7 @@ def _solve_start(mission, wind, start, guess, coarse, *, aero_factory, name, com
 #: answer (`bench/simulate.py seed`): RK45 at 1e-7 811 right-hand sides, its terminal position error 0.12 m from
 #: DOP853 at 1e-12's (110.05 m), against DOP853 at 1e-6's 1105 and 0.14 m: the integration adds a fraction of a
 #: metre to an error of the collocation judged against 656 m.
-SIM_CHECK_RTOL = 1e-7
+SIM_CHECK_RTOL = 1e-7              # = trajectory.SIMULATION_RTOL since 24 Dec 2026
 
 
 def simulation_check(mission, sol, wind, *, aero_factory=None, comm=None):

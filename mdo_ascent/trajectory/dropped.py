@@ -32,10 +32,12 @@ MAX_FLIGHT_S = 3.0 * 3600.0
 #: SciPy integrator and tolerances of the ballistic flight (relative; absolute in m and m/s). DOP853 until 24 Dec
 #: 2026: rtol 1e-8 moved the seed's stage-1 impact point by 0.05 m from rtol 1e-12, in 2237 right-hand sides;
 #: RK45 at 1e-8 by 0.035 m in 1526 (the Kriging drag and the wind are smooth to a few orders only, where an
-#: 8th-order step does not pay); Delta III's three bodies: 1368 against DOP853's 1203, within
-#: 6 mm (`bench/simulate.py`). The seed's is the one on the main job's critical path.
+#: 8th-order step does not pay), at 1e-7 (since the same day) by 0.31 m in 1064; Delta III's three bodies at
+#: 1e-7 within 4 cm in 1014 (1368 at 1e-8; `bench/simulate.py`). Decimetres on an impact point whose drag model
+#: (the vehicle's C_D and area for a tumbling body) is the uncertainty; the seed's propagation is on the main
+#: job's critical path.
 METHOD = "RK45"
-RTOL, ATOL_R, ATOL_V = 1e-8, 1e-3, 1e-6
+RTOL, ATOL_R, ATOL_V = 1e-7, 1e-3, 1e-6
 
 
 def separations(mission, sol):

@@ -173,15 +173,16 @@ FIRST_STEP_FROM_PREVIOUS = True
 
 
 #: SciPy integrator and relative tolerance of `simulate_solution` (DOP853 at 1e-9 until 24 Dec 2026, then at
-#: 1e-7). The right-hand side is smooth only to a few orders (the Kriging surfaces' saturation, spline
-#: atmospheres, wind bands), each transcription segment is integrated on its own, and an 8th-order step costs
-#: 12 evaluations: RK45 (6 per step) needs fewer and is at least as accurate. Against DOP853 at 1e-12
-#: (`bench/simulate.py`): the seed main job's answer (10 segments, Kriging aero and wind) 1045 right-hand sides
-#: at RK45 1e-8 against 1321 at DOP853 1e-7, the terminal position error within 0.0014 m of the reference's
-#: against 0.0083 m (the error itself 110.05 m, threshold 656 m); Delta III 390 against 612 evaluations,
-#: within 0.0085 against 0.0000 m (5.22 m). The launch window's check uses `SIM_CHECK_RTOL`.
+#: 1e-7; RK45 at 1e-8, then at 1e-7). The right-hand side is smooth only to a few orders (the Kriging surfaces'
+#: saturation, spline atmospheres, wind bands), each transcription segment is integrated on its own, and an
+#: 8th-order step costs 12 evaluations: RK45 (6 per step) needs fewer and is at least as accurate. Against
+#: DOP853 at 1e-12 (`bench/simulate.py`, 24 Dec 2026): the seed main job's answer (10 segments, Kriging aero and
+#: wind) 811 right-hand sides at RK45 1e-7 (1045 at 1e-8), its terminal position error 109.93 m against the
+#: reference's 110.05 m (threshold 656 m: the integration moves the measured error by a tenth of a percent);
+#: Delta III 336 evaluations (390), 5.19 m against 5.22 m. The launch window's check (`SIM_CHECK_RTOL`) uses
+#: the same tolerance.
 SIMULATION_METHOD = "RK45"
-SIMULATION_RTOL = 1e-8
+SIMULATION_RTOL = 1e-7
 
 
 def simulate_solution(mission, sol, *, aero_factory=None, wind=None, rtol=SIMULATION_RTOL, atol=None, comm=None):
