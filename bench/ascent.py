@@ -261,6 +261,13 @@ ENSEMBLE_OPTIONS = {
     "acc3": {"acceptable_iter": 3},
     "lbfgs": {"hessian": "limited-memory"},     # IPOPT's L-BFGS
     "collocation": {"hessian": "collocation"},  # the exact Hessian from the ODEs' per-node second derivatives
+    # the first barrier parameter (IPOPT's default 0.1; 1e-2 the driver's with the collocation Hessian,
+    # drivers/_options.COLLOCATION_SETTINGS)
+    "mu-init-1e-2": {"mu_init": 1e-2},
+    "mu-init-3e-3": {"mu_init": 3e-3},
+    "mu-init-1e-3": {"mu_init": 1e-3},
+    "mu-init-3e-4": {"mu_init": 3e-4},
+    "mu-init-1e-4": {"mu_init": 1e-4},
 }
 #: option sets that change a module default, not IPOPT: (module, name, value) (FeedForwardDirectSolver's
 #: ``triangular``, the driver's ``batched_totals``)

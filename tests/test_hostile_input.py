@@ -20,7 +20,18 @@ ROOT = Path(__file__).resolve().parents[1]
 DELTA3 = ROOT / "problems" / "delta3_gto.toml"
 SEED = ROOT / "problems" / "seed_two_stage.toml"
 REENTRY = ROOT / "problems" / "shuttle_reentry.toml"
-TEXT = DELTA3.read_text()
+
+
+def _without_optimizer_options(text):
+    """A mission text without its ``[optimizer.options]`` table: the tests below write their own."""
+    head, sep, tail = text.partition("\n[optimizer.options]\n")
+    if not sep:
+        return text
+    rest = tail.find("\n[")
+    return head + "\n" + (tail[rest + 1:] if rest >= 0 else "")
+
+
+TEXT = _without_optimizer_options(DELTA3.read_text())
 
 
 @pytest.fixture

@@ -364,12 +364,15 @@ def test_doc_example_loads_and_every_key_is_documented():
                         "w_zero_at_burnout": True}
     keys = set()
     for mission in (load_mission(DELTA3), load_mission(SEED), mission_from_dict(d)):
-        def walk(x):
+        def walk(x, parent=None):
             if isinstance(x, dict):
                 for k, v in x.items():
+                    if parent == "optimizer" and k == "options":
+                        keys.add(k)                 # the optimizer's own option names (IPOPT's), not the file's
+                        continue
                     if not k.startswith("burn") and k not in ("stage1", "staging"):   # phase names
                         keys.add(k)
-                    walk(v)
+                    walk(v, k)
             elif isinstance(x, list):
                 for v in x:
                     walk(v)
