@@ -34,6 +34,8 @@ from __future__ import annotations
 import numpy as np
 import openmdao.api as om
 
+from mdo_ascent import blas, forked
+
 from mdo_ascent.surrogates.kriging import (DEFAULT_HYPER_OPT, DEFAULT_THETA_BOUNDS_CANDIDATES, POLYS,
                                            SMOOTH_KERNELS, SMT_DEFAULT_NUGGET, SMT_DEFAULT_THETA_BOUNDS,
                                            KrigingPredictor, PointCache, fit_kriging, scaled_theta,
@@ -160,6 +162,30 @@ class AeroSurrogate:
         for all 20 (docs/method.md, "Kriging fit cost"). warm=False: a fit from scratch."""
         prev = getattr(self, "models", {}) if warm and not retune else {}
         self.models, self.predictors = {}, {}
+        if retune:
+            # the second coefficient's candidates tuned in a forked child meanwhile (`forked.start`: the serial
+            # call where no child can be forked or it fails; the same result either way), both processes on one
+            # BLAS thread (two OpenBLAS pools spinning on two cores made the pair 3x slower than in turn;
+            # `mdo-ascent run` is single-threaded throughout: cli.run); seed main job 2.9 -> 1.8 s
+            with blas.threads(1):
+                jobs = {COEFFICIENTS[-1]: forked.start(tune_kriging, self.x, self.y[COEFFICIENTS[-1]],
+                                                       require_c2=True, **self._tune_kw, **self._fit_kw)}
+                try:
+                    self._refit_models(prev, retune, jobs)
+                finally:
+                    for job in jobs.values():
+                        job.close()
+        else:
+            self._refit_models(prev, retune, {})
+        lo = np.minimum(self.bounds[:, 0], self.x.min(axis=0))
+        hi = np.maximum(self.bounds[:, 1], self.x.max(axis=0))
+        self.box = np.column_stack([lo, hi])
+        self.version += 1
+        self._cache = PointCache(PREDICT_CACHE_SIZE)
+
+    def _refit_models(self, prev, retune, jobs):
+        """`refit`'s models and predictors: warm from ``prev``, retuned (the `forked.Forked` of ``jobs`` giving the
+        `tune_kriging` result of its coefficient), or at the current settings."""
         for k in COEFFICIENTS:
             old = prev.get(k)
             st = self.settings[k]
@@ -169,7 +195,8 @@ class AeroSurrogate:
                 kw = dict(self._fit_kw, n_start=WARM_REFIT_STARTS)
                 self.models[k] = fit_kriging(self.x, self.y[k], **st, theta0=theta0, local=WARM_REFIT_LOCAL, **kw)
             elif retune:
-                res = tune_kriging(self.x, self.y[k], require_c2=True, **self._tune_kw, **self._fit_kw)
+                res = jobs[k].result() if k in jobs else tune_kriging(self.x, self.y[k], require_c2=True,
+                                                                      **self._tune_kw, **self._fit_kw)
                 self.tuning[k] = res
                 c = res.chosen
                 self.settings[k] = dict(poly=c.poly, corr=c.corr, theta_bounds=c.theta_bounds)
@@ -177,11 +204,6 @@ class AeroSurrogate:
             else:
                 self.models[k] = fit_kriging(self.x, self.y[k], **self.settings[k], **self._fit_kw)
             self.predictors[k] = KrigingPredictor(self.models[k])
-        lo = np.minimum(self.bounds[:, 0], self.x.min(axis=0))
-        hi = np.maximum(self.bounds[:, 1], self.x.max(axis=0))
-        self.box = np.column_stack([lo, hi])
-        self.version += 1
-        self._cache = PointCache(PREDICT_CACHE_SIZE)
 
     @property
     def n_samples(self):

@@ -267,3 +267,31 @@ def test_unread_std_off_keeps_std_that_an_input_reads(surrogate):
     p.set_val("b.alpha", alpha)
     p.run_model()
     assert_allclose(p.get_val("user.y"), 2.0 * surrogate.predict(mach, alpha)["CL_std"][0], rtol=1e-14)
+
+
+def test_a_retune_in_a_forked_child_is_the_serial_retune(monkeypatch):
+    """`AeroSurrogate.refit(retune=True)` tunes C_L in a forked child while C_D is tuned here (`forked.start`);
+    with one worker it tunes both here: the same kernel choices, the same candidates' scores and the same
+    predictions to the bit, whichever way it ran (and a child was used where one can be forked)."""
+    from mdo_ascent import forked
+    src = AnalyticAeroSource()
+    started = []
+    real = forked.start
+
+    def spy(*args, **kwargs):
+        job = real(*args, **kwargs)
+        started.append(job.forked)
+        return job
+    monkeypatch.setattr(forked, "start", spy)
+    out = {}
+    for workers in (2, 1):
+        monkeypatch.setattr(forked, "default_workers", lambda workers=workers: workers)
+        s = AeroSurrogate.from_source(src, n=16, n_start=1, theta_bounds_candidates=((1e-4, 100.0),))
+        pts = (np.array([0.3, 1.1, 2.6]), np.radians([1.0, 4.0, 9.0]))
+        pred = s.predict(*pts)
+        out[workers] = (s.settings, [(c.poly, c.corr, c.max_abs_scvr) for k in ("CD", "CL") for c in s.tuning[k].scores],
+                        [pred[k][0] for k in ("CD", "CL", "CD_std", "CL_std")])
+    assert started == [forked.fork_safe(), False]
+    assert out[2][0] == out[1][0] and out[2][1] == out[1][1]
+    for a, b in zip(out[2][2], out[1][2]):
+        assert np.array_equal(a, b)
