@@ -21,7 +21,10 @@ import time
 import numpy as np
 from scipy.sparse import coo_matrix, csc_matrix, csr_matrix
 
+from openmdao.core.total_jac import _TotalJacInfo
 from openmdao.utils import coloring as _cmod
+
+from mdo_ascent.drivers._totals import linearized
 
 
 def greedy_column_groups(J):
@@ -247,10 +250,6 @@ def batched_total_jac_sparsity(problem, driver, of, wrt, num_full_jacs, tol, ord
         has no ``solve_many``, scales, or caches linear solutions, or the check differs (the caller then uses
         OpenMDAO's).
     """
-    from openmdao.core.total_jac import _TotalJacInfo
-
-    from mdo_ascent.drivers._totals import _linearize
-
     model = problem.model
     ln_solver = model._linear_solver
     if not (ln_solver is not None and getattr(ln_solver, '_lin_rhs_checker', None) is None
@@ -262,7 +261,7 @@ def batched_total_jac_sparsity(problem, driver, of, wrt, num_full_jacs, tol, ord
     with _cmod._compute_total_coloring_context(problem, info):
         try:
             for _ in range(num_full_jacs):
-                J = _batched_totals(problem, driver, model, of, wrt, info.use_scaling, _TotalJacInfo, _linearize)
+                J = _batched_totals(problem, driver, model, of, wrt, info.use_scaling)
                 if J is None:
                     return None
                 full = np.abs(J) if full is None else full + np.abs(J)
@@ -279,65 +278,59 @@ def batched_total_jac_sparsity(problem, driver, of, wrt, num_full_jacs, tol, ord
     return coo_matrix((np.ones(rows.size, dtype=bool), (rows, cols)), shape=full.shape), meta
 
 
-def _batched_totals(problem, driver, model, of, wrt, driver_scaling, total_jac_info, linearize):
+def _batched_totals(problem, driver, model, of, wrt, driver_scaling):
     """One total Jacobian (dense array) of the model at its current point, as `_TotalJacInfo.compute_totals`
     without coloring computes it (single seeds, ``simple_single_jac_scatter``), its linear solves done at once
     per mode (`linear.TriangularSolve.solve_seeds`); None if not applicable or the check fails (see
     `batched_total_jac_sparsity`)."""
-    tj = total_jac_info(problem, of, wrt, 'array', approx=False, driver_scaling=driver_scaling, coloring_info=False)
+    tj = _TotalJacInfo(problem, of, wrt, 'array', approx=False, driver_scaling=driver_scaling, coloring_info=False)
     if tj.simul_coloring is not None or tj.jac_scratch is not None or not tj.get_remote:
         return None
-    model._problem_meta['ncompute_totals'] += 1
-    model._dinputs.set_val(0.0)
-    model._doutputs.set_val(0.0)
-    model._dresiduals.set_val(0.0)
-    model._tot_jac = tj
-    with tj._totjac_context():
-        relevance = tj.relevance
-        ln_solver = model._linear_solver
-        with relevance.active(ln_solver.use_relevance()):
-            linearize(tj, model)
-            lu = getattr(ln_solver, '_lu', None)
-            if not hasattr(lu, 'solve_seeds') or model._get_assembled_jac() is None:
-                return None
-            tj.J[:] = 0.0
-            for mode in tj.modes:
-                seeds = []
-                for _, (imeta, idx_iter) in tj.idx_iter_dict[mode].items():
-                    for inds, input_setter, jac_setter, itermeta in idx_iter(imeta, mode):
-                        if (getattr(input_setter, '__func__', None) is not type(tj).single_input_setter
-                                or getattr(jac_setter, '__func__', None) is not type(tj).single_jac_setter
-                                or tj.in_idx_map[mode][inds][0] or tj.in_loc_idxs[mode][inds] < 0):
-                            return None     # anything but a plain single seed (cached, parallel): OpenMDAO's
-                        seeds.append((inds, input_setter, itermeta))
-                if not seeds:
-                    continue
-                idx = np.array([i for i, _, _ in seeds], dtype=np.int64)
-                deriv_idxs, jac_idxs, _ = tj.sol2jac_map[mode]
-                deriv_idxs, jac_idxs = np.asarray(deriv_idxs), np.asarray(jac_idxs)
-                x = lu.solve_seeds(np.asarray(tj.in_loc_idxs[mode])[idx], np.asarray(tj.seeds[mode])[idx],
-                                   deriv_idxs, 'N' if mode == 'fwd' else 'T')
-                for j in sorted({0, len(seeds) - 1}):        # the check: OpenMDAO's own solve of two seeds
-                    i, input_setter, itermeta = seeds[j]
-                    input_setter(i, itermeta, mode)
-                    model._problem_meta['seed_vars'] = itermeta['seed_vars']
-                    fwd = mode == 'fwd'
-                    with relevance.seeds_active(fwd_seeds=itermeta['seed_vars'] if fwd else None,
-                                                rev_seeds=None if fwd else itermeta['seed_vars']):
-                        with model._scaled_context_all():
-                            model._solve_linear(mode)
-                    model._problem_meta['seed_vars'] = None
-                    if not _same_solution(tj.output_vec[mode].asarray()[deriv_idxs], x[:, j]):
-                        return None
-                if mode == 'fwd':
-                    tj.J[jac_idxs[:, None], idx[None, :]] = x
-                else:
-                    tj.J[idx[:, None], jac_idxs[None, :]] = x.T
-                tj.nsolves += len(seeds)
-            tj._apply_unit_scaling(tj.J_dict)
-            if tj.has_scaling:
-                driver._autoscaler.apply_jac_scaling(tj.J_dict)
+    with linearized(tj, model) as lu:
+        if not hasattr(lu, 'solve_seeds') or model._get_assembled_jac() is None:
+            return None
+        tj.J[:] = 0.0
+        for mode in tj.modes:
+            seeds = []
+            for _, (imeta, idx_iter) in tj.idx_iter_dict[mode].items():
+                for inds, input_setter, jac_setter, itermeta in idx_iter(imeta, mode):
+                    if (getattr(input_setter, '__func__', None) is not type(tj).single_input_setter
+                            or getattr(jac_setter, '__func__', None) is not type(tj).single_jac_setter
+                            or tj.in_idx_map[mode][inds][0] or tj.in_loc_idxs[mode][inds] < 0):
+                        return None     # anything but a plain single seed (cached, parallel): OpenMDAO's
+                    seeds.append((inds, input_setter, itermeta))
+            if not seeds:
+                continue
+            idx = np.array([i for i, _, _ in seeds], dtype=np.int64)
+            deriv_idxs, jac_idxs, _ = tj.sol2jac_map[mode]
+            deriv_idxs, jac_idxs = np.asarray(deriv_idxs), np.asarray(jac_idxs)
+            x = lu.solve_seeds(np.asarray(tj.in_loc_idxs[mode])[idx], np.asarray(tj.seeds[mode])[idx],
+                               deriv_idxs, 'N' if mode == 'fwd' else 'T')
+            for j in sorted({0, len(seeds) - 1}):        # the check: OpenMDAO's own solve of two seeds
+                if not _same_solution(_openmdao_solve(tj, model, mode, *seeds[j])[deriv_idxs], x[:, j]):
+                    return None
+            if mode == 'fwd':
+                tj.J[jac_idxs[:, None], idx[None, :]] = x
+            else:
+                tj.J[idx[:, None], jac_idxs[None, :]] = x.T
+            tj.nsolves += len(seeds)
+        tj._apply_unit_scaling(tj.J_dict)
+        if tj.has_scaling:
+            driver._autoscaler.apply_jac_scaling(tj.J_dict)
     return tj.J
+
+
+def _openmdao_solve(tj, model, mode, i, input_setter, itermeta):
+    """OpenMDAO's linear solve of seed `i` (as `_TotalJacInfo.compute_totals` makes it): the solution vector."""
+    input_setter(i, itermeta, mode)
+    model._problem_meta['seed_vars'] = itermeta['seed_vars']
+    fwd = mode == 'fwd'
+    with tj.relevance.seeds_active(fwd_seeds=itermeta['seed_vars'] if fwd else None,
+                                   rev_seeds=None if fwd else itermeta['seed_vars']):
+        with model._scaled_context_all():
+            model._solve_linear(mode)
+    model._problem_meta['seed_vars'] = None
+    return tj.output_vec[mode].asarray()
 
 
 def _same_solution(a, b, rtol=1e-10):

@@ -17,6 +17,8 @@ The seeds of a coloring do not change between Jacobians, so after the first one 
 its seeds captured) every color of a mode is solved in one `linear.TriangularSolve.solve_many` where the model's
 solver offers it and the first Jacobian came out the same that way (driver option ``batched_totals``).
 """
+import contextlib
+
 import numpy as np
 
 from openmdao.core.total_jac import _TotalJacInfo
@@ -102,25 +104,15 @@ class SparseTotals:
     def compute(self):
         """Linearise the model, solve every color, and return the scaled nonzero values (self.flat order)."""
         tj, model = self._tj, self._model
-        model._problem_meta['ncompute_totals'] += 1
-        model._dinputs.set_val(0.0)
-        model._doutputs.set_val(0.0)
-        model._dresiduals.set_val(0.0)
-        model._tot_jac = tj
         vals = self.values
-        with tj._totjac_context():
-            relevance = tj.relevance
-            ln_solver = model._linear_solver
-            with relevance.active(ln_solver.use_relevance()):
-                _linearize(tj, model)
-                lu = getattr(ln_solver, '_lu', None)
-                if self.batched and hasattr(lu, 'solve_many'):
-                    self._solve_batched(lu, vals)
-                else:
-                    seeds = self._solve_colors(vals, capture=self.batched is None)
-                    if self.batched is None:
-                        self._decide_batching(ln_solver, lu, seeds, vals)
-                model._problem_meta['seed_vars'] = None
+        with linearized(tj, model) as lu:
+            if self.batched and hasattr(lu, 'solve_many'):
+                self._solve_batched(lu, vals)
+            else:
+                seeds = self._solve_colors(vals, capture=self.batched is None)
+                if self.batched is None:
+                    self._decide_batching(model._linear_solver, lu, seeds, vals)
+            model._problem_meta['seed_vars'] = None
         vals *= self._factor
         return vals
 
@@ -178,6 +170,23 @@ class SparseTotals:
             x = lu.solve_many(rhs, 'N' if mode == 'fwd' else 'T')
             vals[dst] = x[src, col]
             self._tj.nsolves += rhs.shape[1]
+
+
+@contextlib.contextmanager
+def linearized(tj, model):
+    """The model linearised for the total Jacobian `tj` inside the contexts `_TotalJacInfo.compute_totals` solves
+    in (the computation counted, the derivative vectors cleared, the total-Jacobian context, the linear
+    solver's relevance); yields the linear solver's factorisation (``_lu``, None if it keeps none)."""
+    model._problem_meta['ncompute_totals'] += 1
+    model._dinputs.set_val(0.0)
+    model._doutputs.set_val(0.0)
+    model._dresiduals.set_val(0.0)
+    model._tot_jac = tj
+    with tj._totjac_context():
+        ln_solver = model._linear_solver
+        with tj.relevance.active(ln_solver.use_relevance()):
+            _linearize(tj, model)
+            yield getattr(ln_solver, '_lu', None)
 
 
 def _linearize(tj, model):

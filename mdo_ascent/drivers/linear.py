@@ -189,21 +189,16 @@ class TriangularSolve:
         unknowns depend only on earlier levels' (on later ones, transposed), so a level is one sparse
         matrix times the k solved columns. The same solutions as ``solve`` to round-off, in a fraction of k
         single solves (docs/drivers.md, "Batched total derivatives")."""
-        lorder, linv, invd, fwd, rev = self._level_blocks()
+        lorder, linv, invd, _, _ = self._level_blocks()
         x = np.asarray(b, dtype=float)[lorder] * invd[:, None]
-        if trans == 'N':
-            for s, e, block in fwd:
-                x[s:e] -= block @ x[:s]
-        else:
-            for s, e, block in reversed(rev):
-                x[s:e] -= block @ x[e:]
+        self._substitute(x, trans)
         return x[linv]
 
     def solve_seeds(self, pos, val, rows, trans='N', chunk=128):
         """``solve(b, trans)[rows]`` for the k right-hand sides ``b_j = val_j e_(pos_j)`` (the unit seeds of a
         total Jacobian without coloring): `solve_many` without building the n x k right-hand sides or gathering
         the whole solutions, ``chunk`` columns at a time (a few MB of solutions at once)."""
-        lorder, linv, invd, fwd, rev = self._level_blocks()
+        lorder, linv, invd, _, _ = self._level_blocks()
         pos, val = np.asarray(pos, dtype=np.int64), np.asarray(val, dtype=float)
         want = linv[np.asarray(rows, dtype=np.int64)]
         out = np.empty((want.size, pos.size))
@@ -211,14 +206,20 @@ class TriangularSolve:
             lp = linv[pos[a:a + chunk]]
             x = np.zeros((lorder.size, lp.size))
             x[lp, np.arange(lp.size)] = val[a:a + chunk] * invd[lp]
-            if trans == 'N':
-                for s, e, block in fwd:
-                    x[s:e] -= block @ x[:s]
-            else:
-                for s, e, block in reversed(rev):
-                    x[s:e] -= block @ x[e:]
+            self._substitute(x, trans)
             out[:, a:a + lp.size] = x[want]
         return out
+
+    def _substitute(self, x, trans):
+        """The substitution of `solve_many`, in place on ``x`` (level order, right-hand sides already scaled
+        by the inverse diagonal): level by level forward ('N') or backward ('T')."""
+        _, _, _, fwd, rev = self._level_blocks()
+        if trans == 'N':
+            for s, e, block in fwd:
+                x[s:e] -= block @ x[:s]
+        else:
+            for s, e, block in reversed(rev):
+                x[s:e] -= block @ x[e:]
 
     def _level_blocks(self):
         """(level order, its inverse, the inverse diagonal in level order, forward blocks, transposed blocks)
