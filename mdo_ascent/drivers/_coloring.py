@@ -238,17 +238,17 @@ def batched_total_jac_sparsity(problem, driver, of, wrt, num_full_jacs, tol, ord
 
     OpenMDAO computes each of the ``num_full_jacs`` random Jacobians with one linear solve, and one pass
     through its vectors, per design variable (forward) or response (reverse): on Delta III about a third of
-    a second before the first iteration. Here the same seeds are set up by OpenMDAO's own setters, solved
-    together by the model's factorisation (`linear.TriangularSolve.solve_many`) and put into the Jacobian by
-    OpenMDAO's own Jacobian setters, then scaled, normalised and thresholded as OpenMDAO does; the first and
-    last seed of each mode are solved OpenMDAO's way too, as a check.
+    a second before the first iteration. Here the same seeds (OpenMDAO's, at the positions its setters use) are
+    solved together by the model's triangular factor (`linear.TriangularSolve.solve_seeds`, only the rows the
+    Jacobian reads) and placed by OpenMDAO's solution-to-Jacobian map, then scaled, normalised and thresholded
+    as OpenMDAO does; the first and last seed of each mode are solved OpenMDAO's way too, as a check.
 
     Returns
     -------
     (coo_matrix, dict) or None
         OpenMDAO's (sparsity, metadata), the metadata's 'batched' True; None where the model's linear solver
-        has no ``solve_many``, scales, or caches linear solutions, or the check differs (the caller then uses
-        OpenMDAO's).
+        has no ``solve_seeds``, scales, caches linear solutions or seeds anything but single indices, or the
+        check differs (the caller then uses OpenMDAO's).
     """
     model = problem.model
     ln_solver = model._linear_solver

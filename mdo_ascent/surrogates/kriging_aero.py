@@ -35,7 +35,6 @@ import numpy as np
 import openmdao.api as om
 
 from mdo_ascent import blas, forked
-
 from mdo_ascent.surrogates.kriging import (DEFAULT_HYPER_OPT, DEFAULT_THETA_BOUNDS_CANDIDATES, POLYS,
                                            SMOOTH_KERNELS, SMT_DEFAULT_NUGGET, SMT_DEFAULT_THETA_BOUNDS,
                                            KrigingPredictor, PointCache, fit_kriging, scaled_theta,
@@ -166,7 +165,7 @@ class AeroSurrogate:
             # the second coefficient's candidates tuned in a forked child meanwhile (`forked.start`: the serial
             # call where no child can be forked or it fails; the same result either way), both processes on one
             # BLAS thread (two OpenBLAS pools spinning on two cores made the pair 3x slower than in turn;
-            # `mdo-ascent run` is single-threaded throughout: cli.run); seed main job 2.9 -> 1.8 s
+            # `mdo-ascent run` is single-threaded throughout: cli.run); the seed's initial surfaces 2.9 -> 1.5-1.8 s
             with blas.threads(1):
                 jobs = {COEFFICIENTS[-1]: forked.start(tune_kriging, self.x, self.y[COEFFICIENTS[-1]],
                                                        require_c2=True, **self._tune_kw, **self._fit_kw)}

@@ -5,9 +5,10 @@ A body dropped at the start of a phase (``[[phases]] drop``) leaves at the state
 before, with the mass the solution drops there (dry mass and leftover propellant). It is integrated by
 SciPy (RK45, `METHOD`) with the mission's own equations of motion: `simulate._ODEEval` (one for all the
 bodies, `_coast_ode`), the `AscentODE` of the mission's physics (gravity model, atmosphere, wind,
-aerodynamics) with no engine, its axis kept along the airflow (angle of attack zero: drag only). Assumption, stated here because range safety will ask: the spent
-body has the vehicle's reference area and drag coefficient model (``vehicle.reference_area``, ``cd`` or
-the aero model at alpha = 0); a tumbling stage's real ballistic coefficient differs.
+aerodynamics) with no engine, its axis kept along the airflow (angle of attack zero: drag only).
+Assumption, stated here because range safety will ask: the spent body has the vehicle's reference area and
+drag coefficient model (``vehicle.reference_area``, ``cd`` or the aero model at alpha = 0); a tumbling
+stage's real ballistic coefficient differs.
 
 `attach_simulation_and_dropped_stages` (what `trajectory.solve` and the ladder run after the last iteration)
 propagates the dropped stages in a forked process while this one simulates the optimal controls (`forked.start`:
