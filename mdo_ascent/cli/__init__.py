@@ -95,8 +95,10 @@ def _headless_matplotlib():
     files only, and never through pyplot (plots/base.py). Without a choice, OpenMDAO 3.45's ``openmdao.api``
     asks matplotlib for its backend while it is imported (drivers/modopt_driver.py), and matplotlib then
     imports pyplot and its figure machinery to resolve it: in a single solve, whose figures the figure server
-    draws, that was the only import of them left in the command's process (docs/drivers.md). Processes the
-    command starts inherit the choice (an aero code's own figures: Agg too)."""
+    draws, that was the only import of them left in the command's process (docs/drivers.md). Where modOpt is
+    missing that module no longer sees matplotlib at all (`_modopt_driver_without_matplotlib`); the choice still
+    matters where modOpt is installed, for the ladder's figures and for the processes the command starts, which
+    inherit it (an aero code's own figures: Agg too)."""
     import os
     if "matplotlib" not in sys.modules:
         os.environ.setdefault("MPLBACKEND", "Agg")
