@@ -2,7 +2,8 @@
 
 One module per command, each with ``NAME``, ``add_parser(subparsers)`` and the function it sets as ``func``:
 `run` (``mdo-ascent run``: one mission, its results folder), `launch_window` (``mdo-ascent launch-window``:
-the day-of-launch wind ensemble) and `schema` (``mdo-ascent schema``: the mission file's JSON Schema); `_common` and `formatting` hold what they share. `main` maps every outcome to an
+the day-of-launch wind ensemble) and `schema` (``mdo-ascent schema``: the mission file's JSON Schema); `_common` and `formatting` hold what they share,
+`_imports` what the command does about its dependencies' import-time costs in its own process. `main` maps every outcome to an
 exit code (`errors.ExitCode`: 0 success, 1 failed, 2 bad input, 3 / 4 launch-window NO-GO / NO VERDICT, 130 / 143
 interrupted); the command modules import the core, never the reverse.
 """
@@ -15,6 +16,8 @@ from . import launch_window, run, schema
 from ._common import (CommandError, _err, _interrupted, _load_error, _one_line, _positive_int,  # noqa: F401
                       default_out_dir)
 from .formatting import format_infeasibility, format_levels, format_summary, print_progress
+from ._imports import (_ExecWithoutMatplotlib, _HiddenMatplotlib, _headless_matplotlib,  # noqa: F401
+                       _modopt_driver_without_matplotlib, _no_report_plugins, _quiet_dependency_warnings)
 from .run import INSUFFICIENT, OPTIMIZERS, cmd_run, parse_levels
 
 #: the commands: name -> module (``add_parser`` puts its subparser on the command line)
@@ -81,113 +84,3 @@ def console_main():
         except (OSError, ValueError):     # a closed or broken pipe: nothing more can be said
             pass
     os._exit(int(code or 0))
-
-
-#: Warnings of the dependencies that say nothing about the user's run (OpenMDAO 3.45, Dymos 1.15): the
-#: model-level DirectSolver always puts the whole model in the iteration (intended here), and Dymos imports
-#: OpenMDAO's deprecated INF_BOUND.
-_QUIET_WARNINGS = ("The top level group has a nonlinear solver that computes gradients",
-                   "The INF_BOUND sentinel in OpenMDAO is deprecated")
-
-
-def _headless_matplotlib():
-    """Matplotlib's Agg backend for the command (``MPLBACKEND=Agg``) unless the user chose one: it writes PNG
-    files only, and never through pyplot (plots/base.py). Without a choice, OpenMDAO 3.45's ``openmdao.api``
-    asks matplotlib for its backend while it is imported (drivers/modopt_driver.py), and matplotlib then
-    imports pyplot and its figure machinery to resolve it: in a single solve, whose figures the figure server
-    draws, that was the only import of them left in the command's process (docs/drivers.md). Where modOpt is
-    missing that module no longer sees matplotlib at all (`_modopt_driver_without_matplotlib`); the choice still
-    matters where modOpt is installed, for the ladder's figures and for the processes the command starts, which
-    inherit it (an aero code's own figures: Agg too)."""
-    import os
-    if "matplotlib" not in sys.modules:
-        os.environ.setdefault("MPLBACKEND", "Agg")
-
-
-def _no_report_plugins():
-    """Every problem a command builds has OpenMDAO's reports off (`trajectory.new_problem`), but OpenMDAO 3.45's
-    first ``om.Problem()`` loads every report plugin whatever its ``reports`` (the 'openmdao_report' entry
-    points: OpenMDAO's own and Dymos'), importing their modules, matplotlib.pyplot among them: 0.4-0.6 s of
-    every command that builds a problem (docs/drivers.md). The command's process marks them loaded. Only here:
-    a library must not, a user's own problems may want their reports."""
-    try:
-        from openmdao.utils import reports_system
-    except ImportError:         # pragma: no cover - OpenMDAO is a dependency
-        return
-    if hasattr(reports_system, "_plugins_loaded"):
-        reports_system._plugins_loaded = True
-
-
-def _modopt_driver_without_matplotlib():
-    """OpenMDAO 3.45's ``openmdao.api`` imports ``drivers/modopt_driver.py``, which imports matplotlib (to put
-    its backend back after importing modOpt, which would change it) before it finds modOpt missing: 0.15-0.2 s
-    of matplotlib and its dependencies in every command that builds a problem, whose figures the figure server
-    draws in another process (docs/drivers.md). Where modOpt is not installed, that module is imported with
-    matplotlib hidden (`_HiddenMatplotlib`): it then skips the backend dance, finds modOpt missing, as before.
-    Nothing else is imported without matplotlib: the module's own imports are made first, as usual. Only the
-    command does this; a library must not."""
-    import importlib.util
-    if "openmdao.drivers.modopt_driver" in sys.modules or "matplotlib" in sys.modules:
-        return
-    try:
-        if importlib.util.find_spec("modopt") is not None:
-            return
-    except (ImportError, ValueError):       # pragma: no cover - a broken modopt: leave OpenMDAO alone
-        return
-    if not any(isinstance(f, _HiddenMatplotlib) for f in sys.meta_path):
-        sys.meta_path.insert(0, _HiddenMatplotlib())
-
-
-class _HiddenMatplotlib:
-    """A meta-path finder for the one module ``openmdao.drivers.modopt_driver``: its body runs with
-    ``sys.modules["matplotlib"] = None`` (an ImportError there, which the module catches), after the modules it
-    imports from OpenMDAO are imported normally. Removes itself once used."""
-
-    NAME = "openmdao.drivers.modopt_driver"
-    #: what modopt_driver.py imports (OpenMDAO 3.45), imported with matplotlib visible
-    NEEDS = ("openmdao.core.constants", "openmdao.core.driver", "openmdao.utils.om_warnings", "openmdao.utils.mpi",
-             "openmdao.core.group")
-
-    def find_spec(self, name, path=None, target=None):
-        if name != self.NAME:
-            return None
-        import importlib.machinery
-        sys.meta_path.remove(self)
-        spec = importlib.machinery.PathFinder.find_spec(name, path)
-        if spec is None or not hasattr(spec.loader, "exec_module"):
-            return spec
-        spec.loader = _ExecWithoutMatplotlib(spec.loader, self.NEEDS)
-        return spec
-
-
-class _ExecWithoutMatplotlib:
-    """The loader of `_HiddenMatplotlib`: the real loader's module, executed with matplotlib hidden."""
-
-    def __init__(self, loader, needs):
-        self._loader, self._needs = loader, needs
-
-    def create_module(self, spec):
-        return self._loader.create_module(spec)
-
-    def exec_module(self, module):
-        import importlib
-        for name in self._needs:
-            importlib.import_module(name)
-        if "matplotlib" in sys.modules:         # imported meanwhile: nothing left to save
-            return self._loader.exec_module(module)
-        sys.modules["matplotlib"] = None
-        try:
-            return self._loader.exec_module(module)
-        finally:
-            if "matplotlib" in sys.modules and sys.modules["matplotlib"] is None:
-                del sys.modules["matplotlib"]
-
-    def __getattr__(self, name):                # get_code, get_source, is_package, ...: the real loader's
-        return getattr(self._loader, name)
-
-
-def _quiet_dependency_warnings():
-    import warnings
-    for text in _QUIET_WARNINGS:
-        warnings.filterwarnings("ignore", message=text)
-
