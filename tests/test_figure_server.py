@@ -192,3 +192,41 @@ def test_openmdao_api_imported_without_matplotlib_where_modopt_is_missing():
     assert line, proc.stderr[-3000:]
     assert json.loads(line[0][len("RESULT "):]) == {"matplotlib after openmdao.api": False, "modopt": True,
                                                     "finder left": False, "matplotlib later": True}
+
+
+JENN_ON_FIRST_USE = r"""
+import json, sys
+import numpy as np
+from mdo_ascent import cli
+cli._modopt_driver_without_matplotlib()
+cli._jenn_on_first_use()
+import smt.surrogate_models
+from mdo_ascent.surrogates import AeroSurrogate, AnalyticAeroSource
+AeroSurrogate.from_source(AnalyticAeroSource(), n=12, tune=False, n_start=1)
+rec = {"matplotlib": "matplotlib" in sys.modules, "jenn code": "jenn.core" in sys.modules,
+       "stand-in": isinstance(sys.modules["jenn"], cli._LoadOnUse)}
+import jenn
+from smt.surrogate_models import GENN
+x = np.linspace(0.0, 1.0, 12)[:, None]
+g = GENN(print_global=False, num_iterations=2)
+g.set_training_values(x, x[:, 0] ** 2)
+g.train()
+from jenn import NeuralNet
+rec.update({"GENN trained": g.predict_values(x[:1]).shape == (1, 1), "real module": type(sys.modules["jenn"]).__name__,
+            "same class": jenn.NeuralNet is NeuralNet is sys.modules["jenn"].NeuralNet})
+print("RESULT " + json.dumps(rec))
+"""
+
+
+def test_smt_imported_and_fitted_without_jenn_which_loads_on_first_use():
+    """`cli._jenn_on_first_use`: the command's ``import smt.surrogate_models`` and a Kriging fit run without
+    jenn's code (no matplotlib); the first use of a jenn name (SMT's GENN training) imports the real module, which
+    then is ``sys.modules["jenn"]``, and the stand-in bound earlier sees its names."""
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
+    proc = subprocess.run([sys.executable, "-c", JENN_ON_FIRST_USE], cwd=ROOT, capture_output=True, text=True,
+                          timeout=120, env=env)
+    line = [s for s in proc.stdout.splitlines() if s.startswith("RESULT ")]
+    assert line, proc.stderr[-3000:]
+    assert json.loads(line[0][len("RESULT "):]) == {
+        "matplotlib": importlib.util.find_spec("modopt") is not None, "jenn code": False, "stand-in": True,
+        "GENN trained": True, "real module": "module", "same class": True}

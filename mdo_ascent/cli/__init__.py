@@ -17,7 +17,8 @@ from ._common import (CommandError, _err, _interrupted, _load_error, _one_line, 
                       default_out_dir)
 from .formatting import format_infeasibility, format_levels, format_summary, print_progress
 from ._imports import (_ExecWithoutMatplotlib, _HiddenMatplotlib, _headless_matplotlib,  # noqa: F401
-                       _modopt_driver_without_matplotlib, _no_report_plugins, _quiet_dependency_warnings)
+                       _jenn_on_first_use, _LoadOnUse, _modopt_driver_without_matplotlib, _no_report_plugins,
+                       _quiet_dependency_warnings)
 from .run import INSUFFICIENT, OPTIMIZERS, cmd_run, parse_levels
 
 #: the commands: name -> module (``add_parser`` puts its subparser on the command line)
@@ -54,6 +55,7 @@ def main(argv=None) -> int:
     _headless_matplotlib()
     _no_report_plugins()
     _modopt_driver_without_matplotlib()
+    _jenn_on_first_use()
     from ..outdir import Terminated, handle_sigterm, interrupt_exit_code
     try:
         with handle_sigterm():

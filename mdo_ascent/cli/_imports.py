@@ -1,10 +1,11 @@
 """What the command does, in its own process only, about its dependencies' import-time costs and noise
 (`main` calls these before a command runs): matplotlib's backend, OpenMDAO's report plugins, the modOpt driver's
-matplotlib, warnings that say nothing about the user's run. A library must not do any of this: a user's own
+matplotlib, SMT's neural-network dependency, warnings that say nothing about the user's run. A library must not do any of this: a user's own
 script may want OpenMDAO's reports or another backend."""
 from __future__ import annotations
 
 import sys
+import types
 
 
 #: Warnings of the dependencies that say nothing about the user's run (OpenMDAO 3.45, Dymos 1.15): the
@@ -115,3 +116,42 @@ def _quiet_dependency_warnings():
     for text in _QUIET_WARNINGS:
         warnings.filterwarnings("ignore", message=text)
 
+
+
+def _jenn_on_first_use():
+    """SMT 2.15's ``smt.surrogate_models`` imports every model it has, GENN among them, whose ``import jenn``
+    imports jenn's plotting and with it matplotlib and pyplot: 0.55 s of the command's critical path before the
+    first Kriging fit (0.80 -> 0.25 s for ``import smt.surrogate_models``, docs/drivers.md), for a model the
+    package never uses. The command's process gets a stand-in for ``jenn`` (`_LoadOnUse`) that imports the real
+    module at the first use of any of its names, by anyone (SMT's GENN included), and then is it."""
+    import importlib.util
+    if "jenn" in sys.modules or "smt.surrogate_models" in sys.modules:
+        return
+    try:
+        spec = importlib.util.find_spec("jenn")
+    except (ImportError, ValueError):       # pragma: no cover - a broken jenn: leave it to SMT
+        return
+    if spec is not None:
+        sys.modules["jenn"] = _LoadOnUse(spec)
+
+
+class _LoadOnUse(types.ModuleType):
+    """A stand-in in ``sys.modules`` holding a module's spec, name, package and path (all that ``import`` and the
+    import of its submodules read) that, asked for any other name, imports the real module, takes its names
+    (so that references to the stand-in see them) and leaves the real module in ``sys.modules``."""
+
+    def __init__(self, spec):
+        super().__init__(spec.name)
+        self.__spec__, self.__loader__, self.__package__ = spec, spec.loader, spec.parent or spec.name
+        if spec.origin:
+            self.__file__ = spec.origin
+        if spec.submodule_search_locations is not None:
+            self.__path__ = list(spec.submodule_search_locations)
+
+    def __getattr__(self, name):            # only names the stand-in does not have
+        import importlib
+        if sys.modules.get(self.__name__) is self:
+            del sys.modules[self.__name__]
+        real = importlib.import_module(self.__name__)
+        self.__dict__.update(real.__dict__)
+        return getattr(real, name)
