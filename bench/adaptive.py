@@ -2,7 +2,8 @@
 
     python bench/adaptive.py [--segments N] [--loop-segments N] [--batch B] [--budget N] [--no-cold]
                              [--no-cold-all] [--no-cold-loop] [--no-drop] [--probe-iter N] [--presample N]
-                             [--ensemble SEEDS [--configs LIST]] [--quick] [--figures DIR] [--json FILE]
+                             [--ensemble SEEDS [--configs LIST] [--ensemble-options NAMES]] [--quick]
+                             [--figures DIR] [--json FILE]
 
 Runs, on one grid (``--segments`` per phase; default 0: the mission's ``[grid]``, 10):
 
@@ -33,8 +34,12 @@ they run (`adaptive.PRESAMPLE`, 0).
 ``--ensemble SEEDS`` replaces the tables by an ensemble over perturbed automatic guesses
 (`guess.perturbed_automatic_guess`, 0: unperturbed): for each seed the runs of ``--configs`` one after
 the other, each config first in turn (ladder: as above; full: every level, no presample; presample: every
-level, ``--presample`` or 2 per level; cold-loop; cold), the truth once, then medians of wall time, CPU time (the forked child's
-included), iterations and final-mass error and the per-seed wall ratios against cold-loop. Iteration counts are reproducible for a given
+level, ``--presample`` or 2 per level; cold-loop; cold; each but cold also as NAME-final-as-loop, without the
+final solve's own IPOPT options, `adaptive.ladder.FINAL_IPOPT`), each with each IPOPT option set of
+``--ensemble-options`` (bench/ascent.py's ENSEMBLE_OPTIONS, added to the mission's; CONFIG/OPTIONS), the truth
+once, then medians of wall time, CPU time (the forked child's
+included), iterations and final-mass error, the per-seed wall ratios against cold-loop and the per-seed ratios
+of each option set against the first and of each run against its NAME-final-as-loop twin. Iteration counts are reproducible for a given
 seed and code; on a loaded machine wall times are not (run the configs interleaved, compare medians). ``--quick`` uses untuned kernels, a 3-sample budget and max_iter 60 (a smoke run of the code paths;
 its solves do not converge and its figures mean nothing). BLAS is limited to
 one thread (see adaptive.blas_threads).
@@ -127,7 +132,11 @@ def main(argv=None):
                     help="--ensemble runs: ladder (the options above: by default the probe, the levels below it only after it "
                          "fails), full "
                          "(every level, no presample), "
-                         "presample (every level, --presample or 2 per level), cold-loop, cold")
+                         "presample (every level, --presample or 2 per level), cold-loop, cold; NAME-final-as-loop: "
+                         "NAME without the final solve's own IPOPT options (adaptive.ladder.FINAL_IPOPT)")
+    ap.add_argument("--ensemble-options", default="default", metavar="NAMES",
+                    help="--ensemble runs: each config with each of these IPOPT option sets (bench/ascent.py's "
+                         "ENSEMBLE_OPTIONS, e.g. default,qamd), added to the mission's optimizer.options")
     ap.add_argument("--figures", default=None, help="also draw the ladder figures into this directory")
     ap.add_argument("--json", default=None, help="write the figures as JSON here")
     args = ap.parse_args(argv)
@@ -332,7 +341,9 @@ def ensemble(mission, args, nseg, truth_level):
     seed 2, ...), the truth once (exact aero, warm from the first run's answer); medians of wall time,
     iterations and final-mass error, and the per-seed ladder / cold-loop wall ratios."""
     import contextlib
+    from mdo_ascent.adaptive import ladder as ladder_module
     from mdo_ascent.guess import perturbed_automatic_guess
+    final_ipopt = dict(ladder_module.FINAL_IPOPT)
 
     seeds = [int(x) for x in args.ensemble.split(",")]
     configs = args.configs.split(",")
@@ -344,9 +355,21 @@ def ensemble(mission, args, nseg, truth_level):
              "presample": dict(drop_levels=False, presample=args.presample or 2),
              "cold-loop": dict(levels=[len(mission.ladder)]),
              "cold": dict(levels=[len(mission.ladder)], loop_segments=0)}
+    # the same runs without the final solve's own IPOPT options (adaptive.ladder.FINAL_IPOPT)
+    kinds.update({f"{k}-final-as-loop": dict(v, final_ipopt={}) for k, v in list(kinds.items()) if k != "cold"})
     unknown = [c for c in configs if c not in kinds]
     if unknown:
         raise SystemExit(f"unknown --configs {unknown}; choose from {list(kinds)}")
+    from ascent import ENSEMBLE_OPTIONS           # bench/ascent.py, beside this file
+    option_sets = args.ensemble_options.split(",")
+    bad = [o for o in option_sets if o not in ENSEMBLE_OPTIONS]
+    if bad:
+        raise SystemExit(f"unknown --ensemble-options {bad}; choose from {list(ENSEMBLE_OPTIONS)}")
+    missions = {o: dataclasses.replace(mission, optimizer=dataclasses.replace(
+        mission.optimizer, options=dict(mission.optimizer.options, **ENSEMBLE_OPTIONS[o]))) for o in option_sets}
+    if len(option_sets) > 1:        # each config with each option set: "CONFIG/OPTIONS"
+        kinds.update({f"{c}/{o}": dict(kinds[c], options=o) for c in configs for o in option_sets})
+        configs = [f"{c}/{o}" for c in configs for o in option_sets]
     rows, truth = [], None
     with A.blas_threads(1):
         source = A.aero_source(mission)
@@ -356,11 +379,14 @@ def ensemble(mission, args, nseg, truth_level):
         for i, seed in enumerate(seeds):
             for cfg in configs[i % len(configs):] + configs[:i % len(configs)]:    # each config first in turn
                 kw = dict(common, **kinds[cfg])
+                m_run = missions[kw.pop("options", option_sets[0])]
+                ladder_module.FINAL_IPOPT = kw.pop("final_ipopt", final_ipopt)
                 c0 = cpu_time()
                 t0 = time.perf_counter()
                 with perturbed_automatic_guess(seed) if seed else contextlib.nullcontext():
-                    res = A.run_ladder(mission, surrogate=copy.deepcopy(surr50), source=A.aero_source(mission),
-                                       wind=wind, name=f"ens_{cfg}_{seed}", simulate=False, **kw)
+                    res = A.run_ladder(m_run, surrogate=copy.deepcopy(surr50), source=A.aero_source(m_run),
+                                       wind=wind, name=f"ens_{cfg.replace('/', '_')}_{seed}", simulate=False, **kw)
+                ladder_module.FINAL_IPOPT = final_ipopt
                 wall = time.perf_counter() - t0
                 cpu = cpu_time() - c0
                 recs = res.solution.extra["levels"]
@@ -377,7 +403,7 @@ def ensemble(mission, args, nseg, truth_level):
                     truth, _ = solve_level(mission, truth_level, nseg=nseg, guess=res.solution, wind=wind,
                                            name="ens_truth")
                     say(f"truth: {'converged' if truth.converged else 'NOT converged'}, {truth.final_mass:.3f} kg")
-                print(f"  seed {seed} {cfg:10s}: {row['wall_time_s']:7.1f} s ({cpu:.1f} s CPU) {row['nlp_iterations']:5d} it "
+                print(f"  seed {seed} {cfg:14s}: {row['wall_time_s']:7.1f} s ({cpu:.1f} s CPU) {row['nlp_iterations']:5d} it "
                       f"{row['final_mass_kg']:.3f} kg (error {row['final_mass_kg'] - truth.final_mass:+.3f}) "
                       f"{'converged' if row['converged'] else 'NOT converged'}"
                       + (f", skipped {len(row['skipped'])} level(s)" if row["skipped"] else "")
@@ -385,9 +411,9 @@ def ensemble(mission, args, nseg, truth_level):
                       flush=True)
     print()
     print(f"Ensemble over seeds {seeds} ({nseg} segments; truth {truth.final_mass:.3f} kg)")
-    print(f"| {'run':10s} | median wall s | median CPU s | median NLP it | median error kg | max abs error kg | "
+    print(f"| {'run':14s} | median wall s | median CPU s | median NLP it | median error kg | max abs error kg | "
           "converged |")
-    print(f"|{'-' * 12}|---------------|--------------|---------------|-----------------|------------------|-----------|")
+    print(f"|{'-' * 16}|---------------|--------------|---------------|-----------------|------------------|-----------|")
     summary = {}
     for cfg in configs:
         rs = [r for r in rows if r["config"] == cfg]
@@ -397,7 +423,7 @@ def ensemble(mission, args, nseg, truth_level):
                         "median_it": _median([r["nlp_iterations"] for r in rs]), "median_error_kg": _median(err),
                         "max_abs_error_kg": max(abs(e) for e in err), "converged": sum(r["converged"] for r in rs)}
         sm = summary[cfg]
-        print(f"| {cfg:10s} | {sm['median_wall_s']:13.1f} | {sm['median_cpu_s']:12.1f} | {sm['median_it']:13.0f} | {sm['median_error_kg']:+15.3f} | "
+        print(f"| {cfg:14s} | {sm['median_wall_s']:13.1f} | {sm['median_cpu_s']:12.1f} | {sm['median_it']:13.0f} | {sm['median_error_kg']:+15.3f} | "
               f"{sm['max_abs_error_kg']:16.3f} | {sm['converged']:4d}/{len(rs):<4d} |")
     base = "cold-loop" if "cold-loop" in configs else None
     if base:
@@ -409,6 +435,15 @@ def ensemble(mission, args, nseg, truth_level):
                           for c in rows if c["config"] == base and c["seed"] == r["seed"]]
                 print(f"{cfg} / {base} {key[:-2].replace('_', ' ')} per seed: {', '.join(f'{x:.2f}' for x in ratios)} "
                       f"(median {_median(ratios):.2f})")
+    pairs = [(f"{c}/{o}", f"{c}/{option_sets[0]}") for c in args.configs.split(",") for o in option_sets[1:]] \
+        if len(option_sets) > 1 else []
+    pairs += [(c, f"{c}-final-as-loop") for c in configs if f"{c}-final-as-loop" in configs]
+    for cfg, ref in pairs:      # each option set against the first, each run against its twin, seed by seed
+        for key in ("wall_time_s", "cpu_time_s", "nlp_iterations"):
+            ratios = [r[key] / c[key] for r in rows if r["config"] == cfg
+                      for c in rows if c["config"] == ref and c["seed"] == r["seed"]]
+            print(f"{cfg} / {ref} {key.replace('_s', '').replace('_', ' ')} per seed: "
+                  f"{', '.join(f'{x:.2f}' for x in ratios)} (median {_median(ratios):.2f})")
     out = {"segments": nseg, "seeds": seeds, "truth": truth.final_mass, "rows": rows, "summary": summary}
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1, default=float))

@@ -254,6 +254,10 @@ ENSEMBLE_OPTIONS = {
     "default": {},
     "amd": {"mumps_pivot_order": 0},
     "qamd": {"mumps_pivot_order": 6},
+    "ipopt-ordering": {"mumps_pivot_order": 7},     # IPOPT's own choice (METIS here), whatever the mission sets
+    # L-BFGS's low-rank update by an extended augmented system instead of Sherman-Morrison (IPOPT's default)
+    "lm-extended": {"limited_memory_aug_solver": "extended"},
+    "lm-sherman-morrison": {"limited_memory_aug_solver": "sherman-morrison"},
     "natural-lu": {},           # the model's linear systems by the natural-order LU instead of substitution
     "per-color": {},            # one linear solve per color of the total coloring instead of solve_many
     "obj3e-6": {"acceptable_obj_change_tol": 3e-6},     # a looser 'acceptable' exit (trajectory.TRAJECTORY_IPOPT: 1e-6)

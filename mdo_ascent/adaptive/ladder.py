@@ -110,6 +110,12 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                            before_simulation=before_simulation, on_surfaces=on_surfaces, keep_problem=keep_problem)
 
 
+#: IPOPT options of the solve after a coarse EIF loop (`_final_solve`) unless the mission sets them: L-BFGS's
+#: low-rank update by an extended augmented system instead of Sherman-Morrison, for a solve of ~100 iterations
+#: from a point that is not near its optimum (docs/drivers.md).
+FINAL_IPOPT = {"limited_memory_aug_solver": "extended"}
+
+
 def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, name, say, iteration):
     """The solve after a coarse EIF loop (`LevelPlan.coarse_loop`) on the level's own grid, warm from the loop's
     last optimum ``guess``: (Solution, EIFIteration of that optimum: no sample added, ``stop`` says what, the
@@ -117,8 +123,10 @@ def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, 
     t0 = _time.perf_counter()
     prob = build_level_problem(mission, num_segments=plan.final_grid, aero_factory=kriging_aero_factory(surrogate),
                                wind=wind if level.wind else None, guess=guess, name=name)
-    if options and hasattr(prob.driver, "opt_settings"):
-        prob.driver.opt_settings.update(options)
+    settings = getattr(prob.driver, "opt_settings", None)
+    if settings is not None:
+        settings.update({k: v for k, v in FINAL_IPOPT.items() if k not in mission.optimizer.options})
+        settings.update(options or {})
     say(f"final solve on {plan.final_grid} segments (the EIF loop ran on {plan.grid}), "
         f"{surrogate.n_samples} samples")
     ok, it, msg, secs = T.run_problem(prob)
