@@ -443,22 +443,31 @@ def test_ladder_checkpoint_keeps_levels_and_samples_when_a_run_fails(mission, tm
     assert read_progress(ckpt)["status"] == "done" and read_aero_csv(ckpt / "aero_samples.csv")[0].size == 23
 
 
+def _coarse_loop_mission(mission):
+    """Levels a, b, c (c: b adaptive, budget 1, its EIF loop on 2 segments of its 3), IPOPT "converged" after a
+    few iterations."""
+    m = _two_level_mission(mission, max_iter=4, nseg=3)
+    a, b = m.ladder
+    c = dataclasses.replace(b, name="c", adaptive=True)
+    return dataclasses.replace(m, ladder=[a, b, c],
+                               adaptive=dataclasses.replace(m.adaptive, budget=1, batch=1, loop_segments=2),
+                               optimizer=dataclasses.replace(m.optimizer, options=dict(
+                                   m.optimizer.options, acceptable_iter=1, acceptable_constr_viol_tol=1e10,
+                                   acceptable_obj_change_tol=1e10,
+                                   acceptable_compl_inf_tol=1e10)))     # "converged" after a few iterations
+
+
+def _coarse_loop_ladder(mission, name):
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    return A.run_ladder(_coarse_loop_mission(mission), surrogate=s, name=name, intermediate_segments=None,
+                        intermediate_options={}, drop_levels=False), s
+
+
 def test_coarse_eif_loop_ends_with_a_solve_on_the_level_grid(mission):
     """A coarse EIF loop (loop_segments 2 < the level's 3): level b continued on 2 segments, the loop adds
     its sample on b's problem, and one final solve on 3 segments (warm from the loop's optimum, the new
     surfaces) gives the level's answer; records say which grid each optimum is on."""
-    m = _two_level_mission(mission, max_iter=4, nseg=3)
-    a, b = m.ladder
-    c = dataclasses.replace(b, name="c", adaptive=True)
-    m = dataclasses.replace(m, ladder=[a, b, c],
-                            adaptive=dataclasses.replace(m.adaptive, budget=1, batch=1, loop_segments=2),
-                            optimizer=dataclasses.replace(m.optimizer, options=dict(
-                                m.optimizer.options, acceptable_iter=1, acceptable_constr_viol_tol=1e10,
-                                acceptable_obj_change_tol=1e10,
-                                acceptable_compl_inf_tol=1e10)))     # "converged" after a few iterations
-    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
-    res = A.run_ladder(m, surrogate=s, name="ladder_coarse_loop", intermediate_segments=None,
-                       intermediate_options={}, drop_levels=False)      # the loose options above everywhere
+    res, s = _coarse_loop_ladder(mission, "ladder_coarse_loop")     # the loose options everywhere
     rb, rc = res.levels[1], res.levels[2]
     assert (rb.num_segments, rc.num_segments, rc.loop_segments) == (2, 3, 2)
     hist = rc.eif_history
@@ -472,6 +481,32 @@ def test_coarse_eif_loop_ends_with_a_solve_on_the_level_grid(mission):
     rec = res.solution.extra["levels"][2]
     assert rec["num_segments"] == 3 and rec["loop_segments"] == 2 and "loop_segments" not in res.solution.extra["levels"][1]
     assert [h["num_segments"] for h in res.solution.extra["eif_history"]] == [2, 2, 3]
+
+
+def test_final_solve_after_a_coarse_loop_gets_its_own_ipopt_options_unless_the_mission_sets_them(mission,
+                                                                                                monkeypatch):
+    """`adaptive.ladder.FINAL_IPOPT` (L-BFGS's extended augmented system) reaches the final solve's driver, and
+    only that one's (the last solve: the levels and the loop's re-solves keep IPOPT's default); a mission that
+    sets the option keeps its value everywhere."""
+    from mdo_ascent import trajectory as T
+    real, seen = T.run_problem, []
+
+    def spy(prob):
+        seen.append(dict(prob.driver.opt_settings).get("limited_memory_aug_solver"))
+        return real(prob)
+
+    monkeypatch.setattr(T, "run_problem", spy)
+    _coarse_loop_ladder(mission, "ladder_final_options")
+    assert A.ladder.FINAL_IPOPT == {"limited_memory_aug_solver": "extended"}
+    assert len(seen) >= 3 and seen[-1] == "extended" and set(seen[:-1]) == {None}, seen
+    seen.clear()
+    m = _coarse_loop_mission(mission)
+    m = dataclasses.replace(m, optimizer=dataclasses.replace(m.optimizer, options=dict(
+        m.optimizer.options, limited_memory_aug_solver="sherman-morrison")))
+    s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+    A.run_ladder(m, surrogate=s, name="ladder_final_options_mission", intermediate_segments=None,
+                 intermediate_options={}, drop_levels=False)
+    assert len(seen) >= 3 and set(seen) == {"sherman-morrison"}, seen
 
 
 def test_intermediate_levels_get_the_coarse_grid(mission):
