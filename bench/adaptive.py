@@ -35,7 +35,7 @@ they run (`adaptive.PRESAMPLE`, 0).
 (`guess.perturbed_automatic_guess`, 0: unperturbed): for each seed the runs of ``--configs`` one after
 the other, each config first in turn (ladder: as above; full: every level, no presample; presample: every
 level, ``--presample`` or 2 per level; cold-loop; cold; each but cold also as NAME-final-as-loop, without the
-final solve's own IPOPT options, `adaptive.ladder.FINAL_IPOPT`), each with each IPOPT option set of
+final solve's own IPOPT options, `adaptive.final.FINAL_IPOPT`), each with each IPOPT option set of
 ``--ensemble-options`` (bench/ascent.py's ENSEMBLE_OPTIONS, added to the mission's; CONFIG/OPTIONS), the truth
 once, then medians of wall time, CPU time (the forked child's
 included), iterations and final-mass error, the per-seed wall ratios against cold-loop and the per-seed ratios
@@ -133,7 +133,7 @@ def main(argv=None):
                          "fails), full "
                          "(every level, no presample), "
                          "presample (every level, --presample or 2 per level), cold-loop, cold; NAME-final-as-loop: "
-                         "NAME without the final solve's own IPOPT options (adaptive.ladder.FINAL_IPOPT)")
+                         "NAME without the final solve's own IPOPT options (adaptive.final.FINAL_IPOPT)")
     ap.add_argument("--ensemble-options", default="default", metavar="NAMES",
                     help="--ensemble runs: each config with each of these IPOPT option sets (bench/ascent.py's "
                          "ENSEMBLE_OPTIONS, e.g. default,qamd), added to the mission's optimizer.options")
@@ -341,9 +341,9 @@ def ensemble(mission, args, nseg, truth_level):
     seed 2, ...), the truth once (exact aero, warm from the first run's answer); medians of wall time,
     iterations and final-mass error, and the per-seed ladder / cold-loop wall ratios."""
     import contextlib
-    from mdo_ascent.adaptive import ladder as ladder_module
+    from mdo_ascent.adaptive import final as final_module
     from mdo_ascent.guess import perturbed_automatic_guess
-    final_ipopt = dict(ladder_module.FINAL_IPOPT)
+    final_ipopt = dict(final_module.FINAL_IPOPT)
 
     seeds = [int(x) for x in args.ensemble.split(",")]
     configs = args.configs.split(",")
@@ -355,7 +355,7 @@ def ensemble(mission, args, nseg, truth_level):
              "presample": dict(drop_levels=False, presample=args.presample or 2),
              "cold-loop": dict(levels=[len(mission.ladder)]),
              "cold": dict(levels=[len(mission.ladder)], loop_segments=0)}
-    # the same runs without the final solve's own IPOPT options (adaptive.ladder.FINAL_IPOPT)
+    # the same runs without the final solve's own IPOPT options (adaptive.final.FINAL_IPOPT)
     kinds.update({f"{k}-final-as-loop": dict(v, final_ipopt={}) for k, v in list(kinds.items()) if k != "cold"})
     unknown = [c for c in configs if c not in kinds]
     if unknown:
@@ -380,13 +380,13 @@ def ensemble(mission, args, nseg, truth_level):
             for cfg in configs[i % len(configs):] + configs[:i % len(configs)]:    # each config first in turn
                 kw = dict(common, **kinds[cfg])
                 m_run = missions[kw.pop("options", option_sets[0])]
-                ladder_module.FINAL_IPOPT = kw.pop("final_ipopt", final_ipopt)
+                final_module.FINAL_IPOPT = kw.pop("final_ipopt", final_ipopt)
                 c0 = cpu_time()
                 t0 = time.perf_counter()
                 with perturbed_automatic_guess(seed) if seed else contextlib.nullcontext():
                     res = A.run_ladder(m_run, surrogate=copy.deepcopy(surr50), source=A.aero_source(m_run),
                                        wind=wind, name=f"ens_{cfg.replace('/', '_')}_{seed}", simulate=False, **kw)
-                ladder_module.FINAL_IPOPT = final_ipopt
+                final_module.FINAL_IPOPT = final_ipopt
                 wall = time.perf_counter() - t0
                 cpu = cpu_time() - c0
                 recs = res.solution.extra["levels"]

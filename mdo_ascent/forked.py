@@ -3,8 +3,11 @@ the fallback wherever a fork is not possible or the child fails.
 
 Used where two independent pieces of work would otherwise run one after the other on a machine with more
 than one core: the dropped stages' propagation beside the explicit simulation (`trajectory.dropped`), the
-wind surfaces' fit beside the aero surfaces' (`adaptive.ladder`). The child inherits everything in memory
-(nothing is pickled on the way in); its result comes back pickled through a pipe. A child that raises or dies
+wind surfaces' fit beside the aero surfaces' (`adaptive.ladder`), C_L's kernel tuning beside C_D's
+(`surrogates.kriging_aero`). The child inherits everything in memory (nothing is pickled on the way in); its
+result comes back pickled through a pipe. `start_waiting` is the same for work in two parts, the second of which
+needs something this process has only later (a message, pickled on the way): the final problem of a coarse EIF
+loop built beside the loop, solved once the loop's answer is sent (`adaptive.final`). A child that raises or dies
 is not an error here: `Forked.result` then calls the function in this process, so the result, or the
 exception with its own traceback, is the serial call's.
 
@@ -108,3 +111,82 @@ def start(fn, *args, **kwargs):
         proc.start()
     send.close()
     return Forked(fn, args, kwargs, proc, recv)
+
+
+class Waiting:
+    """``finish(prepare(*args), message)``, its first part running in a forked child from `start_waiting` on, its
+    second once `send` gives it the message (`result` waits for its value); without a child both in `result`."""
+
+    def __init__(self, prepare, finish, args, proc=None, conn=None):
+        self._calls = (prepare, finish, args)
+        self._proc, self._conn = proc, conn
+        self._message, self._sent = None, False
+        self.forked = proc is not None          # whether a child was started
+        self.from_child = False                 # whether `result` gave the child's value
+
+    def send(self, message):
+        """Give the second part its message (the child starts on it at once); `result` then waits for its value."""
+        self._message, self._sent = message, True
+        if self._proc is not None:
+            try:
+                self._conn.send(message)
+            except OSError:                     # the child is gone: `result` makes the calls here
+                self.close()
+
+    def result(self, message=None):
+        """The value of ``finish(prepare(*args), message)`` (``message``: the one `send` gave, if it was called):
+        the child's, or (no child, or the child raised or died) both calls made here."""
+        if not self._sent:
+            self.send(message)
+        if self._proc is not None:
+            try:
+                ok, value = self._conn.recv()
+            except (EOFError, OSError):         # the child died (or ended early: its part failed)
+                ok, value = False, None
+            self.close()
+            if ok:
+                self.from_child = True
+                return value
+        prepare, finish, args = self._calls
+        return finish(prepare(*args), self._message)
+
+    def close(self):
+        """Stop the child if it still runs (a caller that no longer wants the result)."""
+        if self._proc is not None:
+            if self._proc.is_alive():
+                self._proc.kill()
+            self._proc.join()
+            self._conn.close()
+            self._proc = self._conn = None
+
+
+def _waiting_child(conn, prepare, finish, args):
+    try:
+        prepared = prepare(*args)
+        value = (True, finish(prepared, conn.recv()))
+    except BaseException:  # noqa: BLE001 - the parent makes both calls itself and raises its own error
+        value = (False, None)
+    try:
+        conn.send(value)
+    except Exception:  # noqa: BLE001 - a result that does not pickle: the parent makes the calls
+        conn.send((False, None))
+    finally:
+        conn.close()
+
+
+def start_waiting(prepare, finish, *args):
+    """Start ``prepare(*args)`` in a forked child where that is possible (as `start`); the child then waits for the
+    message `Waiting.send` (or `Waiting.result`) gives it and returns ``finish(prepared, message)``. Elsewhere, or if the child fails, both
+    calls are made by `result` itself (the same value where both parts are deterministic)."""
+    if not fork_safe() or default_workers() < 2:
+        return Waiting(prepare, finish, args)
+    ctx = multiprocessing.get_context("fork")
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    here, there = ctx.Pipe(duplex=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        proc = ctx.Process(target=_waiting_child, args=(there, prepare, finish, args), daemon=True)
+        proc.start()
+    there.close()
+    return Waiting(prepare, finish, args, proc, here)

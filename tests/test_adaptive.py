@@ -6,6 +6,7 @@ convergence / warm-start test runs real optimisations on a coarse grid.
 """
 import copy
 import dataclasses
+import os
 from pathlib import Path
 
 import numpy as np
@@ -485,7 +486,7 @@ def test_coarse_eif_loop_ends_with_a_solve_on_the_level_grid(mission):
 
 def test_final_solve_after_a_coarse_loop_gets_its_own_ipopt_options_unless_the_mission_sets_them(mission,
                                                                                                 monkeypatch):
-    """`adaptive.ladder.FINAL_IPOPT` (L-BFGS's extended augmented system) reaches the final solve's driver, and
+    """`adaptive.final.FINAL_IPOPT` (L-BFGS's extended augmented system) reaches the final solve's driver, and
     only that one's (the last solve: the levels and the loop's re-solves keep IPOPT's default); a mission that
     sets the option keeps its value everywhere."""
     from mdo_ascent import trajectory as T
@@ -495,9 +496,11 @@ def test_final_solve_after_a_coarse_loop_gets_its_own_ipopt_options_unless_the_m
         seen.append(dict(prob.driver.opt_settings).get("limited_memory_aug_solver"))
         return real(prob)
 
+    from mdo_ascent import forked
+    monkeypatch.setattr(forked, "fork_safe", lambda: False)        # every solve in this process, seen
     monkeypatch.setattr(T, "run_problem", spy)
     _coarse_loop_ladder(mission, "ladder_final_options")
-    assert A.ladder.FINAL_IPOPT == {"limited_memory_aug_solver": "extended"}
+    assert A.final.FINAL_IPOPT == {"limited_memory_aug_solver": "extended"}
     assert len(seen) >= 3 and seen[-1] == "extended" and set(seen[:-1]) == {None}, seen
     seen.clear()
     m = _coarse_loop_mission(mission)
@@ -507,6 +510,52 @@ def test_final_solve_after_a_coarse_loop_gets_its_own_ipopt_options_unless_the_m
     A.run_ladder(m, surrogate=s, name="ladder_final_options_mission", intermediate_segments=None,
                  intermediate_options={}, drop_levels=False)
     assert len(seen) >= 3 and set(seen) == {"sherman-morrison"}, seen
+
+
+def _final_solve_texts(msgs):
+    return [t for t in msgs if t.startswith("final solve")]
+
+
+def test_final_problem_built_beside_the_loop_same_numbers_forked_or_not(mission, monkeypatch):
+    """`adaptive.final`: a coarse loop's final problem is built and set up in a forked child while the loop
+    runs; the child gets the final surfaces and the loop's last optimum, solves and sends the Solution back.
+    With one core the same calls are made after the loop, and if the child fails the parent makes them: the
+    same answer to the bit in all three, and the problem kept for n2.html (``keep_problem``) holds it."""
+    from mdo_ascent import forked
+    from mdo_ascent.adaptive import final
+    monkeypatch.setattr(forked, "fork_safe", lambda: True)          # an earlier om.Problem started MPI
+    out = {}
+    parent = os.getpid()
+    real_solve = final._solve
+
+    def failing_in_child(built, message):
+        if os.getpid() != parent:
+            raise RuntimeError("the child fails")
+        return real_solve(built, message)
+
+    for case, workers in (("forked", 2), ("serial", 1), ("child fails", 2)):
+        monkeypatch.setattr(forked, "default_workers", lambda w=workers: w)
+        monkeypatch.setattr(final, "_solve", failing_in_child if case == "child fails" else real_solve)
+        msgs = []
+        s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
+        res = A.run_ladder(_coarse_loop_mission(mission), surrogate=s, name=f"ladder_built_{workers}",
+                           intermediate_segments=None, intermediate_options={}, drop_levels=False,
+                           progress=msgs.append, keep_problem=True)
+        out[case] = res, _final_solve_texts(msgs)
+        # the kept problem (n2.html) holds the answer: built here while the child solved, or the solved one
+        from mdo_ascent import trajectory as T
+        kept = T.extract_solution(res.solution.extra["problem"], _coarse_loop_mission(mission))
+        assert kept.final_mass == pytest.approx(res.solution.final_mass, rel=1e-12), case
+        np.testing.assert_allclose(kept.timeseries["r"], res.solution.timeseries["r"], rtol=1e-12)
+    assert "its problem built beside it" in out["forked"][1][-1], out["forked"][1]
+    for case in ("serial", "child fails"):
+        assert "with the build" in out[case][1][-1], out[case][1]
+        assert out[case][0].solution.final_mass == out["forked"][0].solution.final_mass
+        for key in ("r", "v", "m", "u", "w", "time"):
+            np.testing.assert_array_equal(out[case][0].solution.timeseries[key],
+                                          out["forked"][0].solution.timeseries[key])
+        assert out[case][0].levels[2].eif_history[-1].nlp_iterations == \
+            out["forked"][0].levels[2].eif_history[-1].nlp_iterations
 
 
 def test_intermediate_levels_get_the_coarse_grid(mission):

@@ -86,3 +86,44 @@ def test_the_wind_surfaces_fitted_in_a_child_are_the_serial_fit(two_cores):
                  "speed_std", "direction_std"):
         np.testing.assert_array_equal(getattr(child, name)(h), getattr(here, name)(h), err_msg=name)
     assert secs > 0.0
+
+
+def _prepare(x):
+    return {"pid": os.getpid(), "x": x}
+
+
+def _finish(prepared, message):
+    return prepared["pid"], os.getpid(), prepared["x"] + message
+
+
+def test_start_waiting_prepares_in_the_child_and_finishes_with_the_message(two_cores):
+    """`forked.start_waiting`: the first part runs in the child at once, the second there once `result` sends the
+    message; the value comes back; one core: both parts here, the same value."""
+    job = forked.start_waiting(_prepare, _finish, 40)
+    assert job.forked and not job.from_child
+    pid_prepare, pid_finish, value = job.result(2)
+    assert value == 42 and pid_prepare == pid_finish != os.getpid() and job.from_child
+
+
+def test_start_waiting_on_one_core_or_after_a_failed_child_makes_both_calls_here(two_cores, monkeypatch):
+    parent = os.getpid()
+
+    def prepare_dies(x):
+        if os.getpid() != parent:
+            os._exit(3)
+        return _prepare(x)
+
+    def finish_raises(prepared, message):
+        if os.getpid() != parent:
+            raise RuntimeError("child only")
+        return _finish(prepared, message)
+
+    for prepare, finish in ((prepare_dies, _finish), (_prepare, finish_raises)):
+        job = forked.start_waiting(prepare, finish, 1)
+        assert job.forked
+        assert job.result(2) == (parent, parent, 3) and not job.from_child
+    monkeypatch.setattr(forked, "default_workers", lambda: 1)
+    job = forked.start_waiting(_prepare, _finish, 1)
+    assert not job.forked and job.result(2) == (parent, parent, 3)
+    job = forked.start_waiting(_prepare, _finish, 1)
+    job.close()                                     # nothing to stop: no child

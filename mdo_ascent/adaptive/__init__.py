@@ -60,14 +60,17 @@ Modules (this package only re-exports them; every name is importable as ``mdo_as
 * `levels`: the levels and how each is solved (`level_mission`, `build_level_problem`, `select_levels`,
   `ladder_plan`, `probe_level`, `INTERMEDIATE_IPOPT`, `LEVEL_MU_INIT`, `PROBE_MAX_ITER`, `PRESAMPLE`);
 * `ladder`: `run_ladder`;
+* `final`: the solve on an adaptive level's own grid after its coarse EIF loop, its problem built beside the
+  loop (`FINAL_IPOPT`: its own IPOPT options);
 * `records`: what it returns, `LevelResult`, `SkippedLevel`, `LadderResult`.
 
 A module's functions call each other directly: to replace one for a whole run (a test's monkeypatch), patch
 it where it is looked up, e.g. ``mdo_ascent.adaptive.ladder.initial_surrogate`` for `run_ladder`.
 """
 from ..surrogates import KrigingAeroComp  # noqa: F401 - importable from here as before
-from .ladder import (LadderResult, LevelResult, SkippedLevel, _failed_samples, _final_solve, _honest_summary,  # noqa: F401
+from .ladder import (LadderResult, LevelResult, SkippedLevel, _failed_samples, _honest_summary,  # noqa: F401
                      _hopeless, _run_ladder, run_ladder)
+from .final import FINAL_IPOPT  # noqa: F401
 from .levels import (INTERMEDIATE_IPOPT, INTERMEDIATE_MAX_ITER, INTERMEDIATE_SEGMENTS, LEVEL_MU_INIT,  # noqa: F401
                      PRESAMPLE, PROBE_MAX_ITER, LevelPlan, _check_segments, _level_segments, _phases_before_setup,
                      blas_threads, build_level_problem, intermediate_settings, ladder_plan, level_grids,

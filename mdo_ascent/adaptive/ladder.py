@@ -11,12 +11,13 @@ import time as _time
 from .. import forked, trajectory as T
 from ..checkpoint import LadderCheckpoint, failed_samples as _failed_samples
 from ..surrogates.source_aero import source_aero_factory
+from . import final as final_solve
 from .levels import (INTERMEDIATE_IPOPT, INTERMEDIATE_SEGMENTS, LEVEL_MU_INIT, PRESAMPLE, PROBE_MAX_ITER,
                      blas_threads, build_level_problem, intermediate_settings, ladder_plan, level_mission,
                      probe_level, select_levels, stability_applied)
-from .eif_path import _truth_of, path_eif_along, surrogate_quality
+from .eif_path import _truth_of, path_eif_along
 from .records import LadderResult, LevelResult, SkippedLevel
-from .sampling import EIFIteration, _optimum_text, adaptive_sampling, presample as presample_on
+from .sampling import adaptive_sampling, presample as presample_on
 from .sources import aero_runs_dir, aero_source, initial_surrogate, kriging_aero_factory, wind_model
 
 
@@ -108,38 +109,6 @@ def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sourc
                            loop_segments=loop_segments, checkpoint=checkpoint, simulate=simulate,
                            drop_levels=drop_levels, probe_max_iter=probe_max_iter, presample=presample,
                            before_simulation=before_simulation, on_surfaces=on_surfaces, keep_problem=keep_problem)
-
-
-#: IPOPT options of the solve after a coarse EIF loop (`_final_solve`) unless the mission sets them: L-BFGS's
-#: low-rank update by an extended augmented system instead of Sherman-Morrison, for a solve of ~100 iterations
-#: from a point that is not near its optimum (docs/drivers.md).
-FINAL_IPOPT = {"limited_memory_aug_solver": "extended"}
-
-
-def _final_solve(mission, level, surrogate, source, wind, guess, plan, options, name, say, iteration):
-    """The solve after a coarse EIF loop (`LevelPlan.coarse_loop`) on the level's own grid, warm from the loop's
-    last optimum ``guess``: (Solution, EIFIteration of that optimum: no sample added, ``stop`` says what, the
-    cleaned-up problem)."""
-    t0 = _time.perf_counter()
-    prob = build_level_problem(mission, num_segments=plan.final_grid, aero_factory=kriging_aero_factory(surrogate),
-                               wind=wind if level.wind else None, guess=guess, name=name)
-    settings = getattr(prob.driver, "opt_settings", None)
-    if settings is not None:
-        settings.update({k: v for k, v in FINAL_IPOPT.items() if k not in mission.optimizer.options})
-        settings.update(options or {})
-    say(f"final solve on {plan.final_grid} segments (the EIF loop ran on {plan.grid}), "
-        f"{surrogate.n_samples} samples")
-    ok, it, msg, secs = T.run_problem(prob)
-    sol = T.extract_solution(prob, mission, converged=ok, nlp_iterations=it, wall_time=secs, message=msg)
-    prob.cleanup()
-    say(f"final solve: {'converged' if ok else 'NOT converged'} in {it} iterations, {secs:.1f} s, "
-        f"{_optimum_text(sol)} ({_time.perf_counter() - t0:.1f} s with the build)")
-    path = path_eif_along(sol, surrogate)
-    rec = EIFIteration(iteration, surrogate.n_samples, float(sol.final_mass), bool(sol.converged), int(it),
-                       float(secs), path.max_eif(), [], 0, surrogate_quality(surrogate, path, _truth_of(source)),
-                       stop=f"final solve on the level's grid ({plan.final_grid} segments per phase)",
-                       num_segments=plan.final_grid, path=path, solution=sol)
-    return sol, rec, prob
 
 
 def _hopeless(mission):
@@ -338,21 +307,29 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 total_it += probe_cost["nlp_iterations"]
                 t0 -= probe_cost["wall_time_s"]
             if lv.adaptive:
-                sol, hist = adaptive_sampling(prob, lm, surrogate, source, solution=sol,
-                                              options=adaptive_options or mission.adaptive, progress=say,
-                                              max_cycles=max_cycles, on_cycle=on_cycle, already_added=presampled)
-                for h in hist:
-                    h.num_segments = nseg
-                total_it += sum(h.nlp_iterations for h in hist[1:])
-                if on_surfaces is not None and k == len(chosen) - 1:      # no later level refits them
-                    on_surfaces("final", surrogate, initial, wind, _truth_of(source))
-                if plan[k].coarse_loop:
-                    res.loop_segments = nseg
-                    sol, last, solved_by = _final_solve(lm, lv, surrogate, source, wind, sol, plan[k],
-                                                        intermediate_options if plan[k].final_intermediate
-                                                        else None, f"{base}_{k + 1}_final", say, len(hist))
-                    hist.append(last)
-                    total_it += last.nlp_iterations
+                final_args = (lm, lv, surrogate, wind, plan[k], intermediate_options if plan[k].final_intermediate
+                              else None, f"{base}_{k + 1}_final")
+                # a coarse loop's final problem is built beside the loop (`final`)
+                built = final_solve.start(*final_args) if plan[k].coarse_loop else None
+                try:
+                    sol, hist = adaptive_sampling(prob, lm, surrogate, source, solution=sol,
+                                                  options=adaptive_options or mission.adaptive, progress=say,
+                                                  max_cycles=max_cycles, on_cycle=on_cycle, already_added=presampled)
+                    for h in hist:
+                        h.num_segments = nseg
+                    total_it += sum(h.nlp_iterations for h in hist[1:])
+                    if on_surfaces is not None and k == len(chosen) - 1:      # no later level refits them
+                        on_surfaces("final", surrogate, initial, wind, _truth_of(source))
+                    if plan[k].coarse_loop:
+                        res.loop_segments = nseg
+                        sol, last, solved_by = final_solve.solve(lm, lv, surrogate, source, wind, sol, plan[k],
+                                                                 final_args[5], final_args[6], say, len(hist),
+                                                                 built=built, keep=keep_problem)
+                        hist.append(last)
+                        total_it += last.nlp_iterations
+                finally:                # the child is not left waiting after a failed loop
+                    if built is not None:
+                        built.close()
                 res.eif_history = hist
                 if continue_on and sol is hist[0].solution:     # no re-optimisation: never relabel level k-1's
                     sol = copy.copy(sol)
