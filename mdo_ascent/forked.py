@@ -54,16 +54,16 @@ class Forked:
     """A call of ``fn(*args, **kwargs)`` running in a forked child (`start`), or deferred to `result` when no
     child was started."""
 
-    def __init__(self, fn, args, kwargs, proc=None, recv=None):
+    def __init__(self, fn, args, kwargs, proc=None, conn=None):
         self._call = (fn, args, kwargs)
-        self._proc, self._recv = proc, recv
+        self._proc, self._conn = proc, conn
         self.forked = proc is not None          # whether a child was started
 
     def result(self):
         """The call's value: the child's, or (no child, or the child raised or died) the call made here."""
         if self._proc is not None:
             try:
-                ok, value = self._recv.recv()
+                ok, value = self._conn.recv()
             except (EOFError, OSError):         # the child died
                 ok, value = False, None
             self.close()
@@ -75,24 +75,48 @@ class Forked:
     def close(self):
         """Stop the child if it still runs (a caller that no longer wants the result)."""
         if self._proc is not None:
-            if self._proc.is_alive():
-                self._proc.kill()
-            self._proc.join()
-            self._recv.close()
-            self._proc = self._recv = None
+            _stop(self._proc, self._conn)
+            self._proc = self._conn = None
 
 
-def _child(send, fn, args, kwargs):
+def _stop(proc, conn):
+    if proc.is_alive():
+        proc.kill()
+    proc.join()
+    conn.close()
+
+
+def _fork(target, *args):
+    """A started child running ``target(conn, *args)`` and this process' end of the pipe (both ways) to it."""
+    ctx = multiprocessing.get_context("fork")
+    for stream in (sys.stdout, sys.stderr):         # the child must not write the parent's buffered text again
+        stream.flush()
+    here, there = ctx.Pipe(duplex=True)
+    with warnings.catch_warnings():                 # Python >= 3.12 warns on any fork of a process with threads
+        warnings.simplefilter("ignore", DeprecationWarning)
+        proc = ctx.Process(target=target, args=(there, *args), daemon=True)
+        proc.start()
+    there.close()
+    return proc, here
+
+
+def _reply(conn, compute):
+    """In the child: send (True, compute()), or (False, None) if it raises or its value does not pickle (the
+    parent then makes the call itself and raises its own error)."""
     try:
-        value = (True, fn(*args, **kwargs))
-    except BaseException:  # noqa: BLE001 - the parent makes the call itself and raises its own error
+        value = (True, compute())
+    except BaseException:  # noqa: BLE001 - see above
         value = (False, None)
     try:
-        send.send(value)
-    except Exception:  # noqa: BLE001 - a result that does not pickle: the parent makes the call
-        send.send((False, None))
+        conn.send(value)
+    except Exception:  # noqa: BLE001 - a value that does not pickle
+        conn.send((False, None))
     finally:
-        send.close()
+        conn.close()
+
+
+def _child(conn, fn, args, kwargs):
+    _reply(conn, lambda: fn(*args, **kwargs))
 
 
 def start(fn, *args, **kwargs):
@@ -101,16 +125,7 @@ def start(fn, *args, **kwargs):
     `result` itself."""
     if not fork_safe() or default_workers() < 2:
         return Forked(fn, args, kwargs)
-    ctx = multiprocessing.get_context("fork")
-    for stream in (sys.stdout, sys.stderr):         # the child must not write the parent's buffered text again
-        stream.flush()
-    recv, send = ctx.Pipe(duplex=False)
-    with warnings.catch_warnings():                 # Python >= 3.12 warns on any fork of a process with threads
-        warnings.simplefilter("ignore", DeprecationWarning)
-        proc = ctx.Process(target=_child, args=(send, fn, args, kwargs), daemon=True)
-        proc.start()
-    send.close()
-    return Forked(fn, args, kwargs, proc, recv)
+    return Forked(fn, args, kwargs, *_fork(_child, fn, args, kwargs))
 
 
 class Waiting:
@@ -153,40 +168,18 @@ class Waiting:
     def close(self):
         """Stop the child if it still runs (a caller that no longer wants the result)."""
         if self._proc is not None:
-            if self._proc.is_alive():
-                self._proc.kill()
-            self._proc.join()
-            self._conn.close()
+            _stop(self._proc, self._conn)
             self._proc = self._conn = None
 
 
 def _waiting_child(conn, prepare, finish, args):
-    try:
-        prepared = prepare(*args)
-        value = (True, finish(prepared, conn.recv()))
-    except BaseException:  # noqa: BLE001 - the parent makes both calls itself and raises its own error
-        value = (False, None)
-    try:
-        conn.send(value)
-    except Exception:  # noqa: BLE001 - a result that does not pickle: the parent makes the calls
-        conn.send((False, None))
-    finally:
-        conn.close()
+    _reply(conn, lambda: finish(prepare(*args), conn.recv()))      # the message read once prepare is done
 
 
 def start_waiting(prepare, finish, *args):
     """Start ``prepare(*args)`` in a forked child where that is possible (as `start`); the child then waits for the
-    message `Waiting.send` (or `Waiting.result`) gives it and returns ``finish(prepared, message)``. Elsewhere, or if the child fails, both
-    calls are made by `result` itself (the same value where both parts are deterministic)."""
+    message `Waiting.send` (or `Waiting.result`) gives it and returns ``finish(prepared, message)``. Elsewhere, or if
+    the child fails, both calls are made by `result` itself (the same value where both parts are deterministic)."""
     if not fork_safe() or default_workers() < 2:
         return Waiting(prepare, finish, args)
-    ctx = multiprocessing.get_context("fork")
-    for stream in (sys.stdout, sys.stderr):
-        stream.flush()
-    here, there = ctx.Pipe(duplex=True)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        proc = ctx.Process(target=_waiting_child, args=(there, prepare, finish, args), daemon=True)
-        proc.start()
-    there.close()
-    return Waiting(prepare, finish, args, proc, here)
+    return Waiting(prepare, finish, args, *_fork(_waiting_child, prepare, finish, args))
