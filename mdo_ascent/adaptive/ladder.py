@@ -307,10 +307,11 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 total_it += probe_cost["nlp_iterations"]
                 t0 -= probe_cost["wall_time_s"]
             if lv.adaptive:
-                final_args = (lm, lv, surrogate, wind, plan[k], intermediate_options if plan[k].final_intermediate
-                              else None, f"{base}_{k + 1}_final")
+                final_opts = intermediate_options if plan[k].final_intermediate else None
+                final_name = f"{base}_{k + 1}_final"
                 # a coarse loop's final problem is built beside the loop (`final`)
-                built = final_solve.start(*final_args) if plan[k].coarse_loop else None
+                built = final_solve.start(lm, lv, surrogate, wind, plan[k], final_opts, final_name) \
+                    if plan[k].coarse_loop else None
                 try:
                     sol, hist = adaptive_sampling(prob, lm, surrogate, source, solution=sol,
                                                   options=adaptive_options or mission.adaptive, progress=say,
@@ -323,7 +324,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                     if plan[k].coarse_loop:
                         res.loop_segments = nseg
                         sol, last, solved_by = final_solve.solve(lm, lv, surrogate, source, wind, sol, plan[k],
-                                                                 final_args[5], final_args[6], say, len(hist),
+                                                                 final_opts, final_name, say, len(hist),
                                                                  built=built, keep=keep_problem)
                         hist.append(last)
                         total_it += last.nlp_iterations

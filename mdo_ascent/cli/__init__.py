@@ -2,10 +2,11 @@
 
 One module per command, each with ``NAME``, ``add_parser(subparsers)`` and the function it sets as ``func``:
 `run` (``mdo-ascent run``: one mission, its results folder), `launch_window` (``mdo-ascent launch-window``:
-the day-of-launch wind ensemble) and `schema` (``mdo-ascent schema``: the mission file's JSON Schema); `_common` and `formatting` hold what they share,
-`_imports` what the command does about its dependencies' import-time costs in its own process. `main` maps every outcome to an
-exit code (`errors.ExitCode`: 0 success, 1 failed, 2 bad input, 3 / 4 launch-window NO-GO / NO VERDICT, 130 / 143
-interrupted); the command modules import the core, never the reverse.
+the day-of-launch wind ensemble) and `schema` (``mdo-ascent schema``: the mission file's JSON Schema);
+`_common` and `formatting` hold what they share, `_imports` what the command does about its dependencies'
+import-time costs in its own process. `main` maps every outcome to an exit code (`errors.ExitCode`: 0 success,
+1 failed, 2 bad input, 3 / 4 launch-window NO-GO / NO VERDICT, 130 / 143 interrupted); the command modules
+import the core, never the reverse.
 """
 from __future__ import annotations
 

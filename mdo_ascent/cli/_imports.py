@@ -1,7 +1,7 @@
 """What the command does, in its own process only, about its dependencies' import-time costs and noise
 (`main` calls these before a command runs): matplotlib's backend, OpenMDAO's report plugins, the modOpt driver's
-matplotlib, SMT's neural-network dependency, warnings that say nothing about the user's run. A library must not do any of this: a user's own
-script may want OpenMDAO's reports or another backend."""
+matplotlib, SMT's neural-network dependency, warnings that say nothing about the user's run. A library must not
+do any of this: a user's own script may want OpenMDAO's reports or another backend."""
 from __future__ import annotations
 
 import sys
