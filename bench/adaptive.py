@@ -425,24 +425,19 @@ def ensemble(mission, args, nseg, truth_level):
         sm = summary[cfg]
         print(f"| {cfg:14s} | {sm['median_wall_s']:13.1f} | {sm['median_cpu_s']:12.1f} | {sm['median_it']:13.0f} | {sm['median_error_kg']:+15.3f} | "
               f"{sm['max_abs_error_kg']:16.3f} | {sm['converged']:4d}/{len(rs):<4d} |")
-    base = "cold-loop" if "cold-loop" in configs else None
-    if base:
-        for cfg in configs:
-            if cfg == base:
-                continue
-            for key in ("wall_time_s", "cpu_time_s"):
-                ratios = [r[key] / c[key] for r in rows if r["config"] == cfg
-                          for c in rows if c["config"] == base and c["seed"] == r["seed"]]
-                print(f"{cfg} / {base} {key[:-2].replace('_', ' ')} per seed: {', '.join(f'{x:.2f}' for x in ratios)} "
-                      f"(median {_median(ratios):.2f})")
-    pairs = [(f"{c}/{o}", f"{c}/{option_sets[0]}") for c in args.configs.split(",") for o in option_sets[1:]] \
-        if len(option_sets) > 1 else []
-    pairs += [(c, f"{c}-final-as-loop") for c in configs if f"{c}-final-as-loop" in configs]
-    for cfg, ref in pairs:      # each option set against the first, each run against its twin, seed by seed
-        for key in ("wall_time_s", "cpu_time_s", "nlp_iterations"):
+    # per-seed ratios: every run against cold-loop (wall, CPU), each option set against the first and each run
+    # against its NAME-final-as-loop twin (wall, CPU, iterations)
+    timing, counts = ("wall_time_s", "cpu_time_s"), ("wall_time_s", "cpu_time_s", "nlp_iterations")
+    pairs = [(c, "cold-loop", timing) for c in configs if c != "cold-loop"] if "cold-loop" in configs else []
+    if len(option_sets) > 1:
+        pairs += [(f"{c}/{o}", f"{c}/{option_sets[0]}", counts) for c in args.configs.split(",")
+                  for o in option_sets[1:]]
+    pairs += [(c, f"{c}-final-as-loop", counts) for c in configs if f"{c}-final-as-loop" in configs]
+    for cfg, ref, keys in pairs:
+        for key in keys:
             ratios = [r[key] / c[key] for r in rows if r["config"] == cfg
                       for c in rows if c["config"] == ref and c["seed"] == r["seed"]]
-            print(f"{cfg} / {ref} {key.replace('_s', '').replace('_', ' ')} per seed: "
+            print(f"{cfg} / {ref} {key.removesuffix('_s').replace('_', ' ')} per seed: "
                   f"{', '.join(f'{x:.2f}' for x in ratios)} (median {_median(ratios):.2f})")
     out = {"segments": nseg, "seeds": seeds, "truth": truth.final_mass, "rows": rows, "summary": summary}
     if args.json:

@@ -117,7 +117,6 @@ def _quiet_dependency_warnings():
         warnings.filterwarnings("ignore", message=text)
 
 
-
 def _jenn_on_first_use():
     """SMT 2.15's ``smt.surrogate_models`` imports every model it has, GENN among them, whose ``import jenn``
     imports jenn's plotting and with it matplotlib and pyplot: 0.55 s of the command's critical path before the
@@ -142,7 +141,7 @@ class _LoadOnUse(types.ModuleType):
 
     def __init__(self, spec):
         super().__init__(spec.name)
-        self.__spec__, self.__loader__, self.__package__ = spec, spec.loader, spec.parent or spec.name
+        self.__spec__, self.__loader__, self.__package__ = spec, spec.loader, spec.parent
         if spec.origin:
             self.__file__ = spec.origin
         if spec.submodule_search_locations is not None:
