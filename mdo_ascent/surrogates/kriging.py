@@ -144,6 +144,7 @@ class ReducedLikelihood:
         self._ad = np.abs(self.Z[self._iu[0]] - self.Z[self._iu[1]])      # (pairs, nx): |dz| per pair i < j
         self._adp = self._ad ** (2.0 if corr == "squar_exp" else 1.0 if corr == "abs_exp" else power)
         self._Fy = np.column_stack([self.F, self.y])
+        self._lower = self._iu[1] * n + self._iu[0]          # flat index of pair (i, j) in R's lower triangle
 
     @classmethod
     def of(cls, model):
@@ -156,23 +157,40 @@ class ReducedLikelihood:
         ad = self._ad
         if self.corr in ("squar_exp", "abs_exp", "pow_exp"):
             return -theta * self._adp, -self._adp
+        # (the operations of log(1 + t + t t / 3) - t and -sqrt5 ad t (1 + t) / (3 poly) in that order, in place)
         if self.corr == "matern52":
             t = _SQ5 * theta * ad
-            poly = 1.0 + t + t * t / 3.0
-            return np.log(poly) - t, -_SQ5 * ad * t * (1.0 + t) / (3.0 * poly)
+            poly = t * t
+            poly /= 3.0
+            poly += 1.0 + t
+            logg = np.log(poly)
+            logg -= t
+            d = -_SQ5 * ad
+            d *= t
+            d *= 1.0 + t
+            d /= 3.0 * poly
+            return logg, d
         if self.corr == "matern32":
             t = _SQ3 * theta * ad
-            return np.log1p(t) - t, -_SQ3 * ad * t / (1.0 + t)
+            logg = np.log1p(t)
+            logg -= t
+            d = -_SQ3 * ad
+            d *= t
+            d /= 1.0 + t
+            return logg, d
         raise ValueError(f"ReducedLikelihood: kernel {self.corr!r} is not supported")
 
     def _factor(self, theta):
         """(r per pair, lower Cholesky factor L of R, 1-norm of R), or None where R is not positive definite."""
         n = self.y.size
         logg, dlogg = self._log_factors(theta)
-        r = np.exp(logg.sum(axis=1))
+        s = logg[:, 0]                                    # the sum over the inputs, in order (as logg.sum(axis=1))
+        for k in range(1, logg.shape[1]):
+            s = s + logg[:, k]
+        r = np.exp(s)
         iu = self._iu
         R = np.empty((n, n))
-        R[iu[1], iu[0]] = r                               # LAPACK reads the lower triangle
+        R.ravel()[self._lower] = r                        # LAPACK reads the lower triangle
         R.flat[::n + 1] = 1.0 + self.nugget
         norm1 = 1.0 + self.nugget + np.max(np.bincount(iu[0], r, n) + np.bincount(iu[1], r, n))
         L, info = lapack.dpotrf(R, lower=1, clean=1, overwrite_a=1)
@@ -193,9 +211,18 @@ class ReducedLikelihood:
     def value_and_gradient(self, log10_theta):
         """(rlf, d rlf / d log10 theta); (-inf, zeros) where SMT's likelihood is -inf. Sets ``last_rcond``
         (`rcond` at log10_theta; O(n^2) from the factorisation)."""
+        return self._evaluate(log10_theta)
+
+    def conditioned_value(self, log10_theta):
+        """rlf where R is well conditioned (`well_conditioned`), else -inf: ``value_and_gradient(log10_theta)[0] if
+        well_conditioned(log10_theta) else -inf`` from one factorisation and without the gradient."""
+        return self._evaluate(log10_theta, gradient=False)
+
+    def _evaluate(self, log10_theta, gradient=True):
+        """`value_and_gradient` (``gradient``), else `conditioned_value`: the same operations on the same numbers."""
         theta = 10.0 ** np.asarray(log10_theta, dtype=float).ravel()
         n, p = self.F.shape
-        fail = (-np.inf, np.zeros(theta.size))
+        fail = (-np.inf, np.zeros(theta.size)) if gradient else -np.inf
         self.last_rcond = 0.0
         f = self._factor(theta)
         if f is None:                                     # not positive definite: SMT's -inf
@@ -203,23 +230,33 @@ class ReducedLikelihood:
         r, dlogg, L, norm1 = f
         rc, info = lapack.dpocon(L, norm1, uplo="L")
         self.last_rcond = float(rc) if info == 0 else 0.0
+        if not gradient and not self.last_rcond * self.max_cond >= 1.0:
+            return fail
         RiFy, info = lapack.dpotrs(L, self._Fy, lower=1)
-        Ri, info2 = lapack.dpotri(L, lower=1)             # R^-1, lower triangle
+        Ri, info2 = lapack.dpotri(L, lower=1) if gradient else (None, 0)     # R^-1, lower triangle
         if info != 0 or info2 != 0:
             return fail
         RiF, Riy = RiFy[:, :p], RiFy[:, p]
         A = self.F.T @ RiF                                # G^T G: rcond(G) = sqrt(rcond(A))
-        ev = np.linalg.eigvalsh(A)
-        if not ev[0] > 1e-20 * ev[-1]:                    # SMT's rcond(G) < 1e-10: -inf
-            return fail
-        a = Riy - RiF @ np.linalg.solve(A, self.F.T @ Riy)
+        if p == 1:                                        # (LAPACK's eigenvalue and solve of a 1 x 1: A and b / A)
+            if not A[0, 0] > 1e-20 * A[0, 0]:
+                return fail
+            beta = (self.F.T @ Riy) / A[0]
+        else:
+            ev = np.linalg.eigvalsh(A)
+            if not ev[0] > 1e-20 * ev[-1]:                # SMT's rcond(G) < 1e-10: -inf
+                return fail
+            beta = np.linalg.solve(A, self.F.T @ Riy)
+        a = Riy - RiF @ beta
         yPy = float(self.y @ a)
         if not yPy > 0.0:
             return fail
         rlf = -n * np.log10(yPy / n) - 2.0 * np.sum(np.log(np.diag(L))) / _LN10
+        if not gradient:
+            return rlf
         # per pair (i < j), both off-diagonal entries: a^T dR a = 2 sum a_i a_j dR_ij, tr = 2 sum Ri_ij dR_ij
         iu = self._iu
-        w = 2.0 * r * (n * a[iu[0]] * a[iu[1]] / yPy - Ri[iu[1], iu[0]])
+        w = 2.0 * r * (n * a.take(iu[0]) * a.take(iu[1]) / yPy - Ri.ravel().take(self._lower))
         return rlf, theta * (w @ dlogg)
 
 
@@ -258,7 +295,7 @@ class LikelihoodLBFGS(HyperparamOptimizer):
         u = qmc.Halton(d=nx, scramble=False).random(self.screen_per_dim * nx + 1)[1:]
         pts = b[:, 0] + u * (b[:, 1] - b[:, 0])
         lik = self.likelihood
-        vals = np.array([lik.value_and_gradient(p)[0] if lik.well_conditioned(p) else -np.inf for p in pts])
+        vals = np.array([lik.conditioned_value(p) for p in pts])
         order = [i for i in np.argsort(-vals) if np.isfinite(vals[i])]
         return pts[order[:self.n_best]]
 

@@ -200,6 +200,19 @@ def test_lbfgs_search_prefers_a_well_conditioned_optimum():
     assert res is not None and -res["fun"] > float(m.optimal_rlf_value) and res["x"][0] < -3.0
 
 
+def test_conditioned_value_is_the_screenings_rule():
+    """`ReducedLikelihood.conditioned_value` (the screening's values, one factorisation each, no gradient) is
+    ``value_and_gradient(p)[0] if well_conditioned(p) else -inf`` to the bit, on both sides of `MAX_COND` (the
+    sounding's degenerate long correlation lengths), for a constant trend (its 1 x 1 shortcut) and a linear one."""
+    t = representative_profile()
+    for poly in ("constant", "linear"):
+        lik = ReducedLikelihood.of(fit_kriging(t.alt_m, t.speed_m_s, poly=poly, corr="matern32"))
+        pts = np.linspace(-6.0, np.log10(20.0), 40)[:, None]
+        want = [lik.value_and_gradient(p)[0] if lik.well_conditioned(p) else -np.inf for p in pts]
+        assert [lik.conditioned_value(p) for p in pts] == want
+        assert np.isinf(want).any() and np.isfinite(want).any()
+
+
 def test_local_search_from_the_optimum_keeps_it(data, monkeypatch):
     """fit_kriging(local=True): one L-BFGS-B search from theta0 alone (no random, LHS or screening start).
     From the full search's optimum of the 50 C_D samples plus one more sample, it reaches the full search's
