@@ -66,26 +66,35 @@ def test_close_stops_a_running_child(two_cores):
     assert not proc.is_alive() and time.perf_counter() - t < 10
 
 
-def test_the_wind_surfaces_fitted_in_a_child_are_the_serial_fit(two_cores):
-    """What the ladder forks (`adaptive.ladder._timed(wind_model, mission)`) comes back, pickled, as the same
-    surfaces: the same speed and direction (and derivatives) as the fit made here."""
+def test_the_wind_surfaces_fitted_in_children_are_the_serial_fit(two_cores, monkeypatch):
+    """What the ladder starts (`adaptive.sources.start_wind_model`: the speed's and the direction's SCVR tunings in
+    a forked child each, `KrigingWindProfile.start`) comes back, pickled, as the same surfaces: the same chosen
+    kernels, speed and direction (and derivatives) as the fit made here; on one core the same calls are made by
+    `result`, with the same surfaces again."""
     import numpy as np
 
-    from mdo_ascent.adaptive.ladder import _timed
-    from mdo_ascent.adaptive.sources import wind_model
+    from mdo_ascent.adaptive.sources import start_wind_model, wind_model
     from mdo_ascent.mission import load_mission
     from mdo_ascent import blas
     m = load_mission(Path(__file__).resolve().parents[1] / "problems" / "seed_two_stage.toml")
-    with blas.threads(1):               # as in the ladder (two OpenBLAS threads make the small solves crawl)
-        job = forked.start(_timed, wind_model, m)
-        assert job.forked
-        child, secs = job.result()
-        here = wind_model(m)
     h = np.linspace(0.0, 30e3, 41)
-    for name in ("speed", "dspeed_dh", "d2speed_dh2", "direction", "ddirection_dh", "d2direction_dh2",
-                 "speed_std", "direction_std"):
-        np.testing.assert_array_equal(getattr(child, name)(h), getattr(here, name)(h), err_msg=name)
-    assert secs > 0.0
+    with blas.threads(1):               # as in the ladder (two OpenBLAS threads make the small solves crawl)
+        here = wind_model(m)
+        job = start_wind_model(m)
+        assert job.forked and len(job.job._jobs) == 2 and all(j.forked for j in job.job._jobs.values())
+        fits = [job.result()]
+        monkeypatch.setattr(forked, "default_workers", lambda: 1)
+        job = start_wind_model(m)
+        assert not job.forked
+        fits.append(job.result())
+    for child, secs in fits:
+        assert secs > 0.0
+        chosen = [{k: (c.poly, c.corr, c.theta_bounds, c.theta, c.max_abs_scvr) for k, c in
+                   ((k, r.chosen) for k, r in fit.tuning.items())} for fit in (child, here)]
+        assert chosen[0] == chosen[1] and set(chosen[0]) == {"speed", "direction"}
+        for name in ("speed", "dspeed_dh", "d2speed_dh2", "direction", "ddirection_dh", "d2direction_dh2",
+                     "speed_std", "direction_std"):
+            np.testing.assert_array_equal(getattr(child, name)(h), getattr(here, name)(h), err_msg=name)
 
 
 def _prepare(x):

@@ -18,7 +18,7 @@ from .levels import (INTERMEDIATE_IPOPT, INTERMEDIATE_SEGMENTS, LEVEL_MU_INIT, P
 from .eif_path import _truth_of, path_eif_along
 from .records import LadderResult, LevelResult, SkippedLevel
 from .sampling import adaptive_sampling, presample as presample_on
-from .sources import aero_runs_dir, aero_source, initial_surrogate, kriging_aero_factory, wind_model
+from .sources import aero_runs_dir, aero_source, initial_surrogate, kriging_aero_factory, start_wind_model
 
 
 def run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, source=None, wind=None,
@@ -135,8 +135,7 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         source = aero_source(mission, run_root=aero_runs_dir(checkpoint) if checkpoint is not None else None)
     ckpt = LadderCheckpoint(checkpoint) if checkpoint is not None else None
     # the wind surfaces are fitted in a forked child while this process samples and fits the aero surfaces
-    wind_job = forked.start(_timed, wind_model, mission) if wind is None and any(lv.wind for lv in chosen) \
-        else None
+    wind_job = start_wind_model(mission) if wind is None and any(lv.wind for lv in chosen) else None
     try:
         if surrogate is None and any(lv.aero == "kriging" for lv in chosen):
             t0 = _time.perf_counter()
@@ -377,12 +376,6 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         final.extra["problem"] = answer[1]      # for n2.html; results.py does not write it
     _honest_summary(mission, out, wind, say, simulate, before_simulation)
     return out
-
-
-def _timed(fn, *args):
-    """(fn(*args), seconds it took)."""
-    t0 = _time.perf_counter()
-    return fn(*args), _time.perf_counter() - t0
 
 
 def _honest_summary(mission, out, wind, say, simulate, before_simulation=None):

@@ -8,7 +8,8 @@ import os
 import tempfile
 import time as _time
 
-from .. import trajectory as T
+from .. import forked, trajectory as T
+from ..components.wind import TableWindProfile, representative_profile
 from ..surrogates import AeroSurrogate, AnalyticAeroSource, KrigingAeroComp, KrigingWindProfile, TableAeroSource
 from ..surrogates import user_sources as U
 
@@ -100,6 +101,42 @@ def wind_model(mission, tune=None):
     if o.model == "table":
         return T.wind_profile(dataclasses.replace(mission, physics=dataclasses.replace(mission.physics,
                                                                                         wind=True)))
-    if mission.wind.file:
-        return KrigingWindProfile.from_csv(mission.wind.file, convention=conv, tune=tune)
-    return KrigingWindProfile.representative(convention=conv, tune=tune)
+    return KrigingWindProfile.of_table(_sounding(mission), convention=conv, tune=tune)
+
+
+def _sounding(mission):
+    """The sounding a Kriging wind model fits: ``[wind] file`` or the shipped one, a `TableWindProfile`."""
+    conv = mission.wind.direction_convention
+    return TableWindProfile.from_csv(mission.wind.file, convention=conv) if mission.wind.file \
+        else representative_profile(convention=conv)
+
+
+def start_wind_model(mission):
+    """`wind_model` of the mission started beside the caller: a job whose ``result()`` is (the model, the seconds
+    its fit took) and ``close()`` stops it, ``forked`` whether a child was started. A tuned Kriging profile's two
+    SCVR tunings (speed, direction) run in a forked child each (`KrigingWindProfile.start`: four processes with
+    the aero surfaces' two fill both cores more evenly than three), any other model's fit in one child."""
+    o = mission.surrogates.wind
+    if o.model == "table" or not o.tune:
+        return forked.start(_timed, wind_model, mission)
+    return _WithSeconds(KrigingWindProfile.start(_sounding(mission), convention=mission.wind.direction_convention,
+                                                 tune=True))
+
+
+def _timed(fn, *args):
+    """(fn(*args), seconds it took)."""
+    t0 = _time.perf_counter()
+    return fn(*args), _time.perf_counter() - t0
+
+
+class _WithSeconds:
+    """A `surrogates.wind.StartedWindProfile` whose ``result()`` is (the profile, its fit's seconds)."""
+
+    def __init__(self, job):
+        self.job, self.forked = job, job.forked
+
+    def result(self):
+        return self.job.result(), self.job.seconds
+
+    def close(self):
+        self.job.close()

@@ -23,9 +23,11 @@ from __future__ import annotations
 
 import copy
 import math
+import time
 
 import numpy as np
 
+from mdo_ascent import forked
 from mdo_ascent.components.wind import (TableWindProfile, WindProfile, check_convention, circular_mean,
                                         representative_profile)
 from mdo_ascent.surrogates.kriging import (DEFAULT_HYPER_OPT, DEFAULT_THETA_BOUNDS_CANDIDATES, SMOOTH_KERNELS,
@@ -71,13 +73,15 @@ class KrigingWindProfile(WindProfile):
         (`kriging.MAX_COND`), the SCVR rejects what degenerate ones remain (max |SCVR| 13-17, squar_exp)
         and keeps linear/matern32 for the speed (3.35) and linear/matern52 for the direction (2.93).
     n_start, seed, hyper_opt : passed to SMT (see `kriging.fit_kriging`).
+    tuned : {"speed" | "direction": `kriging.TuningResult`} of quantities tuned already (`start`: the
+        `tune_kriging` of the same data and options), used instead of tuning them here.
     """
 
     def __init__(self, alt_m, speed_m_s, direction_deg, convention="from", blend_m=1000.0, tune=True,
                  poly="constant", corr="matern32", theta_bounds=SMT_DEFAULT_THETA_BOUNDS,
                  polys=WIND_TUNE_POLYS, corrs=SMOOTH_KERNELS,
                  theta_bounds_candidates=DEFAULT_THETA_BOUNDS_CANDIDATES, n_start=3, seed=0,
-                 hyper_opt=DEFAULT_HYPER_OPT):
+                 hyper_opt=DEFAULT_HYPER_OPT, tuned=None):
         check_convention(convention)
         if corr not in SMOOTH_KERNELS:
             raise ValueError(f"option 'corr' must be one of {SMOOTH_KERNELS}, got {corr!r}")
@@ -87,16 +91,18 @@ class KrigingWindProfile(WindProfile):
         self.convention, self.blend_m = convention, table.blend_m
         self.alt_m, self.speed_m_s, self.direction_deg = table.alt_m, table.speed_m_s, table.direction_deg
         self.h_bottom, self.h_top = table.h_bottom, table.h_top
-        psi = np.unwrap(np.radians(self.direction_deg))
+        psi = self._quantities(table)["direction"]
         self.direction_mean = circular_mean(psi)
         top = self.direction_mean + 2.0 * math.pi * round((psi[-1] - self.direction_mean) / (2.0 * math.pi))
         self._ends = {"speed": (self.speed_m_s[0], self.speed_m_s[-1]), "direction": (psi[0], top)}
         self._cache = PointCache(DERIVS_CACHE_SIZE)
         self.models, self.predictors, self.tuning = {}, {}, {}
-        for name, y in (("speed", self.speed_m_s), ("direction", psi)):
+        tuned = tuned or {}
+        for name, y in self._quantities(table).items():
             if tune:
-                res = tune_kriging(self.alt_m, y, polys=polys, corrs=corrs, theta_bounds=theta_bounds_candidates,
-                                   n_start=n_start, seed=seed, hyper_opt=hyper_opt)
+                res = tuned.get(name) or tune_kriging(self.alt_m, y, polys=polys, corrs=corrs,
+                                                      theta_bounds=theta_bounds_candidates, n_start=n_start,
+                                                      seed=seed, hyper_opt=hyper_opt)
                 self.tuning[name], model = res, res.model
             else:
                 model = fit_kriging(self.alt_m, y, poly=poly, corr=corr, theta_bounds=theta_bounds,
@@ -104,17 +110,46 @@ class KrigingWindProfile(WindProfile):
             self.models[name] = model
             self.predictors[name] = KrigingPredictor(model)
 
+    @staticmethod
+    def _quantities(table):
+        """The fitted quantities of a sounding (a validated `TableWindProfile`): the speed and the unwrapped
+        direction in rad."""
+        return {"speed": table.speed_m_s, "direction": np.unwrap(np.radians(table.direction_deg))}
+
+    @classmethod
+    def start(cls, table, convention="from", **kwargs):
+        """`of_table` with the quantities' SCVR tunings started beside the caller, each in a forked child
+        (`forked.start`, with the constructor's tuning options); `StartedWindProfile.result` builds the profile
+        from them (where no child could be forked, the tunings run there: the same profile either way). Without
+        tuning (``tune=False``) nothing is started."""
+        args = (table.alt_m, table.speed_m_s, table.direction_deg)
+        kwargs = dict(kwargs, convention=convention, blend_m=table.blend_m)
+        check_convention(convention)
+        jobs = {}
+        if kwargs.get("tune", True):
+            opts = {k: v for k, v in kwargs.items() if k in ("n_start", "seed", "hyper_opt")}
+            opts.update(polys=kwargs.get("polys", WIND_TUNE_POLYS), corrs=kwargs.get("corrs", SMOOTH_KERNELS),
+                        theta_bounds=kwargs.get("theta_bounds_candidates", DEFAULT_THETA_BOUNDS_CANDIDATES))
+            jobs = {name: forked.start(_timed_tuning, table.alt_m, y, **opts)
+                    for name, y in cls._quantities(table).items()}
+        return StartedWindProfile(cls, args, kwargs, jobs)
+
+    @classmethod
+    def of_table(cls, table, convention="from", **kwargs):
+        """Fit the sounding of a `TableWindProfile` (its samples and ``blend_m``)."""
+        return cls(table.alt_m, table.speed_m_s, table.direction_deg, convention=convention, blend_m=table.blend_m,
+                   **kwargs)
+
     @classmethod
     def from_csv(cls, path, convention="from", blend_m=1000.0, **kwargs):
         """Fit a sounding CSV ``altitude_km,speed_m_s,direction_deg`` (``TableWindProfile.from_csv``)."""
-        t = TableWindProfile.from_csv(path, convention=convention, blend_m=blend_m)
-        return cls(t.alt_m, t.speed_m_s, t.direction_deg, convention=convention, blend_m=blend_m, **kwargs)
+        return cls.of_table(TableWindProfile.from_csv(path, convention=convention, blend_m=blend_m), convention,
+                            **kwargs)
 
     @classmethod
     def representative(cls, convention="from", **kwargs):
         """The shipped representative sounding (``components.wind.representative_profile``)."""
-        t = representative_profile(convention=convention)
-        return cls(t.alt_m, t.speed_m_s, t.direction_deg, convention=convention, blend_m=t.blend_m, **kwargs)
+        return cls.of_table(representative_profile(convention=convention), convention, **kwargs)
 
     # --- real evaluation: [value, d/dh, d2/dh2, d3/dh3] ------------------------------------------
     def values_only(self):
@@ -200,3 +235,38 @@ class KrigingWindProfile(WindProfile):
     def direction_std(self, h):
         """Kriging standard error s' of the direction, rad (real)."""
         return self._std("direction", h)
+
+
+def _timed_tuning(x, y, **options):
+    """(`tune_kriging(x, y, **options)`, the seconds it took)."""
+    t0 = time.perf_counter()
+    return tune_kriging(x, y, **options), time.perf_counter() - t0
+
+
+class StartedWindProfile:
+    """A `KrigingWindProfile` whose tunings run in forked children (`KrigingWindProfile.start`). ``seconds``: how
+    long the fit took once `result` has returned (the longest child's tuning, or all of it where it ran there)."""
+
+    def __init__(self, cls, args, kwargs, jobs):
+        self._build = (cls, args, kwargs)
+        self._jobs = jobs
+        self.forked = any(job.forked for job in jobs.values())     # whether any child was started
+        self.seconds = None
+
+    def result(self):
+        """The profile, built from the children's tunings (each one made here if its child failed)."""
+        cls, args, kwargs = self._build
+        t0 = time.perf_counter()
+        try:
+            done = {name: job.result() for name, job in self._jobs.items()}
+            profile = cls(*args, **kwargs, tuned={name: res for name, (res, _) in done.items()})
+        finally:
+            self.close()
+        self.seconds = max((secs for _, secs in done.values()), default=0.0) if self.forked \
+            else time.perf_counter() - t0
+        return profile
+
+    def close(self):
+        """Stop the children still tuning (a caller that no longer wants the profile)."""
+        for job in self._jobs.values():
+            job.close()
