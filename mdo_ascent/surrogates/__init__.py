@@ -4,6 +4,8 @@
   `CachedAeroSource`).
 * `sampling`: `lhs_samples`, the Latin-hypercube initial design.
 * `kriging`: SMT Kriging fits, closed-form LOO SCVR (seed eq. 11), `tune_kriging`, `KrigingPredictor`.
+* `likelihood`: SMT's reduced likelihood with its gradient (`ReducedLikelihood`) and the L-BFGS-B search of the
+  hyperparameters (`LikelihoodLBFGS`).
 * `kriging_aero`: `AeroSurrogate` (shared, retrainable in place) and `KrigingAeroComp`.
 * `user_sources`: the user's aero code, `PythonAeroSource` (``source = "python"``) and `CommandAeroSource`
   (``source = "command"``, one external run per sample), `AeroSampleError`, `CodeNotAllowed`.
