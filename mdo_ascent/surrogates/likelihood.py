@@ -73,6 +73,7 @@ class ReducedLikelihood:
         self._adp = self._ad ** (2.0 if corr == "squar_exp" else 1.0 if corr == "abs_exp" else power)
         self._Fy = np.column_stack([self.F, self.y])
         self._lower = self._iu[1] * n + self._iu[0]          # flat index of pair (i, j) in R's lower triangle
+        self._memo = {}                                       # value_and_gradient's results by theta
 
     @classmethod
     def of(cls, model):
@@ -138,8 +139,18 @@ class ReducedLikelihood:
 
     def value_and_gradient(self, log10_theta):
         """(rlf, d rlf / d log10 theta); (-inf, zeros) where SMT's likelihood is -inf. Sets ``last_rcond``
-        (`rcond` at log10_theta; O(n^2) from the factorisation)."""
-        return self._evaluate(log10_theta)
+        (`rcond` at log10_theta; O(n^2) from the factorisation).
+
+        Remembered per theta (its bytes): the searches of one fit come back to the same points, above all to a
+        bound (20-27 % of the seed's evaluations were repeats, most at theta's upper bound); a repeat returns
+        the numbers the evaluation gave."""
+        key = np.asarray(log10_theta, dtype=float).tobytes()
+        hit = self._memo.get(key)
+        if hit is None:
+            rlf, grad = self._evaluate(log10_theta)
+            hit = self._memo[key] = (rlf, grad, self.last_rcond)
+        self.last_rcond = hit[2]
+        return hit[0], hit[1].copy()
 
     def conditioned_value(self, log10_theta):
         """rlf where R is well conditioned (`well_conditioned`), else -inf: ``value_and_gradient(log10_theta)[0] if

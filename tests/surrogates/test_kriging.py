@@ -213,6 +213,24 @@ def test_conditioned_value_is_the_screenings_rule():
         assert np.isinf(want).any() and np.isfinite(want).any()
 
 
+def test_likelihood_repeats_come_from_memory(monkeypatch):
+    """`ReducedLikelihood.value_and_gradient` at a theta it has seen returns the numbers of that evaluation (value,
+    gradient, ``last_rcond``) without evaluating again; a fit's searches come back to theta's bounds."""
+    t = representative_profile()
+    lik = ReducedLikelihood.of(fit_kriging(t.alt_m, t.speed_m_s, poly="linear", corr="matern32"))
+    calls = []
+    real = ReducedLikelihood._evaluate
+    monkeypatch.setattr(ReducedLikelihood, "_evaluate", lambda self, *a, **k: calls.append(a) or real(self, *a, **k))
+    a, b = np.array([0.3]), np.array([-3.9])            # well conditioned / not (the sounding's long lengths)
+    first = [lik.value_and_gradient(p) + (lik.last_rcond,) for p in (a, b)]
+    again = [lik.value_and_gradient(p.copy()) + (lik.last_rcond,) for p in (a, b)]
+    assert len(calls) == 2 and first[0][2] * MAX_COND >= 1.0 > first[1][2] * MAX_COND
+    for f, g in zip(first, again):
+        assert f[0] == g[0] and np.array_equal(f[1], g[1]) and f[2] == g[2]
+    again[0][1][0] += 1.0                               # the caller's gradient is its own
+    assert lik.value_and_gradient(a)[1][0] == first[0][1][0]
+
+
 def test_local_search_from_the_optimum_keeps_it(data, monkeypatch):
     """fit_kriging(local=True): one L-BFGS-B search from theta0 alone (no random, LHS or screening start).
     From the full search's optimum of the 50 C_D samples plus one more sample, it reaches the full search's
