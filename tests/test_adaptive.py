@@ -763,3 +763,32 @@ def test_a_level_that_only_starts_the_next_nlp_is_capped(mission):
     untouched = {"max_iter": 500}
     A.intermediate_settings(untouched, {}, plans[0])
     assert untouched == {"max_iter": 500}
+
+
+@pytest.mark.parametrize("workers", [2, 1])
+def test_surfaces_fitted_in_place_while_the_probe_is_set_up(mission, monkeypatch, workers):
+    """`ladder._fit_surfaces`: with tuning and a probe to set up, both coefficients' SCVR tunings run in forked
+    children (`AeroSurrogate.start_tuning`) while this process calls ``prebuild`` with the still unfitted
+    surrogate object, which the tunings then fill in place: the same surfaces to the bit as
+    `initial_surrogate`'s, forked or (one core) not."""
+    from mdo_ascent import forked
+    from mdo_ascent.adaptive import ladder
+    monkeypatch.setattr(forked, "fork_safe", lambda: True)          # an earlier om.Problem started MPI
+    monkeypatch.setattr(forked, "default_workers", lambda: workers)
+    m = dataclasses.replace(mission, surrogates=dataclasses.replace(mission.surrogates, aero=dataclasses.replace(
+        mission.surrogates.aero, initial_samples=20)))
+    seen = []
+
+    def prebuild(surr):
+        seen.append((surr, hasattr(surr, "models"), surr.n_samples))
+        return "built"
+    s, built = ladder._fit_surfaces(m, A.aero_source(m), prebuild)
+    ref = A.initial_surrogate(m, A.aero_source(m))
+    assert built == "built" and seen == [(s, False, 20)]
+    assert s.settings == ref.settings and set(s.tuning) == {"CD", "CL"}
+    mach, alpha = np.linspace(0.0, 3.0, 7), np.radians(np.linspace(0.0, 10.0, 7))
+    for k, v in ref.predict(mach, alpha).items():
+        for a, b in zip(s.predict(mach, alpha)[k], v):
+            np.testing.assert_array_equal(a, b, err_msg=k)
+    # no prebuild, or no tuning: the fit as before, nothing called
+    assert ladder._fit_surfaces(m, A.aero_source(m))[1] is None

@@ -69,8 +69,8 @@ def test_close_stops_a_running_child(two_cores):
 def test_the_wind_surfaces_fitted_in_children_are_the_serial_fit(two_cores, monkeypatch):
     """What the ladder starts (`adaptive.sources.start_wind_model`: the speed's and the direction's SCVR tunings in
     a forked child each, `KrigingWindProfile.start`) comes back, pickled, as the same surfaces: the same chosen
-    kernels, speed and direction (and derivatives) as the fit made here; on one core the same calls are made by
-    `result`, with the same surfaces again."""
+    kernels, speed and direction (and derivatives) as the fit made here, in the placeholder object the job held
+    from its start; on one core the same calls are made by `result`, with the same surfaces again."""
     import numpy as np
 
     from mdo_ascent.adaptive.sources import start_wind_model, wind_model
@@ -82,7 +82,10 @@ def test_the_wind_surfaces_fitted_in_children_are_the_serial_fit(two_cores, monk
         here = wind_model(m)
         job = start_wind_model(m)
         assert job.forked and len(job.job._jobs) == 2 and all(j.forked for j in job.job._jobs.values())
+        placeholder = job.profile               # what a problem may hold meanwhile: empty until the result
+        assert not placeholder.__dict__
         fits = [job.result()]
+        assert fits[0][0] is placeholder
         monkeypatch.setattr(forked, "default_workers", lambda: 1)
         job = start_wind_model(m)
         assert not job.forked

@@ -134,13 +134,35 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     if source is None:
         source = aero_source(mission, run_root=aero_runs_dir(checkpoint) if checkpoint is not None else None)
     ckpt = LadderCheckpoint(checkpoint) if checkpoint is not None else None
-    # the wind surfaces are fitted in a forked child while this process samples and fits the aero surfaces
+    base = name or f"ladder_{T._phase_id(mission.name).lower()}"      # build_problem makes repeats unique
+    top = probe_level(chosen, plan) if drop_levels and mission.optimizer.name.lower() == "ipopt" else 0
+    probing = top > 0 and not _hopeless(level_mission(mission, chosen[0]))
+
+    def factory_of(lv, surr=None):
+        return (kriging_aero_factory(surrogate if surr is None else surr) if lv.aero == "kriging"
+                else source_aero_factory(source) if lv.aero == "source" else None)
+
+    def build(k, lv, start, wind_k, cap=None, surr=None):
+        """Level k's own problem on its grid from ``start`` (a Solution, None: automatic) with the wind ``wind_k``
+        (and the aero surrogate ``surr``, default the ladder's): (problem, set-up seconds)."""
+        t0 = _time.perf_counter()
+        prob = build_level_problem(level_mission(mission, lv), num_segments=grids[k],
+                                   aero_factory=factory_of(lv, surr), wind=wind_k if lv.wind else None, guess=start,
+                                   name=f"{base}_{k + 1}" + ("_probe" if cap else ""))
+        return prob, _time.perf_counter() - t0
+
+    # the wind surfaces are fitted in forked children while this process samples the aero surfaces, whose
+    # tunings run in forked children too while this process sets up the probe's problem (`_fit_surfaces`)
     wind_job = start_wind_model(mission) if wind is None and any(lv.wind for lv in chosen) else None
+    prebuilt = None             # the probe's (problem, set-up seconds), built while the surfaces were fitted
     try:
         if surrogate is None and any(lv.aero == "kriging" for lv in chosen):
             t0 = _time.perf_counter()
+            placeholder = wind if wind_job is None else getattr(wind_job, "profile", None)
+            prebuild = (lambda surr: build(top, chosen[top], guess, placeholder, cap=probe_max_iter, surr=surr)) \
+                if probing and (placeholder is not None or not chosen[top].wind) else None
             try:
-                surrogate = initial_surrogate(mission, source)
+                surrogate, prebuilt = _fit_surfaces(mission, source, prebuild)
             except BaseException as err:        # the initial design's completed (paid) samples are kept
                 if ckpt is not None:
                     with contextlib.suppress(Exception):
@@ -149,7 +171,8 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                 raise
             say(f"aero surfaces: {surrogate.n_samples} LHS samples, {surrogate.settings['CD']['poly']}/"
                 f"{surrogate.settings['CD']['corr']} (CD), {surrogate.settings['CL']['poly']}/"
-                f"{surrogate.settings['CL']['corr']} (CL), {_time.perf_counter() - t0:.1f} s")
+                f"{surrogate.settings['CL']['corr']} (CL), {_time.perf_counter() - t0:.1f} s"
+                + (", the probe's problem set up meanwhile" if prebuilt is not None else ""))
         if wind_job is not None:
             t0 = _time.perf_counter()
             wind, secs = wind_job.result()
@@ -162,7 +185,6 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
     (on_surfaces or (lambda *a: None))("fitted", surrogate, initial, wind, _truth_of(source))
     results = []
     prev, prev_name = guess, "given" if guess is not None else None
-    base = name or f"ladder_{T._phase_id(mission.name).lower()}"      # build_problem makes repeats unique
     held = None                 # (problem, level, segments) of the previous level, kept for reuse
     live = {"hist": []}              # EIF iterations of the running level, for the checkpoint
 
@@ -176,20 +198,12 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         live["hist"] = hist
         save()
 
-    def factory_of(lv):
-        return (kriging_aero_factory(surrogate) if lv.aero == "kriging"
-                else source_aero_factory(source) if lv.aero == "source" else None)
-
-    def solve_new(k, lv, start, start_name, cap=None):
+    def solve_new(k, lv, start, start_name, cap=None, built=None):
         """Level k's own problem on its grid from ``start`` (a Solution, None: automatic), solved; ``cap``:
-        at most that many iterations (the probe). Returns (problem, Solution, iterations, stability
-        applied, set-up seconds, guess text)."""
+        at most that many iterations (the probe); ``built``: its (problem, set-up seconds) from `build`
+        already. Returns (problem, Solution, iterations, stability applied, set-up seconds, guess text)."""
         lm = level_mission(mission, lv)
-        t0 = _time.perf_counter()
-        prob = build_level_problem(lm, num_segments=grids[k], aero_factory=factory_of(lv),
-                                   wind=wind if lv.wind else None, guess=start,
-                                   name=f"{base}_{k + 1}" + ("_probe" if cap else ""))
-        t_setup = _time.perf_counter() - t0
+        prob, t_setup = built if built is not None else build(k, lv, start, wind, cap)
         settings = getattr(prob.driver, "opt_settings", None)
         if level_mu_init is not None and k > 0 and start is not None and settings is not None \
                 and "mu_init" not in mission.optimizer.options:
@@ -213,14 +227,14 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
             f"final mass {sol.final_mass:.3f} kg ({msg})")
         return prob, sol, it, applied, t_setup, gtxt
 
-    skipped, probed, probe_cost, top, presampled = [], None, None, 0, 0
+    skipped, probed, probe_cost, presampled = [], None, None, 0
     answer = None               # (the last level's Solution, its problem) with keep_problem
 
     try:
-        top = probe_level(chosen, plan) if drop_levels and mission.optimizer.name.lower() == "ipopt" else 0
-        if top > 0 and not _hopeless(level_mission(mission, chosen[0])):
+        if probing:
             t0 = _time.perf_counter()
-            prob, sol, it, applied, t_setup, gtxt = solve_new(top, chosen[top], prev, prev_name, cap=probe_max_iter)
+            prob, sol, it, applied, t_setup, gtxt = solve_new(top, chosen[top], prev, prev_name, cap=probe_max_iter,
+                                                              built=prebuilt)
             if sol.converged:
                 why = (f"level {top + 1} converged from the {'given' if prev is not None else 'automatic'} guess in "
                        f"{it} iterations (probe, at most {probe_max_iter}): the levels below it only provide its "
@@ -376,6 +390,27 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
         final.extra["problem"] = answer[1]      # for n2.html; results.py does not write it
     _honest_summary(mission, out, wind, say, simulate, before_simulation)
     return out
+
+
+def _fit_surfaces(mission, source, prebuild=None):
+    """The initial aero surfaces of the mission (`sources.initial_surrogate`: its samples evaluated here) and
+    ``prebuild(surrogate)``'s value (or None). With ``[surrogates.aero] tune`` and a ``prebuild``, both
+    coefficients' SCVR tunings run in forked children (`AeroSurrogate.start_tuning`) while this process makes that
+    call (the probe's problem set up, holding the surrogate object the tunings then fill in place: nothing reads it
+    before its first compute); otherwise the fit as `initial_surrogate` makes it and no call. The same surfaces
+    either way."""
+    if prebuild is None or not mission.surrogates.aero.tune:
+        return initial_surrogate(mission, source), None
+    surrogate = initial_surrogate(mission, source, fit=False)
+    tuning = surrogate.start_tuning()
+    try:
+        built = prebuild(surrogate)
+    except BaseException:
+        for job in tuning.values():
+            job.close()
+        raise
+    surrogate.refit(retune=True, started=tuning)
+    return surrogate, built
 
 
 def _honest_summary(mission, out, wind, say, simulate, before_simulation=None):

@@ -130,10 +130,11 @@ def _timed(fn, *args):
 
 
 class _WithSeconds:
-    """A `surrogates.wind.StartedWindProfile` whose ``result()`` is (the profile, its fit's seconds)."""
+    """A `surrogates.wind.StartedWindProfile` whose ``result()`` is (the profile, its fit's seconds); ``profile``: the
+    object `result` fills and returns."""
 
     def __init__(self, job):
-        self.job, self.forked = job, job.forked
+        self.job, self.forked, self.profile = job, job.forked, job.profile
 
     def result(self):
         return self.job.result(), self.job.seconds

@@ -87,7 +87,7 @@ class AeroSurrogate:
     def __init__(self, mach, alpha, cd, cl, bounds=AERO_BOUNDS, tune=True, poly="constant",
                  corr="squar_exp", theta_bounds=SMT_DEFAULT_THETA_BOUNDS, polys=POLYS, corrs=SMOOTH_KERNELS,
                  theta_bounds_candidates=DEFAULT_THETA_BOUNDS_CANDIDATES, margin=0.1, std_floor=1e-8,
-                 n_start=3, seed=0, nugget=SMT_DEFAULT_NUGGET, hyper_opt=DEFAULT_HYPER_OPT):
+                 n_start=3, seed=0, nugget=SMT_DEFAULT_NUGGET, hyper_opt=DEFAULT_HYPER_OPT, fit=True):
         b = np.asarray(bounds, dtype=float)
         if b.shape != (2, 2) or not np.all(np.isfinite(b)) or not np.all(b[:, 1] > b[:, 0]):
             raise ValueError(f"option 'bounds' must be ((M_lo, M_hi), (alpha_lo, alpha_hi)) with lo < hi, "
@@ -112,12 +112,13 @@ class AeroSurrogate:
         self.x = np.zeros((0, 2))
         self.y = {k: np.zeros(0) for k in COEFFICIENTS}
         self._append(mach, alpha, cd, cl)
-        self.refit(retune=tune)
+        if fit:         # fit=False: the samples only, `refit` (e.g. with `start_tuning`'s jobs) fits it later
+            self.refit(retune=tune)
 
     @classmethod
     def from_source(cls, source, n=AERO_INITIAL_SAMPLES, bounds=AERO_BOUNDS, seed=0, **kwargs):
         """Sample ``source`` (an `aero_data.AeroDataSource`) on an LHS of n points in ``bounds`` (seed
-        Sec. VI.A: 50 points, 0 < M < 3, 0 < alpha < 10 deg) and fit."""
+        Sec. VI.A: 50 points, 0 < M < 3, 0 < alpha < 10 deg) and fit (``fit=False``: later, `refit`)."""
         x = lhs_samples(n, bounds, seed)
         cd, cl = source.evaluate(x[:, 0], x[:, 1])
         return cls(x[:, 0], x[:, 1], cd, cl, bounds=bounds, seed=seed, **kwargs)
@@ -148,7 +149,16 @@ class AeroSurrogate:
         self.add_samples(mach, alpha, cd, cl, refit=refit, retune=retune)
         return cd, cl
 
-    def refit(self, retune=False, warm=True):
+    def start_tuning(self):
+        """Both coefficients' SCVR tunings on the current samples started in forked children (`forked.start`:
+        where none can be forked, `refit` makes the calls): {coefficient: job} for ``refit(retune=True,
+        started=...)``, which then builds the same surfaces as ``refit(retune=True)``. Meanwhile this process is
+        free, e.g. to set up a problem whose `KrigingAeroComp` holds this object (it reads it at compute only)."""
+        with blas.threads(1):
+            return {k: forked.start(tune_kriging, self.x, self.y[k], require_c2=True, **self._tune_kw,
+                                    **self._fit_kw) for k in COEFFICIENTS}
+
+    def refit(self, retune=False, warm=True, started=None):
         """Refit both models on all samples (maximum-likelihood theta); retune=True also re-chooses the
         regression, correlation and theta bounds by the SCVR.
 
@@ -158,10 +168,18 @@ class AeroSurrogate:
         `WARM_REFIT_STARTS`, and the screening starts of `kriging.LikelihoodLBFGS`). After one more sample
         that optimum is next to the new one: adding the seed's 20 EIF samples one by one, the local search
         reached the full search's reduced likelihood at every refit (to 1e-4) in 0.38 s CPU instead of 2.5 s
-        for all 20 (docs/method.md, "Kriging fit cost"). warm=False: a fit from scratch."""
+        for all 20 (docs/method.md, "Kriging fit cost"). warm=False: a fit from scratch.
+        started: with retune, the jobs of `start_tuning` (on these samples) whose tunings it takes."""
         prev = getattr(self, "models", {}) if warm and not retune else {}
         self.models, self.predictors = {}, {}
-        if retune:
+        if retune and started:
+            with blas.threads(1):           # (a job made here where no child was forked: as start_tuning's)
+                try:
+                    self._refit_models(prev, retune, started)
+                finally:
+                    for job in started.values():
+                        job.close()
+        elif retune:
             # the second coefficient's candidates tuned in a forked child meanwhile (`forked.start`: the serial
             # call where no child can be forked or it fails; the same result either way), both processes on one
             # BLAS thread (two OpenBLAS pools spinning on two cores made the pair 3x slower than in turn;

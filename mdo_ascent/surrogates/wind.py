@@ -244,14 +244,17 @@ def _timed_tuning(x, y, **options):
 
 
 class StartedWindProfile:
-    """A `KrigingWindProfile` whose tunings run in forked children (`KrigingWindProfile.start`). ``seconds``: how
-    long the fit took once `result` has returned (the longest child's tuning, or all of it where it ran there)."""
+    """A `KrigingWindProfile` whose tunings run in forked children (`KrigingWindProfile.start`). ``profile``: the
+    object `result` returns, empty until then (a problem may hold it meanwhile: a `WindComp` reads its profile at
+    compute only). ``seconds``: how long the fit took once `result` has returned (the longest child's tuning, or
+    all of it where it ran there)."""
 
     def __init__(self, cls, args, kwargs, jobs):
         self._build = (cls, args, kwargs)
         self._jobs = jobs
         self.forked = any(job.forked for job in jobs.values())     # whether any child was started
         self.seconds = None
+        self.profile = cls.__new__(cls)
 
     def result(self):
         """The profile, built from the children's tunings (each one made here if its child failed)."""
@@ -259,12 +262,13 @@ class StartedWindProfile:
         t0 = time.perf_counter()
         try:
             done = {name: job.result() for name, job in self._jobs.items()}
-            profile = cls(*args, **kwargs, tuned={name: res for name, (res, _) in done.items()})
+            built = cls(*args, **kwargs, tuned={name: res for name, (res, _) in done.items()})
         finally:
             self.close()
+        self.profile.__dict__.update(built.__dict__)
         self.seconds = max((secs for _, secs in done.values()), default=0.0) if self.forked \
             else time.perf_counter() - t0
-        return profile
+        return self.profile
 
     def close(self):
         """Stop the children still tuning (a caller that no longer wants the profile)."""
