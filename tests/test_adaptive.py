@@ -520,7 +520,8 @@ def test_final_problem_built_beside_the_loop_same_numbers_forked_or_not(mission,
     """`adaptive.final`: a coarse loop's final problem is built and set up in a forked child while the loop
     runs; the child gets the final surfaces and the loop's last optimum, solves and sends the Solution back.
     With one core the same calls are made after the loop, and if the child fails the parent makes them: the
-    same answer to the bit in all three, and the problem kept for n2.html (``keep_problem``) holds it."""
+    same answer to the bit in all three, and the problem kept for n2.html (``keep_problem``) holds it. The
+    ``on_surfaces`` hook of the final surfaces runs while the child solves (once it has its message)."""
     from mdo_ascent import forked
     from mdo_ascent.adaptive import final
     monkeypatch.setattr(forked, "fork_safe", lambda: True)          # an earlier om.Problem started MPI
@@ -533,15 +534,24 @@ def test_final_problem_built_beside_the_loop_same_numbers_forked_or_not(mission,
             raise RuntimeError("the child fails")
         return real_solve(built, message)
 
+    sent = []
+    real_send = forked.Waiting.send
+    monkeypatch.setattr(forked.Waiting, "send", lambda self, message: sent.append(1) or real_send(self, message))
     for case, workers in (("forked", 2), ("serial", 1), ("child fails", 2)):
         monkeypatch.setattr(forked, "default_workers", lambda w=workers: w)
         monkeypatch.setattr(final, "_solve", failing_in_child if case == "child fails" else real_solve)
-        msgs = []
+        msgs, hooks = [], []
+        sent.clear()
         s = AeroSurrogate.from_source(AnalyticAeroSource(), n=20, tune=False, n_start=1)
         res = A.run_ladder(_coarse_loop_mission(mission), surrogate=s, name=f"ladder_built_{workers}",
                            intermediate_segments=None, intermediate_options={}, drop_levels=False,
-                           progress=msgs.append, keep_problem=True)
+                           progress=msgs.append, keep_problem=True,
+                           on_surfaces=lambda stage, *a: hooks.append((stage, len(sent), len(msgs))))
         out[case] = res, _final_solve_texts(msgs)
+        # the 'final' hook runs once the child has its message (while it solves), after the final solve's first line
+        final_call = [h for h in hooks if h[0] == "final"]
+        assert len(final_call) == 1 and final_call[0][1] == (0 if case == "serial" else 1), (case, hooks)
+        assert msgs[final_call[0][2] - 1].startswith("final solve on"), (case, msgs)
         # the kept problem (n2.html) holds the answer: built here while the child solved, or the solved one
         from mdo_ascent import trajectory as T
         kept = T.extract_solution(res.solution.extra["problem"], _coarse_loop_mission(mission))

@@ -67,11 +67,12 @@ def _holding(prob, mission, sol):
 
 
 def solve(mission, level, surrogate, source, wind, guess, plan, options, name, say, iteration, built=None,
-          keep=False):
+          keep=False, meanwhile=None):
     """The final solve, warm from the loop's last optimum ``guess`` with the final surfaces, in the child of
     ``built`` (`start`) or here: (Solution, EIFIteration of that optimum: no sample added, ``stop`` says what, the
     cleaned-up problem that holds the answer: the solved one when solved here; with ``keep``, when the child
-    solved, the same problem built here meanwhile and given the answer (`_holding`); else None)."""
+    solved, the same problem built here meanwhile and given the answer (`_holding`); else None). ``meanwhile``: a
+    call made here once the child has its message (so while it solves), or before the solve made here."""
     t0 = _time.perf_counter()
     say(f"final solve on {plan.final_grid} segments (the EIF loop ran on {plan.grid}), "
         f"{surrogate.n_samples} samples")
@@ -79,11 +80,15 @@ def solve(mission, level, surrogate, source, wind, guess, plan, options, name, s
         # the child's surrogate is the loop's starting one: it gets this one's state (and if the child fails,
         # `Waiting.result` makes both calls here, where that state is the surrogate's own)
         built.send((dict(surrogate.__dict__), guess))
+        if meanwhile is not None:
+            meanwhile()
         # meanwhile the same problem here, for whoever keeps it (n2.html): given the answer once it comes
         copy = _build(mission, level, surrogate, wind, plan, options, name)[0] if keep else None
         sol, ok, it, msg, secs = built.result()
         prob = _holding(copy, mission, sol) if copy is not None else None
     else:
+        if meanwhile is not None:
+            meanwhile()
         here = _build(mission, level, surrogate, wind, plan, options, name)
         sol, ok, it, msg, secs = _solve(here, (None, guess))
         prob = here[0]

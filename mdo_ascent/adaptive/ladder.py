@@ -332,15 +332,18 @@ def _run_ladder(mission, *, levels=None, num_segments=None, surrogate=None, sour
                     for h in hist:
                         h.num_segments = nseg
                     total_it += sum(h.nlp_iterations for h in hist[1:])
-                    if on_surfaces is not None and k == len(chosen) - 1:      # no later level refits them
-                        on_surfaces("final", surrogate, initial, wind, _truth_of(source))
+                    final_hook = (lambda: on_surfaces("final", surrogate, initial, wind, _truth_of(source))) \
+                        if on_surfaces is not None and k == len(chosen) - 1 else None  # no later level refits them
                     if plan[k].coarse_loop:
                         res.loop_segments = nseg
+                        # (the hook runs while the final solve does, in a child where one was forked)
                         sol, last, solved_by = final_solve.solve(lm, lv, surrogate, source, wind, sol, plan[k],
                                                                  final_opts, final_name, say, len(hist),
-                                                                 built=built, keep=keep_problem)
+                                                                 built=built, keep=keep_problem, meanwhile=final_hook)
                         hist.append(last)
                         total_it += last.nlp_iterations
+                    elif final_hook is not None:
+                        final_hook()
                 finally:                # the child is not left waiting after a failed loop
                     if built is not None:
                         built.close()

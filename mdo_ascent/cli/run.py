@@ -154,7 +154,9 @@ class _EarlyFigures:
 
     In a ladder run it is also the ladder's ``on_surfaces`` hook (`surfaces`): the surface, wind and
     atmosphere figures are drawn by a background worker (`plots.start_background`) as soon as their data are
-    final, on the core the ladder leaves idle, and the answer's job adopts them."""
+    final, on the core the ladder leaves idle, and the answer's job adopts them. The first one (the initial
+    surfaces, before the probe) imports no matplotlib here: its worker does; the second one (the final surfaces,
+    while the ladder's final solve runs in a child) imports the plotting modules here for the answer's figures."""
 
     def __init__(self, server=None):
         self.job = None
@@ -170,7 +172,11 @@ class _EarlyFigures:
         self.background = []                # the job closes them now
 
     def surfaces(self, stage, surrogate, initial, wind, truth, mission=None):
-        from ..plots import start_background, surface_tasks
+        from .. import plots
+        from ..plots.render import start_background     # (neither imports matplotlib: the worker does)
+        from ..plots.tasks import surface_tasks
+        if stage == "final":        # the ladder's final solve runs meanwhile: the answer's figures' modules now,
+            plots.FIGURES           # in this process and so in the worker forked next (`plots.__getattr__`)
         job = start_background(surface_tasks(stage, surrogate, initial, wind, truth, mission))
         if job is not None:
             self.background.append(job)
