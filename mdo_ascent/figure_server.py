@@ -154,6 +154,7 @@ def _warm_up(plots):
     """Draw one small figure with the texts every figure has (a title, labels, log-scale ticks) into memory:
     fonts, the mathtext parser and the Agg canvas are then ready, in the server and in the workers it forks."""
     import io
+    plots.FIGURES, plots.ladder         # every plotting module now (the package imports them at first use)
     fig, (ax,) = plots._figure(1, height=2.0)
     ax.semilogy([0.0, 1.0], [1e-3, 1.0])
     ax.set_xlabel("time [s]")

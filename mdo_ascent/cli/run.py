@@ -176,7 +176,7 @@ class _EarlyFigures:
         from ..plots.render import start_background     # (neither imports matplotlib: the worker does)
         from ..plots.tasks import surface_tasks
         if stage == "final":        # the ladder's final solve runs meanwhile: the answer's figures' modules now,
-            plots.FIGURES           # in this process and so in the worker forked next (`plots.__getattr__`)
+            plots.FIGURES, plots.ladder     # here and so in the worker forked next (`plots.__getattr__`)
         job = start_background(surface_tasks(stage, surrogate, initial, wind, truth, mission))
         if job is not None:
             self.background.append(job)
