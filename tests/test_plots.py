@@ -296,3 +296,17 @@ def test_eif_figures_fit_their_outside_legends_and_colour_bar(tmp_path, monkeypa
                 assert leg.x1 < bar.get_window_extent(r).x0, name
         for bar in bars:
             assert bar.get_tightbbox(r).x1 <= width, name        # the colour bar's tick labels and label
+
+
+def test_the_package_imports_no_matplotlib_until_a_figure_needs_it():
+    """`mdo_ascent.plots` imports its modules at first use: the package, `render` (the workers) and `tasks` (the
+    ladder's drawing tasks, built before any draw) import no matplotlib, so a process can start workers that import
+    it; the first figure table or plotting function asked for imports it."""
+    import subprocess
+    import sys
+    code = ("import sys\nfrom mdo_ascent import plots\nfrom mdo_ascent.plots import render, tasks\n"
+            "t = tasks.surface_tasks('fitted', None, None, None, None)\n"
+            "before = 'matplotlib' in sys.modules\n"
+            "print(before, len(t), len(plots.FIGURES), 'matplotlib' in sys.modules, plots.plot_altitude.__module__)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "0", "12", "True", "mdo_ascent.plots.ascent"]
