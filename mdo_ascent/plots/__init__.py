@@ -46,7 +46,8 @@ def __getattr__(name):
     if name in _MODULES:
         return importlib.import_module(f"{__name__}.{name}")
     if name in ("FIGURES", "ENTRY_FIGURES"):
-        globals().update(_tables())
+        for key, table in _tables().items():     # (a table a caller has set already stays)
+            globals().setdefault(key, table)
         return globals()[name]
     module = _WHERE.get(name)
     if module is None:
