@@ -165,7 +165,7 @@ class AeroSurrogate:
         warm (default True): when a model with the same settings exists, its optimum theta (re-expressed for
         the new input standardisation, `kriging.scaled_theta`) starts the search, alone (`WARM_REFIT_LOCAL`:
         one L-BFGS-B search from it, `kriging.fit_kriging` ``local``; False: with SMT's extra random start,
-        `WARM_REFIT_STARTS`, and the screening starts of `kriging.LikelihoodLBFGS`). After one more sample
+        `WARM_REFIT_STARTS`, and the screening starts of `likelihood.LikelihoodLBFGS`). After one more sample
         that optimum is next to the new one: adding the seed's 20 EIF samples one by one, the local search
         reached the full search's reduced likelihood at every refit (to 1e-4) in 0.38 s CPU instead of 2.5 s
         for all 20 (docs/method.md, "Kriging fit cost"). warm=False: a fit from scratch.

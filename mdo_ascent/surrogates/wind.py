@@ -70,7 +70,7 @@ class KrigingWindProfile(WindProfile):
         ``corr``, ``theta_bounds``. On the representative profile the likelihood often peaks at a
         degenerate, very long correlation length (theta ~ 1e-4, cond(R) ~ 1e15: the "surface" then no
         longer passes through the samples); the default search prefers a well-conditioned optimum
-        (`kriging.MAX_COND`), the SCVR rejects what degenerate ones remain (max |SCVR| 13-17, squar_exp)
+        (`likelihood.MAX_COND`), the SCVR rejects what degenerate ones remain (max |SCVR| 13-17, squar_exp)
         and keeps linear/matern32 for the speed (3.35) and linear/matern52 for the direction (2.93).
     n_start, seed, hyper_opt : passed to SMT (see `kriging.fit_kriging`).
     tuned : {"speed" | "direction": `kriging.TuningResult`} of quantities tuned already (`start`: the
