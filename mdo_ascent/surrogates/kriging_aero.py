@@ -149,14 +149,15 @@ class AeroSurrogate:
         self.add_samples(mach, alpha, cd, cl, refit=refit, retune=retune)
         return cd, cl
 
-    def start_tuning(self):
-        """Both coefficients' SCVR tunings on the current samples started in forked children (`forked.start`:
-        where none can be forked, `refit` makes the calls): {coefficient: job} for ``refit(retune=True,
-        started=...)``, which then builds the same surfaces as ``refit(retune=True)``. Meanwhile this process is
-        free, e.g. to set up a problem whose `KrigingAeroComp` holds this object (it reads it at compute only)."""
+    def start_tuning(self, coefficients=COEFFICIENTS):
+        """The SCVR tunings of ``coefficients`` (default both) on the current samples started in forked children
+        (`forked.start`: where none can be forked, `refit` makes the calls): {coefficient: job} for
+        ``refit(retune=True, started=...)``, which then builds the same surfaces as ``refit(retune=True)``. Meanwhile
+        this process is free, e.g. to set up a problem whose `KrigingAeroComp` holds this object (it reads it at
+        compute only)."""
         with blas.threads(1):
             return {k: forked.start(tune_kriging, self.x, self.y[k], require_c2=True, **self._tune_kw,
-                                    **self._fit_kw) for k in COEFFICIENTS}
+                                    **self._fit_kw) for k in coefficients}
 
     def refit(self, retune=False, warm=True, started=None):
         """Refit both models on all samples (maximum-likelihood theta); retune=True also re-chooses the
@@ -172,21 +173,14 @@ class AeroSurrogate:
         started: with retune, the jobs of `start_tuning` (on these samples) whose tunings it takes."""
         prev = getattr(self, "models", {}) if warm and not retune else {}
         self.models, self.predictors = {}, {}
-        if retune and started:
-            with blas.threads(1):           # (a job made here where no child was forked: as start_tuning's)
-                try:
-                    self._refit_models(prev, retune, started)
-                finally:
-                    for job in started.values():
-                        job.close()
-        elif retune:
-            # the second coefficient's candidates tuned in a forked child meanwhile (`forked.start`: the serial
-            # call where no child can be forked or it fails; the same result either way), both processes on one
-            # BLAS thread (two OpenBLAS pools spinning on two cores made the pair 3x slower than in turn;
-            # `mdo-ascent run` is single-threaded throughout: cli.run); the seed's initial surfaces 2.9 -> 1.5-1.8 s
+        if retune:
+            # without `started`, the second coefficient's candidates tuned in a forked child meanwhile
+            # (`start_tuning`: the serial call where no child can be forked or it fails; the same result either
+            # way), both processes on one BLAS thread (two OpenBLAS pools spinning on two cores made the pair 3x
+            # slower than in turn; `mdo-ascent run` is single-threaded throughout: cli.run); the seed's initial
+            # surfaces 2.9 -> 1.5-1.8 s
             with blas.threads(1):
-                jobs = {COEFFICIENTS[-1]: forked.start(tune_kriging, self.x, self.y[COEFFICIENTS[-1]],
-                                                       require_c2=True, **self._tune_kw, **self._fit_kw)}
+                jobs = started or self.start_tuning(COEFFICIENTS[-1:])
                 try:
                     self._refit_models(prev, retune, jobs)
                 finally:
